@@ -1,0 +1,174 @@
+"""The whole extraction, stage by stage (Dellas et al., Figure 2).
+
+``extract(V, F)`` runs: prepare (validate, frame, proxy) -> tailor (labels per
+scale) -> plumber (tubes, blobs, shape graph) -> annotate (body parts) ->
+joints (limbs, spine, tips) -> skeleton (H-ANIM tree, integrity).  All
+stages after ``prepare`` run on the analysis proxy in the canonical frame;
+this module maps the results back to every input vertex and to the input's
+coordinates and units.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SkelexError
+from .prepare import PrepareParams, PreparedMesh, prepare
+
+SCHEMA = "skelex.skeleton/1"
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameters of the method, one object per stage (defaults documented there)."""
+
+    prepare: PrepareParams = field(default_factory=PrepareParams)
+    tailor: object = None
+    plumber: object = None
+    annotate: object = None
+    joints: object = None
+
+
+@dataclass
+class ExtractionResult:
+    """What :func:`extract` found.
+
+    Attributes
+    ----------
+    prepared : PreparedMesh
+    tailor, segmentation, annotation, joints : stage results (on the proxy)
+    skeleton : core.skeleton.Skeleton or None
+        Joint positions in *input* coordinates.
+    parts : (n,) int
+        Part id per input vertex (index into ``part_names``), -1 = not the body.
+    part_names : list of str
+    warnings : list of str
+    timings_s : dict of str to float
+    """
+
+    prepared: PreparedMesh
+    tailor: object = None
+    segmentation: object = None
+    annotation: object = None
+    joints: object = None
+    skeleton: object = None
+    parts: np.ndarray = None
+    part_names: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    timings_s: dict = field(default_factory=dict)
+    missing: list = field(default_factory=list)
+
+    def to_json(self):
+        """The ``skelex.skeleton/1`` document (positions in input coordinates)."""
+        fr = self.prepared.frame
+        out = {
+            "schema": SCHEMA,
+            "frame": {"up": [float(x) for x in fr.up], "front": [float(x) for x in fr.front],
+                      "left": [float(x) for x in fr.left], "metres_per_unit": float(fr.metres_per_unit),
+                      "units": fr.units, "stature_m": float(fr.stature_m)},
+            "joints": {},
+            "parts": {"names": list(self.part_names), "counts": {}},
+            "warnings": list(self.warnings),
+            "timings_s": {k: round(float(v), 4) for k, v in self.timings_s.items()},
+        }
+        if self.parts is not None:
+            counts = np.bincount(self.parts[self.parts >= 0], minlength=len(self.part_names))
+            out["parts"]["counts"] = {n: int(c) for n, c in zip(self.part_names, counts)}
+            out["parts"]["unassigned"] = int((self.parts < 0).sum())
+        if self.skeleton is not None:
+            out["joints"] = self.skeleton.to_json()
+        return out
+
+
+def _stage(result, name, fn, progress, frac):
+    if progress is not None:
+        progress(frac, name)
+    t = time.perf_counter()
+    value = fn()
+    result.timings_s[name] = time.perf_counter() - t
+    return value
+
+
+def extract(V, F, params=None, progress=None):
+    """Extract the H-ANIM control skeleton and body parts of a standing body scan.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Vertices in any units and axis convention.
+    F : (m, 3) int
+        Triangles.
+    params : Params, optional
+    progress : callable(fraction: float, stage: str), optional
+        Called as each stage starts.
+
+    Returns
+    -------
+    ExtractionResult
+
+    Raises
+    ------
+    SkelexError
+        Bad input, or a shape that is not a standing human.
+    """
+    params = params or Params()
+    t0 = time.perf_counter()
+    result = ExtractionResult(prepared=None)
+    prep = _stage(result, "prepare", lambda: prepare(V, F, params.prepare), progress, 0.0)
+    result.prepared = prep
+    result.warnings.extend(prep.warnings)
+    pV, pF = prep.proxy_V, prep.proxy_F
+
+    try:
+        from . import tailor as _tailor
+    except ImportError:
+        _tailor = None
+    if _tailor is None or not hasattr(_tailor, "tailor"):
+        result.missing.append("tailor")
+    else:
+        kw = {} if params.tailor is None else {"params": params.tailor}
+        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pV, pF, **kw), progress, 0.1)
+
+    for name in ("plumber", "annotate", "joints", "skeleton"):
+        try:
+            __import__(__package__ + "." + name)
+        except ImportError:
+            result.missing.append(name)
+    if result.missing:
+        result.timings_s["total"] = time.perf_counter() - t0
+        return result
+    from . import annotate as _annotate
+    from . import joints as _joints
+    from . import plumber as _plumber
+    from . import skeleton as _skeleton
+
+    seg = _stage(result, "plumber", lambda: _plumber.segment(pV, pF, result.tailor, params.plumber), progress, 0.4)
+    result.segmentation = seg
+    ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
+    result.annotation = ann
+    result.warnings.extend(getattr(ann, "warnings", []))
+    js = _stage(result, "joints", lambda: _joints.find_joints(pV, pF, result.tailor, seg, ann, params.joints),
+                progress, 0.7)
+    result.joints = js
+    result.warnings.extend(getattr(js, "warnings", []))
+    skel = _stage(result, "skeleton", lambda: _skeleton.build_skeleton(js), progress, 0.9)
+    result.warnings.extend(getattr(skel, "warnings", []))
+    # back to the input: parts per input vertex, positions in input coordinates
+    parts = np.asarray(ann.parts)[prep.proxy_of_input].astype(np.int64)
+    parts[~prep.body_mask] = -1
+    result.parts = parts
+    result.part_names = list(ann.part_names)
+    result.skeleton = skel.transformed(prep.frame.to_input)
+    result.timings_s["total"] = time.perf_counter() - t0
+    if progress is not None:
+        progress(1.0, "done")
+    return result
+
+
+def require_complete(result):
+    """Raise a clear "not yet" error when stages of the method are missing."""
+    if result.missing:
+        raise SkelexError(
+            "not yet: the stage(s) " + ", ".join(result.missing) + " of the pipeline are not implemented in "
+            "this version, so no skeleton can be extracted (no joints are invented)."
+        )

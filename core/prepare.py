@@ -1,0 +1,445 @@
+"""Mesh preparation: validation, the body frame, the main shell and the analysis proxy.
+
+Every later stage works in the *canonical frame*: metres, +Y up, the body
+facing +Z, its own left along +X (the H-ANIM frame, NOTES.md section 4),
+origin on the floor below the body's centre.  :class:`BodyFrame` maps results
+back to the input's own coordinates and units.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import SkelexError
+from .mesh import connected_components, face_areas
+
+#: Candidate unit scales (metres per input unit) and their names.
+UNIT_SCALES = ((1.0, "m"), (0.01, "cm"), (0.001, "mm"), (0.0254, "in"))
+
+
+@dataclass(frozen=True)
+class PrepareParams:
+    """Parameters of mesh preparation.
+
+    Attributes
+    ----------
+    min_stature_m, max_stature_m : float
+        Plausible standing height of a person, metres; used to infer units
+        (a standing adult is 1.4-2.1 m; children and margins widen it).
+    proxy_vertices : int
+        The analysis runs on a decimated proxy of about this many vertices
+        when the body shell is larger (labels are transferred back).
+    max_vertices : int
+        Refuse meshes larger than this (memory safety on small machines).
+    symmetry_samples : int
+        Points used for the left/right mirror-symmetry test of the frame.
+    """
+
+    min_stature_m: float = 0.9
+    max_stature_m: float = 2.5
+    proxy_vertices: int = 12000
+    max_vertices: int = 3_000_000
+    symmetry_samples: int = 1500
+
+
+@dataclass(frozen=True)
+class BodyFrame:
+    """The body's frame in input coordinates.
+
+    Attributes
+    ----------
+    up, front, left : (3,) float
+        Unit vectors in input coordinates (left = up x front: the humanoid's own left).
+    metres_per_unit : float
+        Input units to metres.
+    units : str
+        'm', 'cm', 'mm' or 'in'.
+    origin : (3,) float
+        Input-coordinate point that becomes the canonical origin.
+    stature_m : float
+        Extent of the body along ``up``, metres.
+    """
+
+    up: np.ndarray
+    front: np.ndarray
+    left: np.ndarray
+    metres_per_unit: float
+    units: str
+    origin: np.ndarray
+    stature_m: float
+
+    @property
+    def rotation(self):
+        """(3, 3) float: rows ``left, up, front``; canonical = s * R (p - origin)."""
+        return np.stack([self.left, self.up, self.front])
+
+    def to_canonical(self, P):
+        """Input points ``(k, 3)`` to canonical metres ``(k, 3)``."""
+        P = np.asarray(P, dtype=np.float64)
+        return (P - self.origin) @ self.rotation.T * self.metres_per_unit
+
+    def to_input(self, P):
+        """Canonical metres ``(k, 3)`` back to input coordinates ``(k, 3)``."""
+        P = np.asarray(P, dtype=np.float64)
+        return P / self.metres_per_unit @ self.rotation + self.origin
+
+    def to_json(self):
+        return {
+            "up": [float(x) for x in self.up],
+            "front": [float(x) for x in self.front],
+            "left": [float(x) for x in self.left],
+            "metres_per_unit": float(self.metres_per_unit),
+            "units": self.units,
+            "origin": [float(x) for x in self.origin],
+            "stature_m": float(self.stature_m),
+        }
+
+
+@dataclass(frozen=True)
+class PreparedMesh:
+    """A validated body mesh in the canonical frame, with its analysis proxy.
+
+    Attributes
+    ----------
+    V_input : (n, 3) float
+        Input vertices, input coordinates (untouched).
+    F : (m, 3) int
+        Input faces less degenerate ones.
+    V : (n, 3) float
+        Input vertices in the canonical frame (metres).
+    frame : BodyFrame
+    shell : (n,) int
+        Connected-component index per input vertex.
+    body_mask : (n,) bool
+        Vertices of the main shell (the body); the rest is debris.
+    proxy_V : (p, 3) float
+        Analysis mesh vertices (canonical metres): the body shell, decimated when large.
+    proxy_F : (q, 3) int
+    proxy_of_input : (n,) int
+        Nearest proxy vertex of every input vertex (for label transfer).
+    warnings : list of str
+    """
+
+    V_input: np.ndarray
+    F: np.ndarray
+    V: np.ndarray
+    frame: BodyFrame
+    shell: np.ndarray
+    body_mask: np.ndarray
+    proxy_V: np.ndarray
+    proxy_F: np.ndarray
+    proxy_of_input: np.ndarray
+    warnings: list = field(default_factory=list)
+
+
+def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
+    """Check raw arrays and drop degenerate faces.
+
+    Parameters
+    ----------
+    V : (n, 3) array_like of float
+    F : (m, 3) array_like of int
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m', 3) int64
+        Faces with three distinct, in-range vertices and non-zero area.
+    warnings : list of str
+
+    Raises
+    ------
+    SkelexError
+    """
+    try:
+        V = np.asarray(V, dtype=np.float64)
+        F = np.asarray(F)
+    except (TypeError, ValueError) as exc:
+        raise SkelexError(f"vertices/faces are not numeric arrays: {exc}") from None
+    if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0:
+        raise SkelexError(f"vertices must be an (n, 3) array with n > 0, got shape {V.shape}.")
+    if F.size == 0:
+        raise SkelexError("the mesh has no faces (a point cloud?); a triangle mesh is needed.")
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise SkelexError(f"faces must be an (m, 3) array of triangles, got shape {F.shape}.")
+    if not np.issubdtype(F.dtype, np.integer):
+        if not np.all(np.isfinite(F)) or not np.all(F == np.round(F)):
+            raise SkelexError("face indices must be integers.")
+    F = F.astype(np.int64)
+    if len(V) > max_vertices:
+        raise SkelexError(
+            f"the mesh has {len(V):,} vertices, more than this machine is set to handle "
+            f"({max_vertices:,}); decimate it first (for example to 500K vertices)."
+        )
+    if not np.all(np.isfinite(V)):
+        bad = int((~np.isfinite(V)).any(axis=1).sum())
+        raise SkelexError(f"{bad} vertices have NaN or infinite coordinates; repair or re-export the scan.")
+    if F.min() < 0 or F.max() >= len(V):
+        raise SkelexError(
+            f"face indices out of range (min {F.min()}, max {F.max()}, {len(V)} vertices): the file is corrupt."
+        )
+    warnings = []
+    distinct = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
+    scale = float(np.ptp(V, axis=0).max())
+    if scale <= 0:
+        raise SkelexError("all vertices coincide: the mesh has no extent.")
+    area = face_areas(V, F)
+    keep = distinct & (area > (scale * 1e-9) ** 2)
+    if not keep.all():
+        warnings.append(f"dropped {int((~keep).sum())} degenerate faces (repeated vertices or zero area).")
+    F = F[keep]
+    if len(F) == 0:
+        raise SkelexError("every face is degenerate (zero area); the mesh has no surface.")
+    return V, F, warnings
+
+
+def _main_shell(V, F):
+    n_comp, comp = connected_components(F, len(V))
+    area = face_areas(V, F)
+    shell_area = np.bincount(comp[F[:, 0]], weights=area, minlength=n_comp)
+    main = int(np.argmax(shell_area))
+    return comp, comp == main, shell_area, main
+
+
+def _sample(P, k):
+    if len(P) <= k:
+        return P
+    idx = np.linspace(0, len(P) - 1, k).round().astype(np.int64)
+    return P[idx]
+
+
+def _mirror_error(P, tree, c, n, iterations=2):
+    """Median distance from the mirror image of P to the surface samples in ``tree``.
+
+    The mirror plane has normal ``n`` and passes near ``c``; its offset along
+    ``n`` is refined by a few closest-point iterations, so the error measures
+    the symmetry of the shape, not where its centroid happens to lie.
+    """
+    offset = 0.0
+    for _ in range(iterations + 1):
+        d = (P - c) @ n - offset
+        Q = P - 2.0 * d[:, None] * n[None, :]
+        dist, idx = tree.query(Q, k=1)
+        shift = np.median((tree.data[idx] - Q) @ n)
+        offset += 0.5 * shift
+    return float(np.median(dist))
+
+
+def _surface_samples(V, F, k, seed=0):
+    """Area-uniform surface samples: ``(k, 3)`` face centroids drawn by area (seeded)."""
+    area = face_areas(V, F)
+    rng = np.random.RandomState(seed)
+    idx = rng.choice(len(F), size=k, p=area / area.sum())
+    return V[F[idx]].mean(axis=1)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def detect_frame(V, F=None, params=PrepareParams()):
+    """Find the up axis, the facing direction and the units of a standing body.
+
+    The method: the body is thinnest front-to-back, so the smallest principal
+    axis is the depth direction; of the two other principal axes, the body is
+    mirror-symmetric across the sagittal plane only, which identifies the
+    lateral axis (refined by a local search on the mirror error); up is the
+    long axis of the body in the sagittal plane, pointing from the two feet
+    (a wide end slice) to the head (a narrow one); front is where the toes
+    point.  Units follow from the stature.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Body vertices (main shell), input coordinates.
+    F : (m, 3) int, optional
+        Faces; with them the shape is sampled by area (scans have uneven vertex density).
+
+    Returns
+    -------
+    BodyFrame
+
+    Raises
+    ------
+    SkelexError
+        When no plausible unit gives a human stature or the shape is degenerate.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    P = _surface_samples(V, F, 12000) if F is not None else _sample(V, 12000)
+    c = P.mean(axis=0)
+    Q = P - c
+    _, _, axes = np.linalg.svd(Q, full_matrices=False)  # rows: largest .. smallest variance
+    S = _sample(P, params.symmetry_samples)
+    S0 = _sample(P, max(params.symmetry_samples // 8, 200))
+    tree = cKDTree(P)
+    # The lateral axis is the normal of the body's mirror plane (sagittal
+    # symmetry holds in every standing pose far better than any other): a
+    # coarse search over a hemisphere of normals, then a local refinement of
+    # the best few candidates.
+    k = 400
+    i = np.arange(k) + 0.5
+    zc = i / k  # hemisphere z in (0, 1]
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    rc = np.sqrt(1 - zc ** 2)
+    dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
+    coarse = np.array([_mirror_error(S0, tree, c, n, iterations=1) for n in dirs])
+    cands = dirs[np.argsort(coarse)[:2]]
+    best = (np.inf, None)
+    for n0 in cands:
+        cur = (_mirror_error(S, tree, c, n0), n0)
+        o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
+        o2 = _unit(np.cross(n0, o1))
+        for step in (np.radians(3.0), np.radians(1.0), np.radians(0.3)):
+            improved = True
+            while improved:
+                improved = False
+                for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                    cand = _unit(cur[1] + np.tan(step) * (a * o1 + b * o2))
+                    e = _mirror_error(S, tree, c, cand)
+                    if e < cur[0] - 1e-12:
+                        cur = (e, cand)
+                        improved = True
+            o1 = _unit(np.cross(cur[1], o2))
+            o2 = _unit(np.cross(cur[1], o1))
+        if cur[0] < best[0]:
+            best = cur
+    lat = best[1]
+    # up: the long direction of the sagittal projection
+    Qs = Q - np.outer(Q @ lat, lat)
+    _, _, vt2 = np.linalg.svd(Qs, full_matrices=False)
+    up = _unit(vt2[0] - (vt2[0] @ lat) * lat)
+    h = Q @ up
+    lo, hi = h.min(), h.max()
+    height = hi - lo
+    if height <= 0:
+        raise SkelexError("the mesh is flat; a standing body is needed.")
+    band = 0.05 * height
+
+    def end_extent(mask):
+        X = Q[mask]
+        X = X - np.outer(X @ up, up)
+        if len(X) < 3:
+            return 0.0
+        d1 = X @ lat
+        d2 = X @ _unit(np.cross(up, lat))
+        return float(np.ptp(d1) * np.ptp(d2) + 1e-12)
+
+    bottom = end_extent(h < lo + band)
+    top = end_extent(h > hi - band)
+    if top > bottom:  # the feet (two of them, with toes) make the wider end
+        up = -up
+        h = -h
+        lo, hi = -hi, -lo
+    depth = _unit(np.cross(lat, up))  # either front or back
+    # front: the toes point forwards from the ankles, on each side
+    z = Q @ depth
+    x = Q @ lat
+    score = 0.0
+    for side in (x > 0, x <= 0):
+        foot = side & (h < lo + 0.06 * height)
+        ankle = side & (h > lo + 0.06 * height) & (h < lo + 0.12 * height)
+        if foot.sum() >= 3 and ankle.sum() >= 3:
+            zc = np.median(z[ankle])
+            score += (z[foot].max() - zc) + (z[foot].min() - zc)
+    if score == 0.0:
+        score = 1.0
+    front = depth if score > 0 else -depth
+    left = _unit(np.cross(up, front))
+    front = _unit(np.cross(left, up))
+    # units from the stature
+    best_unit = None
+    for s, name in UNIT_SCALES:
+        hm = height * s
+        if params.min_stature_m <= hm <= params.max_stature_m:
+            if best_unit is None or abs(np.log(hm / 1.7)) < abs(np.log(best_unit[0] * height / 1.7)):
+                best_unit = (s, name)
+    if best_unit is None:
+        raise SkelexError(
+            f"the body is {height:.4g} units tall; no unit (m, cm, mm, inch) makes that a standing "
+            f"person of {params.min_stature_m}-{params.max_stature_m} m. Check the scan's scale."
+        )
+    s, name = best_unit
+    # origin: on the floor below the centroid
+    origin = c + lo * up - ((c - c) @ up) * up
+    return BodyFrame(up=up, front=front, left=left, metres_per_unit=s, units=name,
+                     origin=origin, stature_m=float(height * s))
+
+
+def prepare(V, F, params=PrepareParams()):
+    """Validate a scan, find its body frame and build the analysis proxy.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Input vertices, any units, any axis-aligned or slightly tilted up, any yaw.
+    F : (m, 3) int
+
+    Returns
+    -------
+    PreparedMesh
+    """
+    V, F, warnings = validate_mesh(V, F, params.max_vertices)
+    shell, body_mask, shell_area, main = _main_shell(V, F)
+    n_shells = len(shell_area)
+    if n_shells > 1:
+        other = np.delete(shell_area, main)
+        warnings.append(
+            f"{n_shells - 1} extra shell(s) besides the body ({int((~body_mask).sum())} vertices, "
+            f"{100 * other.sum() / shell_area.sum():.1f}% of the area): treated as debris, not as body parts."
+        )
+    used = np.zeros(len(V), bool)
+    used[F.ravel()] = True
+    body_mask &= used
+    if body_mask.sum() < 100:
+        raise SkelexError(
+            f"the main shell has only {int(body_mask.sum())} vertices; a body scan needs thousands."
+        )
+    bf0 = F[body_mask[F[:, 0]]]
+    frame = detect_frame(V, bf0, params=params)
+    Vc = frame.to_canonical(V)
+    # body shell as its own mesh
+    bf = F[body_mask[F[:, 0]]]
+    idx = np.flatnonzero(body_mask)
+    remap = -np.ones(len(V), np.int64)
+    remap[idx] = np.arange(len(idx))
+    pV, pF = Vc[idx], remap[bf]
+    if len(pV) > params.proxy_vertices:
+        pV, pF = decimate(pV, pF, params.proxy_vertices)
+        warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
+    _, proxy_of_input = cKDTree(pV).query(Vc, k=1)
+    return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
+                        proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
+                        warnings=warnings)
+
+
+def decimate(V, F, target_vertices):
+    """Quadric decimation to about ``target_vertices`` (fast-simplification).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    target_vertices : int
+
+    Returns
+    -------
+    V2 : (p, 3) float64
+    F2 : (q, 3) int64
+    """
+    import fast_simplification
+
+    reduction = 1.0 - float(target_vertices) / float(len(V))
+    if reduction <= 0:
+        return V, F
+    V2, F2 = fast_simplification.simplify(np.ascontiguousarray(V, dtype=np.float32),
+                                          np.ascontiguousarray(F, dtype=np.int32),
+                                          target_reduction=reduction)
+    V2 = np.asarray(V2, np.float64)
+    F2 = np.asarray(F2, np.int64)
+    used = np.zeros(len(V2), bool)
+    used[F2.ravel()] = True
+    if not used.all():
+        remap = -np.ones(len(V2), np.int64)
+        remap[used] = np.arange(used.sum())
+        V2, F2 = V2[used], remap[F2]
+    return V2, F2

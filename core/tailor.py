@@ -1,0 +1,684 @@
+"""Tailor: multi-scale morphological labelling of mesh vertices (paper section 3).
+
+For every vertex ``v`` and every radius ``r`` of an increasing scale set, the
+surface region inside the sphere ``S(v, r)`` that contains ``v`` is found (the
+other pieces of the sphere/mesh intersection are discarded), and its boundary
+``gamma`` is studied: the number of loops of ``gamma`` says whether the
+neighbourhood is disc-like (1), tube-like (2) or branching (3+); the length of
+``gamma`` against ``2 pi r`` says how sharp it is; the side of ``gamma`` on which
+``v`` lies says convex or concave.  Paper Table 1 turns these into the labels
+Tip, Pit, Mount, Dip, Blend, Limb, Joint and Split (NOTES.md section 1; Mortara
+et al., "Blowing bubbles", 2003).
+
+Implementation.  A numba kernel runs one best-first search per vertex over the
+vertex graph with the *bottleneck* priority ``max(parent priority, |u - v|)``:
+the vertices popped with priority ``< r`` are exactly the connected component of
+``{u : |u - v| < r}`` that contains ``v``, for every ``r`` at once, so a single
+search up to ``r_max`` serves all radii.  For each radius, faces with one or two
+inside corners give one curve segment between the exact sphere/edge
+intersection points of their two crossing edges; union-find over the crossing
+edges gives the loops, their lengths and length-weighted centroids.  The
+geometry (counts, lengths, centroids, convexity) is computed in the kernel; the
+labels are a cheap vectorised rule on top, so thresholds can be changed without
+recompiling (``classify``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numba as nb
+import scipy.sparse as sp
+
+from .errors import SkelexError
+from .mesh import edge_topology, vertex_adjacency, vertex_normals
+
+__all__ = [
+    "TIP", "PIT", "MOUNT", "DIP", "BLEND", "LIMB", "JOINT", "SPLIT",
+    "LABEL_NAMES", "LABEL_COLOURS", "TailorParams", "TailorResult",
+    "default_radii", "tailor", "classify",
+]
+
+# Label codes, in the order of the paper's Table 1.
+TIP, PIT, MOUNT, DIP, BLEND, LIMB, JOINT, SPLIT = range(8)
+LABEL_NAMES = ("Tip", "Pit", "Mount", "Dip", "Blend", "Limb", "Joint", "Split")
+#: Paper Table 1 colours (RGB floats in [0, 1]), indexed by label code.
+LABEL_COLOURS = (
+    (1.00, 0.00, 0.00),  # Tip: red
+    (0.00, 0.00, 1.00),  # Pit: blue
+    (1.00, 0.55, 0.00),  # Mount: orange
+    (0.00, 0.90, 0.90),  # Dip: cyan
+    (1.00, 0.60, 0.80),  # Blend: pink
+    (1.00, 0.90, 0.00),  # Limb: yellow
+    (0.55, 0.30, 0.10),  # Joint: brown
+    (0.00, 0.70, 0.00),  # Split: green
+)
+MAX_LOOPS = 3  # loops stored per (vertex, scale): the longest ones
+
+
+@dataclass(frozen=True)
+class TailorParams:
+    """Thresholds of the Tailor classification (paper section 3, Table 1; NOTES.md 1).
+
+    The NOTES give placeholder values (sharp if L/(2 pi r) < 0.5, Limb if the two
+    loop lengths are within 0.6 of each other); the defaults below were checked on
+    the analytic shapes of ``tests/test_tailor.py`` and by eye on the dev bodies.
+    """
+
+    sharp_ratio: float = 0.5
+    """L/(2 pi r) below this = sharp (Tip/Pit): a cone of half-angle < 30 deg
+    (L = 2 pi r sin(alpha), NOTES 1; Table 1 "sharp convex/concave")."""
+
+    flat_ratio: float = 1.03
+    """L/(2 pi r) above this = longer than a flat disc's boundary: saddle-like,
+    labelled Blend whatever the convexity (L > 2 pi r on saddles, NOTES 1 small-r
+    expansion; Table 1 "Blend: mixed")."""
+
+    convexity_threshold: float = 0.12
+    """|convexity| below this = Blend, above it Mount (convex) or Dip (concave).
+    Convexity is (x_v - centroid(gamma)).n / r: r/(2 rho) on a sphere of radius
+    rho, about r/(4 rho) on a cylinder, 0 on a plane or symmetric saddle
+    (Table 1 "rounded convex/concave"; NOTES 1 convexity test)."""
+
+    limb_length_ratio: float = 0.6
+    """Two loops with min/max length above this = Limb (cylindrical), else Joint
+    (conic) (Table 1 "2 curves: cylindrical / conic"; NOTES 1 placeholder 0.6)."""
+
+    joint_divergence: float = 0.35
+    """Two loops whose length difference grows faster than this times 2 pi dr
+    between consecutive scales = Joint even when the ratio test passes: on a
+    cylinder the difference stays constant, on a cone of slope beta it grows by
+    about 2 sin(beta) (paper section 3: "evolution of the length ratio ... with
+    respect to the radius")."""
+
+    min_loop_ratio: float = 0.04
+    """Loops shorter than this times 2 pi r are ignored when counting (they are
+    bumps of scan noise grazing the sphere, not body parts; reconstructed)."""
+
+    n_scales: int = 8
+    """Number of radii of the automatic scale set (paper section 3, section 6:
+    "the interesting scales seem to be always located around a fixed scale")."""
+
+    r_min_fraction: float = 0.008
+    """Smallest automatic radius as a fraction of stature (bounding-box largest
+    extent): 1.5 cm on a 1.89 m body, about a finger diameter (NOTES 1)."""
+
+    r_max_fraction: float = 0.08
+    """Largest automatic radius as a fraction of stature: 15 cm on a 1.89 m body,
+    about a thigh diameter (NOTES 1: radii between finger and leg diameters)."""
+
+    min_edge_multiple: float = 2.0
+    """The smallest radius is at least this many median edge lengths, so that the
+    sphere always cuts a ring of faces (reconstructed)."""
+
+    r_min: float | None = None
+    """Explicit smallest radius (mesh units); overrides ``r_min_fraction``."""
+
+    r_max: float | None = None
+    """Explicit largest radius (mesh units); overrides ``r_max_fraction``."""
+
+
+@dataclass(frozen=True)
+class TailorResult:
+    """Per-vertex, per-scale Tailor descriptors and labels.
+
+    Attributes
+    ----------
+    radii : (k,) float64
+        Increasing radii, mesh units.
+    labels : (n, k) int8
+        Label codes ``TIP .. SPLIT``.
+    n_loops : (n, k) int16
+        Number of boundary loops of the region (loops shorter than
+        ``min_loop_ratio * 2 pi r`` are not counted).
+    loop_lengths : (n, k, 3) float32
+        Lengths of the up-to-3 longest counted loops, descending, 0 where absent.
+    loop_centroids : (n, k, 3, 3) float32
+        Length-weighted centroid of each of those loops (0 where absent).
+    convexity : (n, k) float32
+        ``(x_v - centroid(main loop)) . n / r`` with ``n`` the area-weighted
+        normal of the region: > 0 convex, < 0 concave (dimensionless); +1 when
+        the region is a whole closed shell inside the sphere.
+    open_loops : (n, k) bool
+        A piece of the boundary curve ends on a mesh border (a hole).
+    region_size : (n, k) int32
+        Number of vertices in the region.
+    """
+
+    radii: np.ndarray
+    labels: np.ndarray
+    n_loops: np.ndarray
+    loop_lengths: np.ndarray
+    loop_centroids: np.ndarray
+    convexity: np.ndarray
+    open_loops: np.ndarray
+    region_size: np.ndarray
+
+
+# --------------------------------------------------------------------------- #
+# numba kernel
+# --------------------------------------------------------------------------- #
+
+@nb.njit(cache=True, inline="always")
+def _heap_push(hk, hv, size, key, val):
+    i = size
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= hk[i]:
+            break
+        hk[p], hk[i] = hk[i], hk[p]
+        hv[p], hv[i] = hv[i], hv[p]
+        i = p
+    return size + 1
+
+
+@nb.njit(cache=True, inline="always")
+def _heap_pop(hk, hv, size):
+    """Remove the root; returns the new size (root read by the caller first)."""
+    size -= 1
+    hk[0] = hk[size]
+    hv[0] = hv[size]
+    i = 0
+    while True:
+        l = 2 * i + 1
+        if l >= size:
+            break
+        c = l
+        if l + 1 < size and hk[l + 1] < hk[l]:
+            c = l + 1
+        if hk[i] <= hk[c]:
+            break
+        hk[c], hk[i] = hk[i], hk[c]
+        hv[c], hv[i] = hv[i], hv[c]
+        i = c
+    return size
+
+
+@nb.njit(cache=True, inline="always")
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@nb.njit(cache=True, parallel=True)
+def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea,
+                   vnorm, radii, min_loop_ratio, n_chunks,
+                   out_nloops, out_len, out_cen, out_conv, out_open, out_size):
+    n = V.shape[0]
+    m = F.shape[0]
+    ne = efc.shape[0]
+    K = radii.shape[0]
+    rmax = radii[K - 1]
+    hcap = adj_idx.shape[0] + 2
+    for c in nb.prange(n_chunks):
+        # per-thread buffers, reset after each vertex (only what was touched)
+        pri = np.full(n, np.inf)
+        popped = np.zeros(n, np.bool_)
+        order = np.empty(n, np.int32)
+        hk = np.empty(hcap, np.float64)
+        hv = np.empty(hcap, np.int32)
+        fmark = np.zeros(m, np.bool_)
+        flist = np.empty(m, np.int32)
+        fk0 = np.empty(m, np.int32)
+        fk1 = np.empty(m, np.int32)
+        bcount = np.zeros(K + 1, np.int64)
+        bfill = np.zeros(K + 1, np.int64)
+        segcap = m * K
+        bface = np.empty(segcap, np.int32)
+        nacc = np.zeros((K, 3))
+        aacc = np.zeros(K)
+        edge_slot = np.full(ne, -1, np.int32)
+        slot_edge = np.empty(ne, np.int32)
+        parent = np.empty(ne, np.int32)
+        spt = np.empty((ne, 3))
+        sopen = np.empty(ne, np.bool_)
+        clen = np.empty(ne)
+        ccen = np.empty((ne, 3))
+        copen = np.empty(ne, np.bool_)
+        seg_slot = np.empty(m, np.int32)
+        seg_len = np.empty(m)
+        seg_mid = np.empty((m, 3))
+        for v in range(c, n, n_chunks):
+            vx = V[v, 0]
+            vy = V[v, 1]
+            vz = V[v, 2]
+            # ---- bottleneck best-first search, pruned at r_max ----
+            hs = 0
+            pri[v] = 0.0
+            hs = _heap_push(hk, hv, hs, 0.0, v)
+            nord = 0
+            while hs > 0:
+                p = hk[0]
+                u = hv[0]
+                hs = _heap_pop(hk, hv, hs)
+                if popped[u]:
+                    continue
+                popped[u] = True
+                order[nord] = u
+                nord += 1
+                for jj in range(adj_ptr[u], adj_ptr[u + 1]):
+                    w = adj_idx[jj]
+                    if popped[w]:
+                        continue
+                    dx = V[w, 0] - vx
+                    dy = V[w, 1] - vy
+                    dz = V[w, 2] - vz
+                    q = np.sqrt(dx * dx + dy * dy + dz * dz)
+                    if q < p:
+                        q = p
+                    if q < rmax and q < pri[w]:
+                        pri[w] = q
+                        hs = _heap_push(hk, hv, hs, q, w)
+            # region sizes (pop order has non-decreasing priority)
+            i = 0
+            for k in range(K):
+                while i < nord and pri[order[i]] < radii[k]:
+                    i += 1
+                out_size[v, k] = i
+            # ---- faces touching the region, their radius ranges ----
+            nf = 0
+            for i in range(nord):
+                u = order[i]
+                for jj in range(vf_ptr[u], vf_ptr[u + 1]):
+                    f = vf_idx[jj]
+                    if not fmark[f]:
+                        fmark[f] = True
+                        flist[nf] = f
+                        nf += 1
+            for k in range(K + 1):
+                bcount[k] = 0
+            for k in range(K):
+                nacc[k, 0] = 0.0
+                nacc[k, 1] = 0.0
+                nacc[k, 2] = 0.0
+                aacc[k] = 0.0
+            for i in range(nf):
+                f = flist[i]
+                p0 = pri[F[f, 0]]
+                p1 = pri[F[f, 1]]
+                p2 = pri[F[f, 2]]
+                pmin = min(p0, min(p1, p2))
+                pmax = max(p0, max(p1, p2))
+                k0 = 0
+                while k0 < K and radii[k0] <= pmin:
+                    k0 += 1
+                k1 = k0 - 1
+                while k1 + 1 < K and radii[k1 + 1] <= pmax:
+                    k1 += 1
+                fk0[i] = k0
+                fk1[i] = k1
+                if k0 < K:
+                    nacc[k0, 0] += fnorm[f, 0]
+                    nacc[k0, 1] += fnorm[f, 1]
+                    nacc[k0, 2] += fnorm[f, 2]
+                    aacc[k0] += farea[f]
+                for k in range(k0, k1 + 1):
+                    bcount[k + 1] += 1
+            for k in range(K):
+                bcount[k + 1] += bcount[k]
+            for k in range(K + 1):
+                bfill[k] = bcount[k]
+            for i in range(nf):
+                for k in range(fk0[i], fk1[i] + 1):
+                    bface[bfill[k]] = flist[i]
+                    bfill[k] += 1
+            for k in range(1, K):
+                nacc[k, 0] += nacc[k - 1, 0]
+                nacc[k, 1] += nacc[k - 1, 1]
+                nacc[k, 2] += nacc[k - 1, 2]
+                aacc[k] += aacc[k - 1]
+            # ---- per radius: crossing edges, segments, loops ----
+            for k in range(K):
+                r = radii[k]
+                nslot = 0
+                nseg = 0
+                for b in range(bcount[k], bcount[k + 1]):
+                    f = bface[b]
+                    s0 = -1
+                    s1 = -1
+                    for j in range(3):
+                        a = F[f, j]
+                        bb = F[f, (j + 1) % 3]
+                        ina = pri[a] < r
+                        inb = pri[bb] < r
+                        if ina == inb:
+                            continue
+                        e = FE[f, j]
+                        s = edge_slot[e]
+                        if s < 0:
+                            s = nslot
+                            nslot += 1
+                            edge_slot[e] = s
+                            slot_edge[s] = e
+                            parent[s] = s
+                            sopen[s] = efc[e] == 1
+                            if not ina:
+                                a, bb = bb, a
+                            # |a + t (b - a) - v| = r, |a - v| < r <= |b - v|
+                            wx = V[a, 0] - vx
+                            wy = V[a, 1] - vy
+                            wz = V[a, 2] - vz
+                            ddx = V[bb, 0] - V[a, 0]
+                            ddy = V[bb, 1] - V[a, 1]
+                            ddz = V[bb, 2] - V[a, 2]
+                            dd = ddx * ddx + ddy * ddy + ddz * ddz
+                            t = 0.0
+                            if dd > 0.0:
+                                wd = wx * ddx + wy * ddy + wz * ddz
+                                ww = wx * wx + wy * wy + wz * wz
+                                disc = wd * wd - dd * (ww - r * r)
+                                if disc < 0.0:
+                                    disc = 0.0
+                                t = (-wd + np.sqrt(disc)) / dd
+                                if t < 0.0:
+                                    t = 0.0
+                                elif t > 1.0:
+                                    t = 1.0
+                            spt[s, 0] = V[a, 0] + t * ddx
+                            spt[s, 1] = V[a, 1] + t * ddy
+                            spt[s, 2] = V[a, 2] + t * ddz
+                        if s0 < 0:
+                            s0 = s
+                        else:
+                            s1 = s
+                    if s0 < 0 or s1 < 0:
+                        continue
+                    ex = spt[s0, 0] - spt[s1, 0]
+                    ey = spt[s0, 1] - spt[s1, 1]
+                    ez = spt[s0, 2] - spt[s1, 2]
+                    seg_slot[nseg] = s0
+                    seg_len[nseg] = np.sqrt(ex * ex + ey * ey + ez * ez)
+                    seg_mid[nseg, 0] = 0.5 * (spt[s0, 0] + spt[s1, 0])
+                    seg_mid[nseg, 1] = 0.5 * (spt[s0, 1] + spt[s1, 1])
+                    seg_mid[nseg, 2] = 0.5 * (spt[s0, 2] + spt[s1, 2])
+                    nseg += 1
+                    ra = _find(parent, s0)
+                    rb = _find(parent, s1)
+                    if ra != rb:
+                        parent[rb] = ra
+                for s in range(nslot):
+                    clen[s] = 0.0
+                    ccen[s, 0] = 0.0
+                    ccen[s, 1] = 0.0
+                    ccen[s, 2] = 0.0
+                    copen[s] = False
+                for g in range(nseg):
+                    rt = _find(parent, seg_slot[g])
+                    L = seg_len[g]
+                    clen[rt] += L
+                    ccen[rt, 0] += L * seg_mid[g, 0]
+                    ccen[rt, 1] += L * seg_mid[g, 1]
+                    ccen[rt, 2] += L * seg_mid[g, 2]
+                any_open = False
+                for s in range(nslot):
+                    if sopen[s]:
+                        copen[_find(parent, s)] = True
+                        any_open = True
+                # the three longest loops; count the significant ones
+                lmin = min_loop_ratio * 2.0 * np.pi * r
+                t0 = -1
+                t1 = -1
+                t2 = -1
+                nl = 0
+                for s in range(nslot):
+                    if parent[s] != s:
+                        continue
+                    L = clen[s]
+                    if L >= lmin and L > 0.0:
+                        nl += 1
+                    if t0 < 0 or L > clen[t0]:
+                        t2 = t1
+                        t1 = t0
+                        t0 = s
+                    elif t1 < 0 or L > clen[t1]:
+                        t2 = t1
+                        t1 = s
+                    elif t2 < 0 or L > clen[t2]:
+                        t2 = s
+                out_nloops[v, k] = nl
+                out_open[v, k] = any_open
+                tops = (t0, t1, t2)
+                for q in range(MAX_LOOPS):
+                    s = tops[q]
+                    if s >= 0 and clen[s] >= lmin and clen[s] > 0.0:
+                        L = clen[s]
+                        out_len[v, k, q] = L
+                        out_cen[v, k, q, 0] = ccen[s, 0] / L
+                        out_cen[v, k, q, 1] = ccen[s, 1] / L
+                        out_cen[v, k, q, 2] = ccen[s, 2] / L
+                    else:
+                        out_len[v, k, q] = 0.0
+                        out_cen[v, k, q, 0] = 0.0
+                        out_cen[v, k, q, 1] = 0.0
+                        out_cen[v, k, q, 2] = 0.0
+                # convexity against the main (longest) loop
+                if t0 >= 0 and clen[t0] > 0.0:
+                    cx = ccen[t0, 0] / clen[t0]
+                    cy = ccen[t0, 1] / clen[t0]
+                    cz = ccen[t0, 2] / clen[t0]
+                    nx = nacc[k, 0]
+                    ny = nacc[k, 1]
+                    nz = nacc[k, 2]
+                    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+                    if nn <= 0.05 * aacc[k] or nn == 0.0:
+                        # region normals cancel (nearly closed region): vertex normal
+                        nx = vnorm[v, 0]
+                        ny = vnorm[v, 1]
+                        nz = vnorm[v, 2]
+                        nn = 1.0
+                    out_conv[v, k] = ((vx - cx) * nx + (vy - cy) * ny + (vz - cz) * nz) / (nn * r)
+                elif nslot == 0:
+                    out_conv[v, k] = 1.0  # whole closed shell inside the sphere
+                else:
+                    out_conv[v, k] = 0.0
+                for s in range(nslot):
+                    edge_slot[slot_edge[s]] = -1
+            # ---- reset per-vertex state ----
+            for i in range(nord):
+                u = order[i]
+                pri[u] = np.inf
+                popped[u] = False
+            for i in range(nf):
+                fmark[flist[i]] = False
+
+
+# --------------------------------------------------------------------------- #
+# Python API
+# --------------------------------------------------------------------------- #
+
+def _validate(V, F):
+    try:
+        V = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise SkelexError(f"tailor: vertices are not numeric ({exc})") from None
+    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] == 0:
+        raise SkelexError(f"tailor: vertices must have shape (n, 3) with n > 0, got {V.shape}")
+    if not np.all(np.isfinite(V)):
+        raise SkelexError("tailor: vertices contain NaN or infinite coordinates")
+    F = np.asarray(F)
+    if F.ndim != 2 or F.shape[1] != 3 or F.shape[0] == 0:
+        raise SkelexError(f"tailor: faces must have shape (m, 3) with m > 0 (triangles), got {F.shape}")
+    if not np.issubdtype(F.dtype, np.integer):
+        if not np.issubdtype(F.dtype, np.floating) or not np.all(F == np.round(F)):
+            raise SkelexError("tailor: face indices must be integers")
+    F = F.astype(np.int64)
+    if F.min() < 0 or F.max() >= V.shape[0]:
+        raise SkelexError(
+            f"tailor: face indices must lie in [0, {V.shape[0] - 1}], got [{F.min()}, {F.max()}]")
+    return V, F
+
+
+def _median_edge(V, F):
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    L = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    L = L[L > 0]
+    return float(np.median(L)) if L.size else 0.0
+
+
+def default_radii(V, F, n=None, params=TailorParams()):
+    """Automatic scale set between finger and leg diameters (NOTES.md section 1).
+
+    The radii are uniformly spaced (as Plumber samples them, paper section 3)
+    between ``r_min = max(r_min_fraction * H, min_edge_multiple * median edge)``
+    and ``r_max = r_max_fraction * H``, where ``H`` is the largest bounding-box
+    extent (the stature of a standing body).  ``params.r_min`` / ``params.r_max``
+    override the derived values.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    n : int, optional
+        Number of radii (default ``params.n_scales``).
+    params : TailorParams
+
+    Returns
+    -------
+    radii : (k,) float64, increasing, mesh units
+    """
+    V, F = _validate(V, F)
+    n = params.n_scales if n is None else int(n)
+    if n < 1:
+        raise SkelexError(f"tailor: the number of scales must be >= 1, got {n}")
+    H = float(np.max(V.max(0) - V.min(0)))
+    if H <= 0:
+        raise SkelexError("tailor: the mesh has zero extent")
+    r_lo = params.r_min if params.r_min is not None else max(
+        params.r_min_fraction * H, params.min_edge_multiple * _median_edge(V, F))
+    r_hi = params.r_max if params.r_max is not None else params.r_max_fraction * H
+    if r_hi <= r_lo:
+        if params.r_max is not None:
+            raise SkelexError(f"tailor: r_max ({r_hi:g}) must exceed r_min ({r_lo:g})")
+        r_hi = 2.0 * r_lo  # a very coarse mesh: keep a usable range
+    if n == 1:
+        return np.array([r_hi], dtype=np.float64)
+    return np.linspace(r_lo, r_hi, n)
+
+
+def _csr(rows, cols, n_rows, n_cols):
+    M = sp.csr_matrix((np.ones(rows.size, np.int8), (rows, cols)), shape=(n_rows, n_cols))
+    M.sum_duplicates()
+    M.sort_indices()
+    return M.indptr.astype(np.int64), M.indices.astype(np.int32)
+
+
+def classify(n_loops, loop_lengths, convexity, radii, params=TailorParams()):
+    """Labels from the Tailor descriptors (paper Table 1).
+
+    Rules, per vertex and scale, with ``rho = L1 / (2 pi r)`` (L1 the longest loop):
+
+    * 0 loops (whole shell inside the sphere) or 1 loop with ``rho < sharp_ratio``:
+      Tip if convexity > 0 else Pit;
+    * 1 loop: Blend if ``rho > flat_ratio`` (saddle-like excess length) or
+      ``|convexity| < convexity_threshold``; otherwise Mount (convex) / Dip (concave);
+    * 2 loops: Limb if ``L2 / L1 >= limb_length_ratio`` and the length difference
+      does not grow faster than ``joint_divergence * 2 pi dr`` since the previous
+      scale; otherwise Joint;
+    * 3 or more loops: Split.
+
+    Parameters
+    ----------
+    n_loops : (n, k) int
+    loop_lengths : (n, k, 3) float
+    convexity : (n, k) float
+    radii : (k,) float
+    params : TailorParams
+
+    Returns
+    -------
+    labels : (n, k) int8
+    """
+    radii = np.asarray(radii, dtype=np.float64)
+    L1 = loop_lengths[..., 0].astype(np.float64)
+    L2 = loop_lengths[..., 1].astype(np.float64)
+    ratio = L1 / (2.0 * np.pi * radii[None, :])
+    conv = convexity.astype(np.float64)
+    labels = np.full(n_loops.shape, BLEND, dtype=np.int8)
+
+    one = n_loops <= 1
+    sharp = one & ((n_loops == 0) | (ratio < params.sharp_ratio))
+    labels[sharp & (conv > 0)] = TIP
+    labels[sharp & (conv <= 0)] = PIT
+    rounded = one & ~sharp & (ratio <= params.flat_ratio) & (np.abs(conv) >= params.convexity_threshold)
+    labels[rounded & (conv > 0)] = MOUNT
+    labels[rounded & (conv < 0)] = DIP
+
+    two = n_loops == 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(L1 > 0, L2 / L1, 0.0)
+    conic = q < params.limb_length_ratio
+    if radii.size > 1:
+        diff = L1 - L2
+        growth = np.zeros_like(diff)
+        growth[:, 1:] = (diff[:, 1:] - diff[:, :-1]) / (2.0 * np.pi * np.diff(radii)[None, :])
+        prev_two = np.zeros_like(two)
+        prev_two[:, 1:] = two[:, :-1]
+        conic |= prev_two & (growth > params.joint_divergence)
+    labels[two & ~conic] = LIMB
+    labels[two & conic] = JOINT
+    labels[n_loops >= 3] = SPLIT
+    return labels
+
+
+def _n_chunks():
+    return max(1, 4 * nb.get_num_threads())
+
+
+def tailor(V, F, radii=None, params=TailorParams()):
+    """Tailor descriptors and labels for every vertex at every scale (paper section 3).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Vertex positions (mesh units; metres for bodies).
+    F : (m, 3) int
+        Triangles.  Border edges (holes), non-manifold edges, degenerate faces and
+        several shells are accepted: only the shell of each vertex is analysed.
+    radii : (k,) float, optional
+        Increasing positive radii; default ``default_radii(V, F, params=params)``.
+    params : TailorParams
+
+    Returns
+    -------
+    TailorResult
+    """
+    V, F = _validate(V, F)
+    if radii is None:
+        radii = default_radii(V, F, params=params)
+    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if radii.size == 0 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
+        raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
+    if np.any(np.diff(radii) <= 0):
+        raise SkelexError("tailor: radii must be strictly increasing")
+    n, m, K = V.shape[0], F.shape[0], radii.size
+
+    edges, FE, efc = edge_topology(F, n)
+    A = vertex_adjacency(F, n)
+    A.setdiag(0)  # degenerate faces (repeated corners) would add self-loops
+    A.eliminate_zeros()
+    A.sort_indices()
+    adj_ptr = A.indptr.astype(np.int64)
+    adj_idx = A.indices.astype(np.int32)
+    vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
+    fn = 0.5 * np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    farea = np.linalg.norm(fn, axis=1)
+    vn = vertex_normals(V, F)
+
+    out_nloops = np.zeros((n, K), np.int16)
+    out_len = np.zeros((n, K, MAX_LOOPS), np.float32)
+    out_cen = np.zeros((n, K, MAX_LOOPS, 3), np.float32)
+    out_conv = np.zeros((n, K), np.float32)
+    out_open = np.zeros((n, K), np.bool_)
+    out_size = np.zeros((n, K), np.int32)
+    _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F.astype(np.int32),
+                   FE.astype(np.int32), efc.astype(np.int32), fn, farea, vn, radii,
+                   float(params.min_loop_ratio), _n_chunks(),
+                   out_nloops, out_len, out_cen, out_conv, out_open, out_size)
+    labels = classify(out_nloops, out_len, out_conv, radii, params)
+    return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
+                        loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,
+                        region_size=out_size)
