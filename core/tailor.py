@@ -205,7 +205,7 @@ def _find(parent, i):
 
 
 @nb.njit(cache=True, parallel=True)
-def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea,
+def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea,
                    vnorm, radii, min_loop_ratio, n_chunks,
                    out_nloops, out_len, out_cen, out_conv, out_open, out_size):
     n = V.shape[0]
@@ -242,7 +242,8 @@ def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea
         seg_slot = np.empty(m, np.int32)
         seg_len = np.empty(m)
         seg_mid = np.empty((m, 3))
-        for v in range(c, n, n_chunks):
+        for row in range(c, verts.shape[0], n_chunks):
+            v = verts[row]
             vx = V[v, 0]
             vy = V[v, 1]
             vz = V[v, 2]
@@ -278,7 +279,7 @@ def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea
             for k in range(K):
                 while i < nord and pri[order[i]] < radii[k]:
                     i += 1
-                out_size[v, k] = i
+                out_size[row, k] = i
             # ---- faces touching the region, their radius ranges ----
             nf = 0
             for i in range(nord):
@@ -439,22 +440,22 @@ def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea
                         t1 = s
                     elif t2 < 0 or L > clen[t2]:
                         t2 = s
-                out_nloops[v, k] = nl
-                out_open[v, k] = any_open
+                out_nloops[row, k] = nl
+                out_open[row, k] = any_open
                 tops = (t0, t1, t2)
                 for q in range(MAX_LOOPS):
                     s = tops[q]
                     if s >= 0 and clen[s] >= lmin and clen[s] > 0.0:
                         L = clen[s]
-                        out_len[v, k, q] = L
-                        out_cen[v, k, q, 0] = ccen[s, 0] / L
-                        out_cen[v, k, q, 1] = ccen[s, 1] / L
-                        out_cen[v, k, q, 2] = ccen[s, 2] / L
+                        out_len[row, k, q] = L
+                        out_cen[row, k, q, 0] = ccen[s, 0] / L
+                        out_cen[row, k, q, 1] = ccen[s, 1] / L
+                        out_cen[row, k, q, 2] = ccen[s, 2] / L
                     else:
-                        out_len[v, k, q] = 0.0
-                        out_cen[v, k, q, 0] = 0.0
-                        out_cen[v, k, q, 1] = 0.0
-                        out_cen[v, k, q, 2] = 0.0
+                        out_len[row, k, q] = 0.0
+                        out_cen[row, k, q, 0] = 0.0
+                        out_cen[row, k, q, 1] = 0.0
+                        out_cen[row, k, q, 2] = 0.0
                 # convexity against the main (longest) loop
                 if t0 >= 0 and clen[t0] > 0.0:
                     cx = ccen[t0, 0] / clen[t0]
@@ -470,11 +471,11 @@ def _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea
                         ny = vnorm[v, 1]
                         nz = vnorm[v, 2]
                         nn = 1.0
-                    out_conv[v, k] = ((vx - cx) * nx + (vy - cy) * ny + (vz - cz) * nz) / (nn * r)
+                    out_conv[row, k] = ((vx - cx) * nx + (vy - cy) * ny + (vz - cz) * nz) / (nn * r)
                 elif nslot == 0:
-                    out_conv[v, k] = 1.0  # whole closed shell inside the sphere
+                    out_conv[row, k] = 1.0  # whole closed shell inside the sphere
                 else:
-                    out_conv[v, k] = 0.0
+                    out_conv[row, k] = 0.0
                 for s in range(nslot):
                     edge_slot[slot_edge[s]] = -1
             # ---- reset per-vertex state ----
@@ -628,7 +629,7 @@ def _n_chunks():
     return max(1, 4 * nb.get_num_threads())
 
 
-def tailor(V, F, radii=None, params=TailorParams()):
+def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     """Tailor descriptors and labels for every vertex at every scale (paper section 3).
 
     Parameters
@@ -641,10 +642,14 @@ def tailor(V, F, radii=None, params=TailorParams()):
     radii : (k,) float, optional
         Increasing positive radii; default ``default_radii(V, F, params=params)``.
     params : TailorParams
+    vertices : (p,) int, optional
+        Analyse only these vertices (rows of the result follow this order);
+        default all ``n`` vertices.
 
     Returns
     -------
     TailorResult
+        Arrays with one row per analysed vertex (``n``, or ``p`` with ``vertices``).
     """
     V, F = _validate(V, F)
     if radii is None:
@@ -655,6 +660,15 @@ def tailor(V, F, radii=None, params=TailorParams()):
     if np.any(np.diff(radii) <= 0):
         raise SkelexError("tailor: radii must be strictly increasing")
     n, m, K = V.shape[0], F.shape[0], radii.size
+    if vertices is None:
+        verts = np.arange(n, dtype=np.int32)
+    else:
+        verts = np.asarray(vertices).reshape(-1)
+        if not np.issubdtype(verts.dtype, np.integer) or (
+                verts.size and (verts.min() < 0 or verts.max() >= n)):
+            raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
+        verts = verts.astype(np.int32)
+    p = verts.size
 
     edges, FE, efc = edge_topology(F, n)
     A = vertex_adjacency(F, n)
@@ -668,16 +682,17 @@ def tailor(V, F, radii=None, params=TailorParams()):
     farea = np.linalg.norm(fn, axis=1)
     vn = vertex_normals(V, F)
 
-    out_nloops = np.zeros((n, K), np.int16)
-    out_len = np.zeros((n, K, MAX_LOOPS), np.float32)
-    out_cen = np.zeros((n, K, MAX_LOOPS, 3), np.float32)
-    out_conv = np.zeros((n, K), np.float32)
-    out_open = np.zeros((n, K), np.bool_)
-    out_size = np.zeros((n, K), np.int32)
-    _tailor_kernel(V, adj_ptr, adj_idx, vf_ptr, vf_idx, F.astype(np.int32),
-                   FE.astype(np.int32), efc.astype(np.int32), fn, farea, vn, radii,
-                   float(params.min_loop_ratio), _n_chunks(),
-                   out_nloops, out_len, out_cen, out_conv, out_open, out_size)
+    out_nloops = np.zeros((p, K), np.int16)
+    out_len = np.zeros((p, K, MAX_LOOPS), np.float32)
+    out_cen = np.zeros((p, K, MAX_LOOPS, 3), np.float32)
+    out_conv = np.zeros((p, K), np.float32)
+    out_open = np.zeros((p, K), np.bool_)
+    out_size = np.zeros((p, K), np.int32)
+    if p:
+        _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F.astype(np.int32),
+                       FE.astype(np.int32), efc.astype(np.int32), fn, farea, vn, radii,
+                       float(params.min_loop_ratio), min(_n_chunks(), p),
+                       out_nloops, out_len, out_cen, out_conv, out_open, out_size)
     labels = classify(out_nloops, out_len, out_conv, radii, params)
     return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
                         loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,
