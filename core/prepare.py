@@ -359,10 +359,12 @@ def detect_frame(V, F=None, params=PrepareParams()):
             f"person of {params.min_stature_m}-{params.max_stature_m} m. Check the scan's scale."
         )
     s, name = best_unit
-    # origin: on the floor below the centroid
-    origin = c + lo * up - ((c - c) @ up) * up
+    # origin: on the floor (lowest vertex along up) below the centroid
+    h_all = (V - c) @ up
+    origin = c + h_all.min() * up
+    stature = float((h_all.max() - h_all.min()) * s)
     return BodyFrame(up=up, front=front, left=left, metres_per_unit=s, units=name,
-                     origin=origin, stature_m=float(height * s))
+                     origin=origin, stature_m=stature)
 
 
 def prepare(V, F, params=PrepareParams()):

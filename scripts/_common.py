@@ -1,0 +1,11 @@
+"""Shared helpers of the command-line scripts (bpy-free)."""
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+DEFAULT_BODIES = os.path.join(os.path.dirname(ROOT), "shared", "bodies")
+SAMPLE = os.path.join(ROOT, "samples", "sample_body.ply")
+UNIT_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}

@@ -1,0 +1,146 @@
+#!/usr/bin/env python
+"""Evaluate the extraction on a folder of bodies with ground truth.
+
+    python scripts/evaluate.py [BODIES_DIR] [--jobs N] [--json OUT.json] [--only ID ...]
+
+For every body of the folder's ``manifest.json``: runs the extraction, prints
+per-joint errors in cm against the ground-truth joints (``<id>.joints.json``)
+and the part-label agreement against ``<id>.parts.npy``.
+"""
+import argparse
+import json
+import os
+import sys
+import time
+from multiprocessing import Pool
+
+import numpy as np
+
+import _common
+
+LIMB = ["l_hip", "r_hip", "l_knee", "r_knee", "l_talocrural", "r_talocrural",
+        "l_shoulder", "r_shoulder", "l_elbow", "r_elbow", "l_radiocarpal", "r_radiocarpal"]
+SHORT = {"l_hip": "lHip", "r_hip": "rHip", "l_knee": "lKne", "r_knee": "rKne", "l_talocrural": "lAnk",
+         "r_talocrural": "rAnk", "l_shoulder": "lSho", "r_shoulder": "rSho", "l_elbow": "lElb",
+         "r_elbow": "rElb", "l_radiocarpal": "lWri", "r_radiocarpal": "rWri", "humanoid_root": "root",
+         "skullbase": "skBs", "vl5": "vl5", "vl1": "vl1", "vt10": "vt10", "vt1": "vt1", "vc4": "vc4",
+         "sacroiliac": "sacr", "skull_tip": "skTp", "l_hand_tip": "lHTp", "r_hand_tip": "rHTp",
+         "l_forefoot_tip": "lFTp", "r_forefoot_tip": "rFTp", "l_sternoclavicular": "lStc",
+         "r_sternoclavicular": "rStc"}
+
+
+def evaluate_body(args):
+    bodies_dir, entry = args
+    from core import mesh_io, pipeline
+    from core.errors import SkelexError
+
+    out = {"id": entry["id"], "ok": False}
+    gt = json.load(open(os.path.join(bodies_dir, entry["joints"])))
+    s = _common.UNIT_M[gt.get("units", "m")]
+    t = time.perf_counter()
+    try:
+        V, F = mesh_io.load_mesh(os.path.join(bodies_dir, entry["file"]))
+        res = pipeline.extract(V, F)
+        pipeline.require_complete(res)
+    except SkelexError as exc:
+        out["error"] = str(exc)
+        out["time_s"] = time.perf_counter() - t
+        return out
+    out["time_s"] = time.perf_counter() - t
+    out["ok"] = True
+    out["warnings"] = list(res.warnings)
+    doc = res.to_json()["joints"]
+    errs = {}
+    for name, p in gt["joints"].items():
+        if name in doc:
+            errs[name] = float(np.linalg.norm(np.subtract(doc[name]["position"], p)) * s * 100.0)
+        else:
+            errs[name] = None
+    out["errors_cm"] = errs
+    parts_file = entry.get("parts") or gt.get("parts", {}).get("file")
+    if parts_file and os.path.exists(os.path.join(bodies_dir, parts_file)):
+        gtp = np.load(os.path.join(bodies_dir, parts_file)).astype(np.int64)
+        gt_names = gt["parts"]["names"]
+        pred_names = res.part_names
+        # compare by name (ids may differ); vertices that are debris in the ground truth are skipped
+        mapping = np.array([pred_names.index(n) if n in pred_names else -99 for n in gt_names])
+        body = gtp >= 0
+        pred = res.parts.astype(np.int64)
+        # finer parts of the hand (palm/finger/fingertip) count as the hand of that side
+        agree = mapping[gtp[body]] == pred[body]
+        out["parts_agreement"] = float(agree.mean())
+        per = {}
+        for k, n in enumerate(gt_names):
+            m = gtp == k
+            if m.any():
+                per[n] = float((pred[m] == mapping[k]).mean())
+        out["parts_per_name"] = per
+        found = set(pred_names[i] for i in np.unique(pred[pred >= 0]))
+        out["parts_missing"] = [n for n in gt_names if n not in found]
+    return out
+
+
+def fmt(x, w=5):
+    return ("-" if x is None else f"{x:.1f}").rjust(w)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("bodies", nargs="?", default=_common.DEFAULT_BODIES)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--json", help="write all figures to this JSON file")
+    ap.add_argument("--only", nargs="*", help="body ids to evaluate")
+    args = ap.parse_args(argv)
+    man = json.load(open(os.path.join(args.bodies, "manifest.json")))
+    entries = [b for b in man["bodies"] if not args.only or b["id"] in args.only]
+    work = [(args.bodies, e) for e in entries]
+    if args.jobs > 1:
+        with Pool(args.jobs) as pool:
+            rows = list(pool.imap(evaluate_body, work))
+    else:
+        rows = [evaluate_body(w) for w in work]
+    cols = LIMB + ["humanoid_root", "skullbase"]
+    extra = ["sacroiliac", "vl5", "vl1", "vt10", "vt1", "vc4", "l_sternoclavicular", "r_sternoclavicular",
+             "skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"]
+    print("Joint errors (cm) per body; limb = mean of the 12 limb joints; parts = vertex agreement (%)")
+    head = f"{'body':34s} {'limb':>5s} {'max':>5s} " + " ".join(SHORT[c].rjust(5) for c in cols) + \
+        f" {'parts':>6s} {'time':>5s}"
+    print(head)
+    per_joint = {c: [] for c in cols + extra}
+    limb_means, failures = [], 0
+    for r in rows:
+        if not r["ok"]:
+            failures += 1
+            print(f"{r['id']:34s} FAILED: {r.get('error', '?')[:150]}")
+            continue
+        e = r["errors_cm"]
+        limb = [e.get(c) for c in LIMB]
+        lm = None if any(x is None for x in limb) else float(np.mean(limb))
+        mx = None if any(x is None for x in limb) else float(np.max(limb))
+        if lm is not None:
+            limb_means.append(lm)
+        for c in cols + extra:
+            if e.get(c) is not None:
+                per_joint[c].append(e[c])
+        pa = r.get("parts_agreement")
+        print(f"{r['id']:34s} {fmt(lm)} {fmt(mx)} " + " ".join(fmt(e.get(c)) for c in cols) +
+              f" {fmt(None if pa is None else 100 * pa, 6)} {r['time_s']:5.1f}")
+    print()
+    print("Mean error per joint over the bodies (cm):")
+    print("  " + "  ".join(f"{SHORT[c]} {np.mean(v):.1f}" for c, v in per_joint.items() if v))
+    ok = [r for r in rows if r["ok"]]
+    pas = [r["parts_agreement"] for r in ok if r.get("parts_agreement") is not None]
+    summary = (f"bodies {len(rows)}, failed {failures}; limb-joint mean {np.mean(limb_means):.2f} cm, "
+               f"worst body {np.max(limb_means):.2f} cm" if limb_means else f"bodies {len(rows)}, failed {failures}")
+    if pas:
+        summary += f"; parts agreement mean {100 * np.mean(pas):.1f}%, min {100 * np.min(pas):.1f}%"
+    print(summary)
+    if args.json:
+        from core.mesh_io import write_json
+
+        write_json(args.json, {"rows": rows, "summary": summary})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+#!/usr/bin/env python
+"""Extract the H-ANIM skeleton and body parts of a body scan (bpy-free).
+
+    python scripts/extract.py MESH -o SKELETON.json [--labels LABELS.npy] [--report REPORT.png]
+
+Exit codes: 0 success, 2 the input or the analysis failed (the message says why).
+"""
+import argparse
+import sys
+import time
+
+import _common  # noqa: F401  (puts the repo root on sys.path)
+
+from core.errors import SkelexError
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file of a standing body")
+    ap.add_argument("-o", "--output", required=True, help="skeleton JSON to write")
+    ap.add_argument("--labels", help="write one part id per input vertex (.npy, int16)")
+    ap.add_argument("--report", help="write a report image (.png)")
+    ap.add_argument("--names", choices=["hanim2", "hanim1"], default="hanim2", help="joint naming")
+    ap.add_argument("-q", "--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        from core import mesh_io, pipeline
+
+        t = time.perf_counter()
+        V, F = mesh_io.load_mesh(args.mesh)
+        t_load = time.perf_counter() - t
+        result = pipeline.extract(V, F)
+        result.timings_s["load"] = t_load
+        pipeline.require_complete(result)
+        doc = result.to_json()
+        if args.names == "hanim1":
+            from core import skeleton as sk
+
+            doc["joints"] = sk.rename_json(doc["joints"], "hanim1")
+        if args.labels:
+            import numpy as np
+
+            mesh_io.write_npy(args.labels, result.parts.astype(np.int16))
+        if args.report:
+            from core import report
+
+            report.write_report(args.report, result)
+        mesh_io.write_json(args.output, doc)
+    except SkelexError as exc:
+        print(f"skelex: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("skelex: error: out of memory; decimate the scan (for example to 500K vertices) and retry.",
+              file=sys.stderr)
+        return 2
+    if not args.quiet:
+        n = len(doc["joints"])
+        print(f"wrote {args.output}: {n} joints, {len(doc['warnings'])} warnings, "
+              f"{result.timings_s.get('total', 0):.2f} s")
+        for w in doc["warnings"]:
+            print("  warning:", w)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Validation, the body frame and the proxy (core/prepare.py)."""
+import numpy as np
+import pytest
+
+from bodies import UNIT_M, load_body
+from core.errors import SkelexError
+from core.prepare import detect_frame, prepare, validate_mesh
+
+
+def _rot_y(deg):
+    t = np.radians(deg)
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rot_x(deg):
+    t = np.radians(deg)
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # Blender: (x, y, z) -> (x, -z, y)
+
+
+def _expected(J):
+    up = {"+Y": [0, 1, 0], "+Z": [0, 0, 1]}[J["up"]]
+    return np.array(up, float), np.array(J["front"], float), np.array(J["left"], float)
+
+
+CASES = [
+    # body, rotation, scale (units per metre), translation
+    ("dev01_m_avg_A", Z_UP, 1000.0, [0.0, 0.0, 0.0]),            # mm, Z-up
+    ("dev02_m_avg_T", _rot_y(137.0), 100.0, [30.0, -5.0, 12.0]),  # cm, yaw, off-origin
+    ("dev12_m_muscular_A_scan20k", Z_UP @ _rot_y(-71.0), 1.0, [2.0, 1.0, 0.0]),  # holed scan
+    ("dev17_f_thin_walk", _rot_y(233.0) @ _rot_x(4.0), 1.0, [0.0, 0.0, 0.0]),   # walk, tilt
+    ("dev19_f_avg_asym_scan20k", Z_UP @ _rot_y(300.0), 1000.0, [0.0, 0.0, 500.0]),
+]
+
+
+@pytest.mark.parametrize("body,R,scale,t", CASES, ids=[c[0] for c in CASES])
+def test_frame_recovered_under_units_up_axis_and_yaw(body, R, scale, t):
+    V, F, J, _ = load_body(body)
+    up, front, left = _expected(J)
+    s0 = UNIT_M[J["units"]]
+    V2 = (V * s0) @ R.T * scale + np.asarray(t)
+    fr = detect_frame(V2, F)
+    assert fr.up @ (R @ up) > 0.99
+    assert fr.front @ (R @ front) > 0.98
+    assert fr.left @ (R @ left) > 0.98
+    assert fr.metres_per_unit == pytest.approx(1.0 / scale)
+    assert abs(fr.stature_m - J["height_m"]) < 0.12 * J["height_m"]
+
+
+def test_canonical_round_trip_and_frame_axes():
+    V, F, J, _ = load_body("dev15_f_avg_T_mm_zup")
+    prep = prepare(V, F)
+    assert prep.frame.units == "mm"
+    back = prep.frame.to_input(prep.V)
+    assert np.abs(back - V).max() < 1e-6 * np.abs(V).max()
+    # canonical: metres, feet on the floor, head up
+    assert prep.V[:, 1].min() == pytest.approx(0.0, abs=1e-9)
+    assert 1.5 < prep.V[:, 1].max() < 1.9
+    # the humanoid's left (+X canonical) is the ground truth left
+    lsh = prep.frame.to_canonical(np.array([J["joints"]["l_shoulder"]]))[0]
+    assert lsh[0] > 0.1
+
+
+def test_proxy_for_large_scan_maps_every_vertex():
+    V, F, J, _ = load_body("dev11_m_avg_armslow_scan100k")
+    prep = prepare(V, F)
+    assert len(prep.proxy_V) <= 1.1 * 12000
+    assert prep.proxy_of_input.shape == (len(V),)
+    d = np.linalg.norm(prep.proxy_V[prep.proxy_of_input] - prep.V, axis=1)
+    assert np.percentile(d, 99) < 0.03
+
+
+def test_debris_shells_are_not_body():
+    V, F, J, _ = load_body("dev03_f_avg_A")
+    rng = np.random.RandomState(3)
+    # a floating triangle fan of debris and a floor fragment
+    deb = rng.normal(size=(10, 3)) * 0.01 + [0.5, 1.0, 0.5]
+    floor = np.array([[-0.5, -0.01, -0.5], [0.5, -0.01, -0.5], [0.5, -0.01, 0.5], [-0.5, -0.01, 0.5]])
+    n = len(V)
+    V2 = np.vstack([V, deb, floor])
+    F2 = np.vstack([F, [[n, n + 1, n + 2], [n + 3, n + 4, n + 5]], [[n + 10, n + 11, n + 12], [n + 10, n + 12, n + 13]]])
+    prep = prepare(V2, F2)
+    assert prep.body_mask[:n].all()
+    assert not prep.body_mask[n:].any()
+    assert any("extra shell" in w for w in prep.warnings)
+
+
+@pytest.mark.parametrize(
+    "V,F,msg",
+    [
+        (np.zeros((0, 3)), np.zeros((0, 3), int), "vertices"),
+        (np.random.RandomState(0).rand(10, 3), np.zeros((0, 3), int), "no faces"),
+        (np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.array([[0, 1, 2]]), "NaN"),
+        (np.eye(3), np.array([[0, 1, 5]]), "out of range"),
+        (np.eye(3), np.array([[0, 1, 1]]), "degenerate"),
+        (np.eye(3), np.array([[0, 1]]), "triangles"),
+    ],
+)
+def test_bad_arrays_raise_clear_errors(V, F, msg):
+    with pytest.raises(SkelexError, match=msg):
+        validate_mesh(V, F)
+
+
+def test_implausible_size_is_rejected():
+    V, F, J, _ = load_body("dev01_m_avg_A")
+    with pytest.raises(SkelexError, match="standing person"):
+        prepare(V * 400.0, F)  # 755 units: no unit makes it a person
