@@ -208,7 +208,7 @@ def _sample(P, k):
     return P[idx]
 
 
-def _mirror_error(P, tree, c, n, iterations=2):
+def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf):
     """Median distance from the mirror image of P to the surface samples in ``tree``.
 
     The mirror plane has normal ``n`` and passes near ``c``; its offset along
@@ -219,9 +219,13 @@ def _mirror_error(P, tree, c, n, iterations=2):
     for _ in range(iterations + 1):
         d = (P - c) @ n - offset
         Q = P - 2.0 * d[:, None] * n[None, :]
-        dist, idx = tree.query(Q, k=1)
-        shift = np.median((tree.data[idx] - Q) @ n)
+        dist, idx = tree.query(Q, k=1, distance_upper_bound=bound)
+        hit = idx < tree.n
+        if not hit.any():
+            return float(bound)
+        shift = np.median((tree.data[idx[hit]] - Q[hit]) @ n)
         offset += 0.5 * shift
+    dist = np.minimum(dist, bound)
     return float(np.median(dist))
 
 
@@ -276,17 +280,18 @@ def detect_frame(V, F=None, params=PrepareParams()):
     # symmetry holds in every standing pose far better than any other): a
     # coarse search over a hemisphere of normals, then a local refinement of
     # the best few candidates.
-    k = 400
+    bound = 0.05 * float(np.ptp(Q @ axes[0]))
+    k = 160
     i = np.arange(k) + 0.5
     zc = i / k  # hemisphere z in (0, 1]
     phi = np.pi * (1 + 5 ** 0.5) * i
     rc = np.sqrt(1 - zc ** 2)
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
-    coarse = np.array([_mirror_error(S0, tree, c, n, iterations=1) for n in dirs])
-    cands = dirs[np.argsort(coarse)[:2]]
+    coarse = np.array([_mirror_error(S0, tree, c, n, iterations=1, bound=bound) for n in dirs])
+    cands = dirs[np.argsort(coarse)[:3]]
     best = (np.inf, None)
     for n0 in cands:
-        cur = (_mirror_error(S, tree, c, n0), n0)
+        cur = (_mirror_error(S, tree, c, n0, bound=bound), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
         for step in (np.radians(3.0), np.radians(1.0), np.radians(0.3)):
@@ -295,7 +300,7 @@ def detect_frame(V, F=None, params=PrepareParams()):
                 improved = False
                 for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1)):
                     cand = _unit(cur[1] + np.tan(step) * (a * o1 + b * o2))
-                    e = _mirror_error(S, tree, c, cand)
+                    e = _mirror_error(S, tree, c, cand, bound=bound)
                     if e < cur[0] - 1e-12:
                         cur = (e, cand)
                         improved = True
