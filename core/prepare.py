@@ -201,6 +201,27 @@ def _main_shell(V, F):
     return comp, comp == main, shell_area, main
 
 
+def _check_single_body(V, shell, shell_area, main, min_fraction=0.25):
+    """Refuse meshes holding several people: a large shell standing apart from the main one.
+
+    Large shells that overlap the body (clothes, hair) are allowed; they are debris.
+    """
+    lo = V[shell == main].min(axis=0)
+    hi = V[shell == main].max(axis=0)
+    vol = np.prod(hi - lo)
+    for s in np.flatnonzero(shell_area > min_fraction * shell_area[main]):
+        if s == main:
+            continue
+        lo2 = V[shell == s].min(axis=0)
+        hi2 = V[shell == s].max(axis=0)
+        inter = np.prod(np.clip(np.minimum(hi, hi2) - np.maximum(lo, lo2), 0, None))
+        if inter < 0.2 * min(vol, np.prod(hi2 - lo2)):
+            raise SkelexError(
+                f"the mesh holds {int((shell_area > min_fraction * shell_area[main]).sum())} separate shells of "
+                "body size standing apart (several people?); split it so that each file holds one body."
+            )
+
+
 def _sample(P, k):
     if len(P) <= k:
         return P
@@ -394,6 +415,7 @@ def prepare(V, F, params=PrepareParams()):
             f"{n_shells - 1} extra shell(s) besides the body ({int((~body_mask).sum())} vertices, "
             f"{100 * other.sum() / shell_area.sum():.1f}% of the area): treated as debris, not as body parts."
         )
+    _check_single_body(V, shell, shell_area, main)
     used = np.zeros(len(V), bool)
     used[F.ravel()] = True
     body_mask &= used
