@@ -1,0 +1,638 @@
+"""Plumber: decomposition of a surface into tubes and blobs (paper section 3).
+
+Plumber (Mortara et al., ACM Solid Modeling 2004; NOTES.md section 2) works
+fine-to-coarse over the Tailor scales.  At each scale ``r`` the Tailor *Limb*
+vertices (two boundary loops of the sphere neighbourhood: a tube-like
+neighbourhood) are seeds.  A seed gives a first reliable cross-section: the
+sphere of radius ``r`` centred on the tube centre next to the seed (the mean of
+the seed's two Tailor loop barycentres) cuts the tube in two loops.  Each loop
+is then swept outwards: a new sphere is centred on the loop's barycentre, its
+intersection with the surface (the connected piece inside the sphere that
+continues the previous section) has a backward loop (the section just left) and
+a forward loop (the next section), and so on.  The sweep stops when
+
+* the loop count changes: 1 loop = a cap is reached, 3+ = a branching;
+* the section widens into a body (the forward loop is much longer than the
+  section just left, or nearly as long as the sphere's own great circle, so the
+  sphere no longer cuts a tube);
+* the sweep would enter a tube already built (fine-to-coarse: small tubes first).
+
+The union of the accepted pieces is a tube; its axis is the polyline of the
+loop barycentres and its cross-sections are the loop lengths.  What is left
+are blobs.  The shape graph joins segments that share a mesh edge; a *cap* is
+a blob adjacent to exactly one tube.
+
+(reconstructed) End refinement: a sphere of the scale radius stops about
+``sqrt(r^2 - rho^2)`` before the place where the tube meets the body (it
+catches the body first), so when a sweep stops it retries the step with
+smaller spheres, down to ``end_refine_factor`` times the tube radius, whose
+intersections are nearly planar cuts; the tube ends where even those fail.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from .errors import SkelexError
+from .mesh import edge_topology
+
+__all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume"]
+
+_LIMB = 5  # core.tailor.LIMB (kept literal so this module does not import numba)
+
+
+@dataclass(frozen=True)
+class PlumberParams:
+    """Thresholds of the Plumber segmentation (paper section 3; NOTES.md section 2).
+
+    The NOTES mark the stopping thresholds and the merging of scales as
+    reconstructed; the defaults below were checked on the analytic shapes of
+    ``tests/test_plumber.py`` and on the dev bodies.
+    """
+
+    min_loop_ratio: float = 0.04
+    """Loops shorter than this times ``2 pi r`` are ignored when counting (scan
+    noise grazing the sphere; the same rule as Tailor's)."""
+
+    widen_ratio: float = 1.45
+    """Stop when the forward loop is longer than this times the section just left:
+    "the section widens into a body" (NOTES 2, reconstructed)."""
+
+    body_ratio: float = 0.92
+    """Stop when the forward loop is longer than this times ``2 pi r``: a sphere
+    of radius ``r`` centred on a tube axis cuts a loop of ``2 pi rho < 2 pi r``,
+    so a loop nearly as long as the great circle means the sphere lies on a body,
+    not inside a tube (reconstructed)."""
+
+    max_taper: float = 1.0
+    """Stop when the section grows faster than this per unit of axis length
+    (dL/ds; a cone of half-angle alpha has dL/ds = 2 pi sin(alpha), so 1.0 is
+    about 9 deg; limbs taper at 0.2-0.5; reconstructed)."""
+
+    max_turn_deg: float = 75.0
+    """Stop when the axis turns more than this between two steps (the forward
+    loop is then not the next section of the same tube; reconstructed)."""
+
+    sweep_radius_factor: float = 1.6
+    """(reconstructed) Radius of the sweeping spheres in tube radii (``rho =
+    L / 2 pi`` of the section just left).  The seed sphere has the scale radius
+    (where Tailor saw the tube); the sweep then follows the tube as it tapers or
+    widens (a thigh is wider than any Limb scale's sphere), each step advancing
+    ``sqrt(f^2 - 1) rho`` (1.25 rho for 1.6)."""
+
+    end_refine_factor: float = 1.3
+    """(reconstructed) When a sweep stops, it retries with spheres of this many
+    tube radii (nearly planar cuts, shorter steps) so that the tube reaches the
+    body; 0 disables."""
+
+    min_seed_vertices: int = 3
+    """Seed regions (connected Limb vertices of one scale) smaller than this are
+    ignored (isolated Limb labels are noise)."""
+
+    min_tube_aspect: float = 0.6
+    """A tube must be at least this many mean diameters long (axis length over
+    ``mean section / pi``); shorter sweeps are rejected (reconstructed)."""
+
+    max_steps: int = 400
+    """Safety bound on the sweep steps in one direction."""
+
+    min_blob_vertices: int = 4
+    """Blobs with fewer vertices are merged into the neighbour they share most
+    edges with (slivers between two tubes are not body parts)."""
+
+    seed_loop_ratio: float = 0.6
+    """The seed sphere's two loops must have min/max length above this (Tailor's
+    Limb test, ``TailorParams.limb_length_ratio``, redone at the tube centre)."""
+
+    seed_tries: int = 3
+    """Seed vertices tried per seed region before giving up on it."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One node of the shape graph.
+
+    Attributes
+    ----------
+    id : int
+        Index in ``Segmentation.segments``.
+    kind : str
+        ``'tube'`` or ``'blob'``.
+    vertices : (k,) int64
+        Mesh vertices of the segment.
+    axis : (p, 3) float or None
+        Tube centre line (loop barycentres), ordered from one end to the other.
+    sections : (p,) float or None
+        Cross-section (loop) length at each axis point.
+    length : float
+        Axis length (tubes); 0 for blobs.
+    volume : float
+        Enclosed volume of the segment with its boundary loops closed by fans.
+    scale : float
+        Tailor radius the tube was found at (0 for blobs).
+    """
+
+    id: int
+    kind: str
+    vertices: np.ndarray
+    axis: np.ndarray | None
+    sections: np.ndarray | None
+    length: float
+    volume: float
+    scale: float
+    end_reasons: tuple = ()
+    """Why the sweep stopped at each end of a tube ('cap', 'branch', 'widen',
+    'tube', 'turn', 'lost', 'max_steps')."""
+
+    @property
+    def section_min(self):
+        return float(self.sections.min()) if self.sections is not None else 0.0
+
+    @property
+    def section_max(self):
+        return float(self.sections.max()) if self.sections is not None else 0.0
+
+    @property
+    def section_mean(self):
+        return float(self.sections.mean()) if self.sections is not None else 0.0
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Tubes, blobs and their shape graph (paper section 4.1).
+
+    Attributes
+    ----------
+    segment_of_vertex : (n,) int64
+        Segment id of every vertex (every vertex belongs to exactly one segment).
+    segments : tuple of Segment
+    adjacency : tuple of (int, int)
+        Pairs ``i < j`` of segments that share a mesh edge.
+    warnings : tuple of str
+    """
+
+    segment_of_vertex: np.ndarray
+    segments: tuple
+    adjacency: tuple
+    warnings: tuple = field(default_factory=tuple)
+
+    def neighbours(self, i):
+        """Ids of the segments adjacent to segment ``i`` (sorted)."""
+        return sorted({b for a, b in self.adjacency if a == i} | {a for a, b in self.adjacency if b == i})
+
+    @property
+    def tubes(self):
+        return [s for s in self.segments if s.kind == "tube"]
+
+    @property
+    def blobs(self):
+        return [s for s in self.segments if s.kind == "blob"]
+
+    def caps(self):
+        """Blobs adjacent to exactly one tube (paper section 4.1)."""
+        out = []
+        for s in self.blobs:
+            nb = self.neighbours(s.id)
+            if sum(self.segments[j].kind == "tube" for j in nb) == 1 and len(nb) == 1:
+                out.append(s)
+        return out
+
+
+# --------------------------------------------------------------------------- #
+# sphere / mesh intersection at an arbitrary centre
+# --------------------------------------------------------------------------- #
+
+class _Mesh:
+    """Topology and search structures shared by all sphere cuts."""
+
+    def __init__(self, V, F):
+        self.V = V
+        self.F = F
+        n = V.shape[0]
+        self.n = n
+        self.E, self.FE, self.efc = edge_topology(F, n)
+        self.tree = cKDTree(V)
+        m = F.shape[0]
+        M = sp.csr_matrix((np.ones(3 * m, np.int8), (F.reshape(-1), np.repeat(np.arange(m), 3))),
+                          shape=(n, m))
+        M.sort_indices()
+        self.vf_ptr = M.indptr.astype(np.int64)
+        self.vf_idx = M.indices.astype(np.int64)
+        # scratch buffers (reset after every use)
+        self._mask = np.zeros(n, bool)
+        self._loc = np.full(n, -1, np.int64)
+
+    def faces_of(self, verts):
+        """Unique faces incident to ``verts`` (vectorised CSR row gather)."""
+        s = self.vf_ptr[verts]
+        c = self.vf_ptr[verts + 1] - s
+        tot = int(c.sum())
+        if tot == 0:
+            return np.zeros(0, np.int64)
+        off = np.repeat(s - np.concatenate([[0], np.cumsum(c)[:-1]]), c)
+        return np.unique(self.vf_idx[np.arange(tot) + off])
+
+
+@dataclass(frozen=True)
+class Cut:
+    """The piece of surface inside a sphere that contains given anchor vertices.
+
+    Attributes
+    ----------
+    piece : (k,) int64
+        Vertices of the piece (inside the sphere, connected through inside edges).
+    lengths : (l,) float
+        Boundary loop lengths, descending (loops shorter than the noise bound dropped).
+    centroids : (l, 3) float
+        Length-weighted barycentres of those loops.
+    loop_vertices : tuple of (q,) int64
+        For each loop, the vertices of its crossing edges (both ends).
+    """
+
+    piece: np.ndarray
+    lengths: np.ndarray
+    centroids: np.ndarray
+    loop_vertices: tuple
+
+
+def _cut(M, c, r, anchors, min_len):
+    V, E = M.V, M.E
+    idx = np.asarray(M.tree.query_ball_point(c, r), dtype=np.int64)
+    if idx.size == 0:
+        return None
+    faces = M.faces_of(idx)
+    FEl = M.FE[faces]
+    ue = np.unique(FEl)
+    ins = M._mask
+    loc = M._loc
+    ins[idx] = True
+    loc[idx] = np.arange(idx.size)
+    try:
+        a, b = E[ue, 0], E[ue, 1]
+        both = ins[a] & ins[b]
+        k = idx.size
+        G = sp.coo_matrix((np.ones(int(both.sum()), np.int8), (loc[a[both]], loc[b[both]])), shape=(k, k))
+        _, comp = csgraph.connected_components(G, directed=False)
+        anc = np.asarray(anchors, dtype=np.int64)
+        anc = anc[ins[anc]]
+        if anc.size == 0:
+            return None
+        best = np.bincount(comp[loc[anc]]).argmax()
+        piece = idx[comp == best]
+    finally:
+        ins[idx] = False
+        loc[idx] = -1
+    # crossing edges of the piece: one end in the piece, the other outside the sphere
+    pm = M._mask
+    pm[piece] = True
+    try:
+        cross = pm[a] ^ pm[b]
+        ce = ue[cross]
+        ca, cb = E[ce, 0], E[ce, 1]
+        a_in = pm[ca]
+        fcross = pm[M.E[FEl, 0]] ^ pm[M.E[FEl, 1]]  # (f, 3) crossing sides of the local faces
+    finally:
+        pm[piece] = False
+    if ce.size == 0:
+        return Cut(piece, np.zeros(0), np.zeros((0, 3)), ())
+    pin = np.where(a_in, ca, cb)
+    pout = np.where(a_in, cb, ca)
+    # exact sphere/segment intersection: |p + t d - c| = r, t in (0, 1]
+    P0 = V[pin] - c
+    D = V[pout] - V[pin]
+    A = np.einsum("ij,ij->i", D, D)
+    B = 2.0 * np.einsum("ij,ij->i", P0, D)
+    C = np.einsum("ij,ij->i", P0, P0) - r * r
+    t = (-B + np.sqrt(np.maximum(B * B - 4 * A * C, 0.0))) / (2 * A)
+    X = V[pin] + np.clip(t, 0.0, 1.0)[:, None] * D
+    # faces with two crossing sides give one curve segment; loops = components
+    two = fcross.sum(1) == 2
+    fe2 = FEl[two][fcross[two]].reshape(-1, 2)
+    q = ce.size
+    eloc = np.searchsorted(ce, fe2)  # ce is sorted (subset of sorted ue)
+    G = sp.coo_matrix((np.ones(len(eloc), np.int8), (eloc[:, 0], eloc[:, 1])), shape=(q, q))
+    nl, lab = csgraph.connected_components(G, directed=False)
+    seg_len = np.linalg.norm(X[eloc[:, 0]] - X[eloc[:, 1]], axis=1)
+    mid = 0.5 * (X[eloc[:, 0]] + X[eloc[:, 1]])
+    sl = lab[eloc[:, 0]]
+    L = np.bincount(sl, weights=seg_len, minlength=nl)
+    W = np.stack([np.bincount(sl, weights=seg_len * mid[:, d], minlength=nl) for d in range(3)], 1)
+    # loops made of crossing edges without segments (isolated) have zero length
+    cen = np.where(L[:, None] > 0, W / np.maximum(L, 1e-300)[:, None], 0.0)
+    keep = np.flatnonzero(L >= min_len)
+    keep = keep[np.argsort(-L[keep])]
+    lv = tuple(np.concatenate([pin[lab == i], pout[lab == i]]) for i in keep)
+    return Cut(piece, L[keep], cen[keep], lv)
+
+
+def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
+    """Intersect the mesh with a sphere at an arbitrary centre (Plumber's primitive).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    centre : (3,) float
+    radius : float
+    anchors : (a,) int
+        Vertices that identify the piece wanted: the connected piece of the
+        surface inside the sphere holding most of them is kept.
+    min_loop_length : float
+        Loops shorter than this are dropped.
+
+    Returns
+    -------
+    Cut or None
+        None when no anchor lies inside the sphere.
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    return _cut(_Mesh(V, F), np.asarray(centre, np.float64), float(radius), anchors, min_loop_length)
+
+
+# --------------------------------------------------------------------------- #
+# volumes
+# --------------------------------------------------------------------------- #
+
+def closed_volume(V, F, face_mask):
+    """Volume of a set of faces with every boundary loop closed by a fan to its centroid.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+        Consistently oriented triangles.
+    face_mask : (m,) bool
+        The faces of the part.
+
+    Returns
+    -------
+    float
+        Absolute divergence-theorem volume of the closed-up part.
+    """
+    Fs = F[face_mask]
+    if Fs.shape[0] == 0:
+        return 0.0
+    vol = np.einsum("ij,ij->i", V[Fs[:, 0]], np.cross(V[Fs[:, 1]], V[Fs[:, 2]])).sum()
+    # directed half-edges; boundary = half-edges whose twin is not in the set
+    h = np.concatenate([Fs[:, [0, 1]], Fs[:, [1, 2]], Fs[:, [2, 0]]])
+    n = V.shape[0]
+    key = h[:, 0] * n + h[:, 1]
+    twin = h[:, 1] * n + h[:, 0]
+    bnd = ~np.isin(twin, key)
+    hb = h[bnd]
+    if hb.size:
+        G = sp.coo_matrix((np.ones(len(hb)), (hb[:, 0], hb[:, 1])), shape=(n, n))
+        _, lab = csgraph.connected_components(G, directed=False)
+        el = lab[hb[:, 0]]
+        _, el = np.unique(el, return_inverse=True)
+        w = np.linalg.norm(V[hb[:, 0]] - V[hb[:, 1]], axis=1) + 1e-30
+        mid = 0.5 * (V[hb[:, 0]] + V[hb[:, 1]])
+        cnt = np.bincount(el, weights=w)
+        cen = np.stack([np.bincount(el, weights=w * mid[:, d]) for d in range(3)], 1) / cnt[:, None]
+        # closing fan: triangle (b, a, centroid) for each boundary half-edge a->b
+        P = cen[el]
+        vol += np.einsum("ij,ij->i", V[hb[:, 1]], np.cross(V[hb[:, 0]], P)).sum()
+    return abs(float(vol) / 6.0)
+
+
+# --------------------------------------------------------------------------- #
+# the sweep
+# --------------------------------------------------------------------------- #
+
+def _turn_ok(prev_c, cur_c, next_c, cos_max):
+    u = cur_c - prev_c
+    w = next_c - cur_c
+    nu, nw = np.linalg.norm(u), np.linalg.norm(w)
+    if nu < 1e-12 or nw < 1e-12:
+        return False
+    return float(u @ w) / (nu * nw) >= cos_max
+
+
+def _sweep(M, owner, tid, prev_c, loop_c, loop_len, loop_verts, prev_piece, r, p):
+    """Sweep one direction from a loop; returns (centres, lengths, pieces, reason).
+
+    A step is refused when its piece reaches vertices already owned by a tube
+    (another one, or this tube's other half on a closed ring) other than those
+    of the piece just left.
+    """
+    cos_max = np.cos(np.radians(p.max_turn_deg))
+    centres, lengths, pieces = [], [], []
+    reason = "max_steps"
+    refined = False
+    for _ in range(p.max_steps):
+        rho = loop_len / (2.0 * np.pi)
+        # the sphere follows the tube: a fixed multiple of the section's radius
+        r_cur = (p.end_refine_factor if refined else p.sweep_radius_factor) * rho
+        cut = _cut(M, loop_c, r_cur, loop_verts, p.min_loop_ratio * 2.0 * np.pi * r_cur)
+        why = None
+        if cut is None:
+            why = "lost"
+        else:
+            o = owner[cut.piece]
+            taken = (o >= 0) & ~np.isin(cut.piece, prev_piece)
+            if taken.sum() > max(2, 0.02 * cut.piece.size):
+                why = "tube"
+            elif len(cut.lengths) == 1 or len(cut.lengths) == 0:
+                why = "cap"
+            elif len(cut.lengths) >= 3:
+                why = "branch"
+            else:
+                d = np.linalg.norm(cut.centroids - prev_c, axis=1)
+                back = int(np.argmin(d))
+                fwd = 1 - back
+                Lf, cf = cut.lengths[fwd], cut.centroids[fwd]
+                step = np.linalg.norm(cf - loop_c)
+                if (Lf > p.widen_ratio * loop_len or Lf > p.body_ratio * 2.0 * np.pi * r_cur
+                        or (Lf - loop_len) > p.max_taper * step):
+                    why = "widen"
+                elif not _turn_ok(prev_c, loop_c, cf, cos_max):
+                    why = "turn"
+        if why is not None:
+            if not refined and 0 < p.end_refine_factor < p.sweep_radius_factor:
+                refined = True  # (reconstructed) end refinement with nearly planar cuts
+                continue
+            reason = why
+            break
+        centres.append(loop_c)
+        lengths.append(loop_len)
+        pieces.append(cut.piece)
+        prev_c = loop_c
+        loop_c, loop_len, loop_verts = cf, Lf, cut.loop_vertices[fwd]
+        prev_piece = cut.piece
+        owner[prev_piece[owner[prev_piece] < 0]] = tid
+    # the last loop reached is the tube's end section
+    centres.append(loop_c)
+    lengths.append(loop_len)
+    return centres, lengths, pieces, reason
+
+
+def _polyline_length(P):
+    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
+
+
+def _try_seed(M, owner, tid, v, c0, r, p):
+    """Build a tube from the sphere S(c0, r) around seed vertex ``v``; None if it fails."""
+    cut = _cut(M, c0, r, np.array([v]), p.min_loop_ratio * 2.0 * np.pi * r)
+    if cut is None or len(cut.lengths) != 2:
+        return None
+    if cut.lengths[1] < p.seed_loop_ratio * cut.lengths[0]:
+        return None  # a cone (a junction), not a cylinder: not a reliable first section
+    if np.mean(owner[cut.piece] >= 0) > 0.5:
+        return None  # mostly inside a tube built at a finer scale
+    if cut.lengths.max() > p.body_ratio * 2.0 * np.pi * r:
+        return None
+    free = cut.piece[owner[cut.piece] < 0]
+    owner[free] = tid
+    halves = []
+    for i in (0, 1):
+        cen, ln, pcs, why = _sweep(M, owner, tid, c0, cut.centroids[i], cut.lengths[i],
+                                   cut.loop_vertices[i], cut.piece, r, p)
+        halves.append((cen, ln, pcs, why))
+    axis = np.array(halves[0][0][::-1] + halves[1][0])
+    sec = np.array(halves[0][1][::-1] + halves[1][1])
+    length = _polyline_length(axis)
+    diam = sec.mean() / np.pi
+    if length < p.min_tube_aspect * diam:
+        owner[owner == tid] = -1
+        return None
+    return axis, sec, length, (halves[0][3], halves[1][3])
+
+
+def _validate(V, F, tailor_result):
+    try:
+        V = np.asarray(V, dtype=np.float64)
+        F = np.asarray(F)
+    except (TypeError, ValueError) as exc:
+        raise SkelexError(f"plumber: the mesh arrays are not numeric ({exc})") from None
+    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] < 4:
+        raise SkelexError(f"plumber: vertices must have shape (n, 3) with n >= 4, got {V.shape}")
+    if F.ndim != 2 or F.shape[1] != 3 or F.shape[0] < 4 or not np.issubdtype(F.dtype, np.integer):
+        raise SkelexError(f"plumber: faces must be an (m, 3) integer array of triangles, got {F.shape}")
+    F = F.astype(np.int64)
+    if F.min() < 0 or F.max() >= V.shape[0]:
+        raise SkelexError("plumber: face indices out of range")
+    if not np.all(np.isfinite(V)):
+        raise SkelexError("plumber: vertices contain NaN or infinite coordinates")
+    if tailor_result is None or not hasattr(tailor_result, "labels"):
+        raise SkelexError("plumber: the Tailor result is missing (run tailor() first)")
+    lab = np.asarray(tailor_result.labels)
+    if lab.ndim != 2 or lab.shape[0] != V.shape[0]:
+        raise SkelexError(
+            f"plumber: the Tailor labels have shape {lab.shape}; expected one row per vertex ({V.shape[0]})")
+    return V, F
+
+
+def segment(V, F, tailor_result, params=None):
+    """Decompose the mesh into tubes and blobs (Plumber, paper section 3).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Analysis mesh (canonical frame, metres).
+    F : (m, 3) int
+        Consistently oriented triangles.
+    tailor_result : core.tailor.TailorResult
+        Tailor labels and loops of every vertex at every scale (``n`` rows).
+    params : PlumberParams, optional
+
+    Returns
+    -------
+    Segmentation
+
+    Raises
+    ------
+    SkelexError
+        Bad arrays or a Tailor result that does not match the mesh.
+    """
+    p = params or PlumberParams()
+    V, F = _validate(V, F, tailor_result)
+    n = V.shape[0]
+    M = _Mesh(V, F)
+    radii = np.asarray(tailor_result.radii, np.float64)
+    labels = np.asarray(tailor_result.labels)
+    lens = np.asarray(tailor_result.loop_lengths, np.float64)
+    cents = np.asarray(tailor_result.loop_centroids, np.float64)
+    owner = np.full(n, -1, np.int64)
+    tubes = []  # (axis, sections, length, scale, reasons)
+    E = M.E
+    for k in np.argsort(radii):  # fine to coarse (paper section 3)
+        r = float(radii[k])
+        limb = (labels[:, k] == _LIMB) & (owner < 0)
+        if limb.sum() < p.min_seed_vertices:
+            continue
+        ok = limb[E[:, 0]] & limb[E[:, 1]]
+        G = sp.coo_matrix((np.ones(int(ok.sum()), np.int8), (E[ok, 0], E[ok, 1])), shape=(n, n))
+        _, comp = csgraph.connected_components(G, directed=False)
+        comp = np.where(limb, comp, -1)
+        sizes = np.bincount(comp[limb])
+        for cid in np.argsort(-sizes, kind="stable"):
+            if sizes[cid] < p.min_seed_vertices:
+                break
+            members = np.flatnonzero((comp == cid) & (owner < 0))
+            if members.size < max(p.min_seed_vertices, sizes[cid] // 2):
+                continue  # mostly swallowed by a tube built from another seed
+            # most cylindrical seeds first: two loops of most similar length
+            q = lens[members, k, 1] / np.maximum(lens[members, k, 0], 1e-12)
+            order = members[np.argsort(-q, kind="stable")]
+            for v in order[: p.seed_tries]:
+                c0 = 0.5 * (cents[v, k, 0] + cents[v, k, 1])
+                tid = len(tubes)
+                res = _try_seed(M, owner, tid, v, c0, r, p)
+                if res is not None:
+                    tubes.append(res + (r,))
+                    break
+    return _assemble(M, owner, tubes, p)
+
+
+def _assemble(M, owner, tubes, p):
+    """Blobs from the leftover vertices, small-blob merging, volumes and the graph."""
+    V, F, E = M.V, M.F, M.E
+    n = M.n
+    seg = owner.copy()
+    nt = len(tubes)
+    free = seg < 0
+    ok = free[E[:, 0]] & free[E[:, 1]]
+    G = sp.coo_matrix((np.ones(int(ok.sum()), np.int8), (E[ok, 0], E[ok, 1])), shape=(n, n))
+    _, comp = csgraph.connected_components(G, directed=False)
+    _, blob = np.unique(comp[free], return_inverse=True)
+    seg[free] = nt + blob
+    # merge tiny blobs into the neighbour sharing most edges with them
+    warnings = []
+    for _ in range(3):
+        ids, counts = np.unique(seg, return_counts=True)
+        small = ids[(counts < p.min_blob_vertices) & (ids >= nt)]
+        if small.size == 0:
+            break
+        for s in small:
+            vs = np.flatnonzero(seg == s)
+            m = np.isin(E[:, 0], vs) ^ np.isin(E[:, 1], vs)
+            other = np.where(np.isin(E[m, 0], vs), seg[E[m, 1]], seg[E[m, 0]])
+            if other.size:
+                seg[vs] = np.bincount(other).argmax()
+    # renumber: tubes first (kept order), then blobs
+    used = np.unique(seg)
+    remap = np.full(seg.max() + 1, -1, np.int64)
+    remap[used] = np.arange(used.size)
+    seg = remap[seg]
+    # face -> segment by majority of corners (ties: first corner)
+    fs = seg[F]
+    fseg = np.where(fs[:, 1] == fs[:, 2], fs[:, 1], fs[:, 0])
+    segments = []
+    for new_id, old in enumerate(used):
+        verts = np.flatnonzero(seg == new_id)
+        vol = closed_volume(V, F, fseg == new_id)
+        if old < nt:
+            axis, sec, length, reasons, scale = tubes[old]
+            segments.append(Segment(new_id, "tube", verts, axis, sec, length, vol, scale, reasons))
+        else:
+            segments.append(Segment(new_id, "blob", verts, None, None, 0.0, vol, 0.0))
+    a, b = seg[E[:, 0]], seg[E[:, 1]]
+    d = a != b
+    pairs = np.unique(np.stack([np.minimum(a[d], b[d]), np.maximum(a[d], b[d])], 1), axis=0)
+    adjacency = tuple((int(i), int(j)) for i, j in pairs)
+    return Segmentation(seg, tuple(segments), adjacency, tuple(warnings))
