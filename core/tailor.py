@@ -160,43 +160,6 @@ class TailorResult:
 # --------------------------------------------------------------------------- #
 
 @nb.njit(cache=True, inline="always")
-def _heap_push(hk, hv, size, key, val):
-    i = size
-    hk[i] = key
-    hv[i] = val
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
-            break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
-        i = p
-    return size + 1
-
-
-@nb.njit(cache=True, inline="always")
-def _heap_pop(hk, hv, size):
-    """Remove the root; returns the new size (root read by the caller first)."""
-    size -= 1
-    hk[0] = hk[size]
-    hv[0] = hv[size]
-    i = 0
-    while True:
-        l = 2 * i + 1
-        if l >= size:
-            break
-        c = l
-        if l + 1 < size and hk[l + 1] < hk[l]:
-            c = l + 1
-        if hk[i] <= hk[c]:
-            break
-        hk[c], hk[i] = hk[i], hk[c]
-        hv[c], hv[i] = hv[i], hv[c]
-        i = c
-    return size
-
-
-@nb.njit(cache=True, inline="always")
 def _find(parent, i):
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -205,30 +168,28 @@ def _find(parent, i):
 
 
 @nb.njit(cache=True, parallel=True)
-def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm, farea,
+def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, vnraw, varea,
                    vnorm, radii, min_loop_ratio, n_chunks,
                    out_nloops, out_len, out_cen, out_conv, out_open, out_size):
     n = V.shape[0]
     m = F.shape[0]
     ne = efc.shape[0]
     K = radii.shape[0]
-    rmax = radii[K - 1]
-    hcap = adj_idx.shape[0] + 2
+    r2 = radii * radii
     for c in nb.prange(n_chunks):
         # per-thread buffers, reset after each vertex (only what was touched)
-        pri = np.full(n, np.inf)
-        popped = np.zeros(n, np.bool_)
+        lev = np.full(n, K, np.int8)      # scale level: first k with u in region(k); K = outside
+        head = np.empty(K, np.int32)      # per-level stacks (Dial's bucket queue)
+        nxt = np.empty(n, np.int32)
         order = np.empty(n, np.int32)
-        hk = np.empty(hcap, np.float64)
-        hv = np.empty(hcap, np.int32)
-        fmark = np.zeros(m, np.bool_)
-        flist = np.empty(m, np.int32)
-        fk0 = np.empty(m, np.int32)
-        fk1 = np.empty(m, np.int32)
+        mlist = np.empty(n, np.int32)
+        lcount = np.zeros(K + 1, np.int64)
+        bf_face = np.empty(m, np.int32)
+        bf_lo = np.empty(m, np.int8)
+        bf_hi = np.empty(m, np.int8)
         bcount = np.zeros(K + 1, np.int64)
         bfill = np.zeros(K + 1, np.int64)
-        segcap = m * K
-        bface = np.empty(segcap, np.int32)
+        bface = np.empty(m * K, np.int32)
         nacc = np.zeros((K, 3))
         aacc = np.zeros(K)
         edge_slot = np.full(ne, -1, np.int32)
@@ -247,91 +208,112 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm
             vx = V[v, 0]
             vy = V[v, 1]
             vz = V[v, 2]
-            # ---- bottleneck best-first search, pruned at r_max ----
-            hs = 0
-            pri[v] = 0.0
-            hs = _heap_push(hk, hv, hs, 0.0, v)
-            nord = 0
-            while hs > 0:
-                p = hk[0]
-                u = hv[0]
-                hs = _heap_pop(hk, hv, hs)
-                if popped[u]:
-                    continue
-                popped[u] = True
-                order[nord] = u
-                nord += 1
-                for jj in range(adj_ptr[u], adj_ptr[u + 1]):
-                    w = adj_idx[jj]
-                    if popped[w]:
-                        continue
-                    dx = V[w, 0] - vx
-                    dy = V[w, 1] - vy
-                    dz = V[w, 2] - vz
-                    q = np.sqrt(dx * dx + dy * dy + dz * dz)
-                    if q < p:
-                        q = p
-                    if q < rmax and q < pri[w]:
-                        pri[w] = q
-                        hs = _heap_push(hk, hv, hs, q, w)
-            # region sizes (pop order has non-decreasing priority)
-            i = 0
+            # ---- bottleneck search, pruned at r_max ----
+            # The bottleneck priority max(parent, |u - v|) is only ever compared
+            # with the radii, so it is quantised to the scale level and a bucket
+            # queue replaces the heap: a vertex's first discovery is final because
+            # levels are processed in increasing order and the priority is a max.
             for k in range(K):
-                while i < nord and pri[order[i]] < radii[k]:
-                    i += 1
-                out_size[row, k] = i
-            # ---- faces touching the region, their radius ranges ----
-            nf = 0
-            for i in range(nord):
-                u = order[i]
-                for jj in range(vf_ptr[u], vf_ptr[u + 1]):
-                    f = vf_idx[jj]
-                    if not fmark[f]:
-                        fmark[f] = True
-                        flist[nf] = f
-                        nf += 1
-            for k in range(K + 1):
-                bcount[k] = 0
-            for k in range(K):
+                head[k] = -1
+                lcount[k] = 0
                 nacc[k, 0] = 0.0
                 nacc[k, 1] = 0.0
                 nacc[k, 2] = 0.0
                 aacc[k] = 0.0
-            for i in range(nf):
-                f = flist[i]
-                p0 = pri[F[f, 0]]
-                p1 = pri[F[f, 1]]
-                p2 = pri[F[f, 2]]
-                pmin = min(p0, min(p1, p2))
-                pmax = max(p0, max(p1, p2))
-                k0 = 0
-                while k0 < K and radii[k0] <= pmin:
-                    k0 += 1
-                k1 = k0 - 1
-                while k1 + 1 < K and radii[k1 + 1] <= pmax:
-                    k1 += 1
-                fk0[i] = k0
-                fk1[i] = k1
-                if k0 < K:
-                    nacc[k0, 0] += fnorm[f, 0]
-                    nacc[k0, 1] += fnorm[f, 1]
-                    nacc[k0, 2] += fnorm[f, 2]
-                    aacc[k0] += farea[f]
-                for k in range(k0, k1 + 1):
-                    bcount[k + 1] += 1
+            lev[v] = 0
+            head[0] = v
+            nxt[v] = -1
+            nord = 0
+            nmix = 0
+            for L in range(K):
+                while head[L] >= 0:
+                    u = head[L]
+                    head[L] = nxt[u]
+                    order[nord] = u
+                    nord += 1
+                    lcount[L] += 1
+                    nacc[L, 0] += vnraw[u, 0]
+                    nacc[L, 1] += vnraw[u, 1]
+                    nacc[L, 2] += vnraw[u, 2]
+                    aacc[L] += varea[u]
+                    mixed = False  # u has a neighbour on a higher level (or outside)
+                    for jj in range(adj_ptr[u], adj_ptr[u + 1]):
+                        w = adj_idx[jj]
+                        if lev[w] < K:
+                            if lev[w] > L:
+                                mixed = True
+                            continue
+                        dx = V[w, 0] - vx
+                        dy = V[w, 1] - vy
+                        dz = V[w, 2] - vz
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 >= r2[K - 1]:
+                            mixed = True
+                            continue
+                        lw = L
+                        while r2[lw] <= d2:
+                            lw += 1
+                        if lw > L:
+                            mixed = True
+                        lev[w] = lw
+                        nxt[w] = head[lw]
+                        head[lw] = w
+                    if mixed:
+                        mlist[nmix] = u
+                        nmix += 1
+            acc = 0
             for k in range(K):
-                bcount[k + 1] += bcount[k]
-            for k in range(K + 1):
-                bfill[k] = bcount[k]
-            for i in range(nf):
-                for k in range(fk0[i], fk1[i] + 1):
-                    bface[bfill[k]] = flist[i]
-                    bfill[k] += 1
+                acc += lcount[k]
+                out_size[row, k] = acc
             for k in range(1, K):
                 nacc[k, 0] += nacc[k - 1, 0]
                 nacc[k, 1] += nacc[k - 1, 1]
                 nacc[k, 2] += nacc[k - 1, 2]
                 aacc[k] += aacc[k - 1]
+            # ---- boundary faces: corners on different levels ----
+            # a face is crossed by the sphere of radius k iff lo <= k < hi; it is
+            # listed once, from its first corner of the lowest level
+            nbf = 0
+            for k in range(K + 1):
+                bcount[k] = 0
+            # only faces whose lowest corner has a higher neighbour can be crossed
+            for i in range(nmix):
+                u = mlist[i]
+                lu = lev[u]
+                for jj in range(vf_ptr[u], vf_ptr[u + 1]):
+                    f = vf_idx[jj]
+                    a0 = F[f, 0]
+                    a1 = F[f, 1]
+                    a2 = F[f, 2]
+                    l0 = lev[a0]
+                    l1 = lev[a1]
+                    l2 = lev[a2]
+                    lo = min(l0, min(l1, l2))
+                    hi = max(l0, max(l1, l2))
+                    if lo == hi or lu != lo:
+                        continue
+                    if l0 == lo:
+                        first = a0
+                    elif l1 == lo:
+                        first = a1
+                    else:
+                        first = a2
+                    if first != u:
+                        continue
+                    bf_face[nbf] = f
+                    bf_lo[nbf] = lo
+                    bf_hi[nbf] = hi
+                    nbf += 1
+                    for k in range(lo, hi):
+                        bcount[k + 1] += 1
+            for k in range(K):
+                bcount[k + 1] += bcount[k]
+            for k in range(K + 1):
+                bfill[k] = bcount[k]
+            for i in range(nbf):
+                for k in range(bf_lo[i], bf_hi[i]):
+                    bface[bfill[k]] = bf_face[i]
+                    bfill[k] += 1
             # ---- per radius: crossing edges, segments, loops ----
             for k in range(K):
                 r = radii[k]
@@ -344,8 +326,8 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm
                     for j in range(3):
                         a = F[f, j]
                         bb = F[f, (j + 1) % 3]
-                        ina = pri[a] < r
-                        inb = pri[bb] < r
+                        ina = lev[a] <= k
+                        inb = lev[bb] <= k
                         if ina == inb:
                             continue
                         e = FE[f, j]
@@ -480,11 +462,7 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, fnorm
                     edge_slot[slot_edge[s]] = -1
             # ---- reset per-vertex state ----
             for i in range(nord):
-                u = order[i]
-                pri[u] = np.inf
-                popped[u] = False
-            for i in range(nf):
-                fmark[flist[i]] = False
+                lev[order[i]] = K
 
 
 # --------------------------------------------------------------------------- #
@@ -659,6 +637,8 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
         raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
     if np.any(np.diff(radii) <= 0):
         raise SkelexError("tailor: radii must be strictly increasing")
+    if radii.size > 100:
+        raise SkelexError(f"tailor: at most 100 radii are supported, got {radii.size}")
     n, m, K = V.shape[0], F.shape[0], radii.size
     if vertices is None:
         verts = np.arange(n, dtype=np.int32)
@@ -678,8 +658,14 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     adj_ptr = A.indptr.astype(np.int64)
     adj_idx = A.indices.astype(np.int32)
     vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
-    fn = 0.5 * np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    # area-weighted normal and area carried by each vertex (a third of each face)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
     farea = np.linalg.norm(fn, axis=1)
+    vnraw = np.zeros((n, 3))
+    varea = np.zeros(n)
+    for j in range(3):
+        np.add.at(vnraw, F[:, j], fn)
+        np.add.at(varea, F[:, j], farea)
     vn = vertex_normals(V, F)
 
     out_nloops = np.zeros((p, K), np.int16)
@@ -690,7 +676,7 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     out_size = np.zeros((p, K), np.int32)
     if p:
         _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F.astype(np.int32),
-                       FE.astype(np.int32), efc.astype(np.int32), fn, farea, vn, radii,
+                       FE.astype(np.int32), efc.astype(np.int32), vnraw, varea, vn, radii,
                        float(params.min_loop_ratio), min(_n_chunks(), p),
                        out_nloops, out_len, out_cen, out_conv, out_open, out_size)
     labels = classify(out_nloops, out_len, out_conv, radii, params)
