@@ -69,10 +69,11 @@ class TailorParams:
     """L/(2 pi r) below this = sharp (Tip/Pit): a cone of half-angle < 30 deg
     (L = 2 pi r sin(alpha), NOTES 1; Table 1 "sharp convex/concave")."""
 
-    flat_ratio: float = 1.03
-    """L/(2 pi r) above this = longer than a flat disc's boundary: saddle-like,
-    labelled Blend whatever the convexity (L > 2 pi r on saddles, NOTES 1 small-r
-    expansion; Table 1 "Blend: mixed")."""
+    flat_ratio: float = 1.25
+    """L/(2 pi r) above this = much longer than a flat disc's boundary: strongly
+    saddle-like, labelled Blend whatever the convexity (Table 1 "Blend: mixed").
+    Kept well above 1 because ridges and grooves (cylinder-like) also have
+    L > 2 pi r (NOTES 1 small-r expansion): the spine groove must stay a Dip."""
 
     convexity_threshold: float = 0.12
     """|convexity| below this = Blend, above it Mount (convex) or Dip (concave).

@@ -101,18 +101,18 @@ def main(argv=None):
     out = a.out or os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                 "out", "tailor_%s.png" % ident)
     os.makedirs(os.path.dirname(out), exist_ok=True)
-    fig, axes = plt.subplots(1, 2 * len(show), figsize=(3.2 * len(show), 8.5), squeeze=False)
+    fig, axes = plt.subplots(len(show), 2, figsize=(9, 6.5 * len(show)), squeeze=False)
     for i, k in enumerate(show):
         flab = face_labels(F, R.labels[:, k])
         for j, back in enumerate((False, True)):
-            ax = axes[0, 2 * i + j]
+            ax = axes[i, j]
             draw(ax, V, F, flab, back)
             ax.set_title("r = %.1f cm %s" % (100 * R.radii[k], "back" if back else "front"), fontsize=9)
     fig.legend(handles=[Patch(color=c, label=n) for n, c in zip(T.LABEL_NAMES, T.LABEL_COLOURS)],
                loc="lower center", ncol=8, fontsize=8, frameon=False)
     fig.suptitle(ident, fontsize=10)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.96))
-    fig.savefig(out, dpi=110)
+    fig.tight_layout(rect=(0, 0.02, 1, 0.98))
+    fig.savefig(out, dpi=80)
     print("wrote", out)
     part_stats(a.mesh, R)
 
