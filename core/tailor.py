@@ -168,7 +168,7 @@ def _find(parent, i):
     return i
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy", boundscheck=False)
 def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, vnraw, varea,
                    vnorm, radii, min_loop_ratio, n_chunks,
                    out_nloops, out_len, out_cen, out_conv, out_open, out_size):
@@ -326,7 +326,7 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, vf_idx, F, FE, efc, vnraw
                     s1 = -1
                     for j in range(3):
                         a = F[f, j]
-                        bb = F[f, (j + 1) % 3]
+                        bb = F[f, j + 1 if j < 2 else 0]
                         ina = lev[a] <= k
                         inb = lev[bb] <= k
                         if ina == inb:
