@@ -87,6 +87,14 @@ class AnnotateParams:
     """Head/neck boundary: coming down from the head, the first level whose section
     is below this times the neck minimum (the jaw line)."""
 
+    shoulder_margin: float = 1.0
+    """Arm/trunk boundary this many arm radii beyond the armpit section (the deltoid
+    belongs to the arm: the shoulder joint is about one radius inside; reconstructed)."""
+
+    tip_cluster: float = 0.1
+    """Limb-end tips closer than this fraction of the stature are one limb (fingertips
+    of one hand, toes of one foot)."""
+
     arm_floor_clearance: float = 0.15
     """A human's arms end above the feet: arm tips lower than this fraction of the
     stature above the lowest foot tip mean the shape is not a standing human."""
@@ -260,113 +268,113 @@ def annotate(V, F, segmentation, params=None):
     # rule 1: trunk = blob of maximum volume
     trunk = max(blobs, key=lambda s: s.volume).id
 
-    # rule 2: limb groups = components of the shape graph without the trunk
+    # rule 2: the limbs.  The segments beyond the trunk end in terminal segments (caps and
+    # tubes with one neighbour): their points farthest from the trunk are limb tips; tips
+    # close together (the fingers of one hand, the toes of one foot) are one limb.  Tips
+    # rather than graph components, because a junction tube on the shoulder can touch
+    # both the arm and the neck and join their components.
+    E, ew, W = _edge_graph(V, F)
+    tmask = sov == trunk
+    d_trunk = csgraph.dijkstra(W, directed=False, indices=np.flatnonzero(tmask), min_only=True)
+    cand = []
+    for s in seg.segments:
+        if s.id == trunk:
+            continue
+        nb = seg.neighbours(s.id)
+        if len(nb) <= 1 and nb != [trunk] or (len(nb) == 1 and s.kind == "blob" and nb == [trunk]):
+            v = s.vertices[np.argmax(d_trunk[s.vertices])]
+            cand.append(int(v))
+    # and each piece of the graph beyond the trunk has its farthest point as a tip (a head
+    # whose tubes and blobs form a cycle has no terminal segment)
     ns = len(seg.segments)
     pairs = np.array([(a, b) for a, b in seg.adjacency if a != trunk and b != trunk], np.int64).reshape(-1, 2)
     G = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(ns, ns))
     _, gid = csgraph.connected_components(G, directed=False)
-    touching = set(seg.neighbours(trunk))
-    groups = {}
-    for s in range(ns):
-        if s != trunk:
-            groups.setdefault(gid[s], []).append(s)
-    E, ew, W = _edge_graph(V, F)
-    a, b = sov[E[:, 0]], sov[E[:, 1]]
-    info = []
-    for g, members in groups.items():
-        members = sorted(members)
-        if not touching.intersection(members):
-            continue
-        vmask = np.isin(sov, members)
-        verts = np.flatnonzero(vmask)
-        # attach: group vertices on an edge to the trunk
-        at = np.concatenate([E[(a == trunk) & vmask[E[:, 1]], 1], E[(b == trunk) & vmask[E[:, 0]], 0]])
-        attach = V[np.unique(at)].mean(0) if at.size else V[verts].mean(0)
-        far = verts[np.argmax(np.linalg.norm(V[verts] - attach, axis=1))]
-        gt = [seg.segments[i] for i in members if seg.segments[i].kind == "tube"]
-        info.append(dict(members=members, verts=verts, attach=attach, tip=int(far),
-                         extent=float(np.linalg.norm(V[far] - attach)),
-                         length=float(sum(t.length for t in gt)),
-                         max_section=float(max((t.section_max for t in gt), default=0.0)),
-                         tubes=gt))
-    limbs = []
-    for g in info:
-        if g["verts"].size < p.min_group_fraction * n or g["extent"] < p.min_group_extent * H:
-            warnings.append(
-                f"a small protrusion of {g['verts'].size} vertices at height {g['attach'][1]:.2f} m is "
-                "not a limb: merged into the trunk")
-            continue
-        limbs.append(g)
-    if len(limbs) < 4:
-        raise _not_human(f"{len(limbs)} limb(s) leave the trunk where a human has 5 (head and neck, "
-                         "two arms, two legs) or at least 4")
-    # rule 3: the head group: heads are up (the tip highest above its attach)
-    up = np.array([g["tip"] for g in limbs])
-    rise = V[up, 1] - np.array([g["attach"][1] for g in limbs])
-    head_g = None
-    if len(limbs) >= 5:
-        cand = [i for i in np.argsort(-rise) if rise[i] > 0]
-        if not cand:
-            raise _not_human("no part rises above the trunk (no head)")
-        head_g = limbs[cand[0]]
-        rest = [g for i, g in enumerate(limbs) if i != cand[0]]
-    else:
-        warnings.append("the neck was not segmented as a tube: the head is searched on the trunk")
-        rest = list(limbs)
-    # rule 4: legs = the longer, thicker groups whose tips are lowest (feet are down)
-    tip_y = np.array([V[g["tip"], 1] for g in rest])
-    order = np.argsort(tip_y)
-    legs = [rest[i] for i in order[:2]]
-    others = [rest[i] for i in order[2:]]
-    # rule 5: arms = the two longest of the others; the rest are not body limbs
-    others.sort(key=lambda g: -g["extent"])
+    vg = gid[sov]
+    for g in np.unique(gid[np.arange(ns) != trunk]):
+        vs = np.flatnonzero((vg == g) & ~tmask)
+        if vs.size:
+            cand.append(int(vs[np.argmax(d_trunk[vs])]))
+    cand = [v for v in cand if np.isfinite(d_trunk[v]) and d_trunk[v] >= p.min_group_extent * H]
+    if len(cand) < 4:
+        raise _not_human(f"{len(cand)} limb end(s) leave the trunk where a human has 5 (head, two "
+                         "hands, two feet)")
+    P = V[cand]
+    D = np.linalg.norm(P[:, None] - P[None], axis=2) < p.tip_cluster * H
+    _, cl = csgraph.connected_components(sp.csr_matrix(D), directed=False)
+    tips = [max((cand[i] for i in np.flatnonzero(cl == c)), key=lambda v: d_trunk[v]) for c in np.unique(cl)]
+    tips.sort(key=lambda v: -d_trunk[v])
+    if len(tips) < 4:
+        raise _not_human(f"{len(tips)} limb(s) leave the trunk where a human has 5 (head and neck, "
+                         "two arms, two legs)")
+    # rule 4 first, by the up direction: feet are down (the two lowest tips); length and
+    # section are checked below
+    tips_by_y = sorted(tips, key=lambda v: V[v, 1])
+    legs, rest = tips_by_y[:2], tips_by_y[2:]
+    # rule 3: the neck is the shortest limb ending in a cap, and heads are up: the tip
+    # nearest the trunk among those above the legs' junctions (an arm raised above the
+    # head is longer than the neck)
+    top = [v for v in rest if V[v, 1] > np.median(V[tmask, 1])]
+    if not top:
+        raise _not_human("no part rises above the trunk (no head)")
+    head_tip = min(top, key=lambda v: d_trunk[v])
+    others = [v for v in rest if v != head_tip]
+    # rule 5: arms: the two farthest from the trunk among the others; extra tips are not body parts
+    others.sort(key=lambda v: -d_trunk[v])
     arms = others[:2]
-    for g in others[2:]:
-        warnings.append(f"an extra tubular part ({g['verts'].size} vertices, tip at height "
-                        f"{V[g['tip'], 1]:.2f} m) is not a body part: merged into the trunk")
+    for v in others[2:]:
+        warnings.append(f"an extra protrusion (tip at height {V[v, 1]:.2f} m, {d_trunk[v]:.2f} m from "
+                        "the trunk) is not a body part: left to the trunk")
     if len(arms) < 2:
         raise _not_human("fewer than two arms were found")
-    arm_len = [g["length"] + g["extent"] for g in arms]
-    leg_len = [g["length"] + g["extent"] for g in legs]
-    if min(leg_len) < max(arm_len) or min(g["max_section"] for g in legs) < max(g["max_section"] for g in arms):
-        warnings.append("the legs (the lowest limbs) are not both longer and thicker than the arms "
-                        "(paper rule 4): kept by the up direction (feet are down)")
-    floor = min(V[g["tip"], 1] for g in legs)
-    if min(V[g["tip"], 1] for g in arms) - floor < p.arm_floor_clearance * H:
+    if max(V[v, 1] for v in legs) > min(V[v, 1] for v in arms) - p.arm_floor_clearance * H:
         raise _not_human("four limbs reach the floor (an animal or a piece of furniture?)")
-    if head_g is None:
-        raise _not_human("no head and neck above the trunk were found")
-    if np.mean([g["attach"][1] for g in arms]) < np.mean([g["attach"][1] for g in legs]):
-        raise _not_human("the arms leave the trunk below the legs")
-    if head_g["attach"][1] < max(g["attach"][1] for g in legs):
-        raise _not_human("the head is not above the legs")
+    roles = [(arms[0], "arm"), (arms[1], "arm"), (legs[0], "leg"), (legs[1], "leg"), (head_tip, "neck")]
+    dists = [csgraph.dijkstra(W, directed=False, indices=v) for v, _ in roles]
+    # each tube belongs to the limb whose tip is nearest (median geodesic distance)
+    owner_of_tube = {}
+    for t in tubes:
+        owner_of_tube[t.id] = int(np.argmin([np.median(d[t.vertices]) for d in dists]))
 
-    # rule 6: sides from +X
-    def sided(pair, what):
-        x = [g["attach"][0] + V[g["tip"], 0] for g in pair]
-        left, right = (pair[0], pair[1]) if x[0] >= x[1] else (pair[1], pair[0])
-        if not (left["attach"][0] > right["attach"][0]):
-            warnings.append(f"the two {what} leave the trunk on the same side: left/right taken from their tips")
-        return left, right
-
-    l_arm, r_arm = sided(arms, "arms")
-    l_leg, r_leg = sided(legs, "legs")
-
-    # geometric part boundaries along the geodesic profiles from the tips
     med_edge = float(np.median(ew))
     step = p.level_step * med_edge
+    prof = []
+    for k, (v, role) in enumerate(roles):
+        mine = [t for t in tubes if owner_of_tube[t.id] == k]
+        prof.append(_limb_parts(V, F, dists[k], mine, tmask, step, H, p, role, warnings))
+    # paper rule 4 check: legs are the longer, thicker limbs
+    plen = [pr[2] for pr in prof]
+    psec = [np.max(pr[4][pr[3] < pr[2]], initial=0.0) for pr in prof]
+    if min(plen[2:4]) < max(plen[0:2]) or min(psec[2:4]) < max(psec[0:2]):
+        warnings.append("the legs (the lowest limbs) are not both longer and thicker than the arms "
+                        "(paper rule 4): kept by the up direction (feet are down)")
+
+    # rule 6: sides from +X, at the limb's junction with the trunk (and its tip)
+    def side_x(k):
+        lev, C, d_end = prof[k][3], prof[k][5], prof[k][2]
+        i = min(int(np.searchsorted(lev, d_end)), len(lev) - 1)
+        c = C[i] if np.all(np.isfinite(C[i])) else V[roles[k][0]]
+        return c[0] + 0.5 * V[roles[k][0], 0]
+
+    names = {}
+    for a_, b_, what in ((0, 1, "arm"), (2, 3, "leg")):
+        xa, xb = side_x(a_), side_x(b_)
+        left, right = (a_, b_) if xa >= xb else (b_, a_)
+        names[left] = ("l_" + what, "l_" + ("hand" if what == "arm" else "foot"))
+        names[right] = ("r_" + what, "r_" + ("hand" if what == "arm" else "foot"))
+    names[4] = ("neck", "head")
+
     parts = np.zeros(n, np.int8)  # trunk by default
     claimed = np.full(n, np.inf)
     axes, sections = {}, {}
     name_id = {nm: i for i, nm in enumerate(PART_NAMES)}
-    for g, limb, extremity in ((l_arm, "l_arm", "l_hand"), (r_arm, "r_arm", "r_hand"),
-                               (l_leg, "l_leg", "l_foot"), (r_leg, "r_leg", "r_foot"),
-                               (head_g, "neck", "head")):
-        res = _limb_parts(V, F, W, g, step, H, p, limb, warnings)
-        dist, d_ext, d_end, lev, L, C = res
+    for k in range(5):
+        limb, extremity = names[k]
+        d_ext, d_end, lev, L, C = prof[k][1:]
+        dist = dists[k]
         inside = dist < d_end
-        better = inside & (dist < claimed)
-        claimed[better] = dist[better]
+        better = inside & (dist / d_end < claimed)
+        claimed[better] = dist[better] / d_end
         parts[better & (dist < d_ext)] = name_id[extremity]
         parts[better & (dist >= d_ext)] = name_id[limb]
         m_ext = lev < d_ext
@@ -376,9 +384,6 @@ def annotate(V, F, segmentation, params=None):
         sections[limb] = L[m_limb][::-1]
         axes[extremity] = C[m_ext][::-1]
         sections[extremity] = L[m_ext][::-1]
-    if "neck" in axes:
-        # the neck axis from the trunk to the head, the head axis from the neck up
-        pass
     segment_part = {}
     for s in seg.segments:
         v = s.vertices
@@ -390,30 +395,33 @@ def annotate(V, F, segmentation, params=None):
                       sections=sections, warnings=warnings)
 
 
-def _limb_parts(V, F, W, g, step, H, p, limb, warnings):
-    """Profile one limb group from its tip; returns the distance field and the boundaries.
+def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
+    """Profile one limb from its tip and find its boundaries.
+
+    Parameters
+    ----------
+    dist : (n,) float
+        Geodesic distance from the limb's tip.
+    tubes : list of Segment
+        The Plumber tubes of this limb.
+    tmask : (n,) bool
+        Trunk vertices.
 
     Returns
     -------
-    dist : (n,) float
-        Geodesic distance from the tip.
-    d_ext : float
-        Level of the extremity boundary (wrist, ankle, jaw line).
-    d_end : float
-        Level where the limb meets the trunk.
-    levels, lengths, centroids : profile arrays
+    dist, d_ext, d_end, levels, lengths, centroids
+        ``d_ext`` is the extremity boundary level (wrist, ankle, jaw line), ``d_end``
+        the level where the limb meets the trunk.
     """
-    tip = g["tip"]
-    dist = csgraph.dijkstra(W, directed=False, indices=tip)
-    # profile as far as the trunk: the attach point's distance plus a margin
-    at_d = float(np.median(dist[g["verts"]][np.argsort(np.linalg.norm(V[g["verts"]] - g["attach"], axis=1))[:20]]))
-    d_max = min(at_d + 0.25 * H, float(np.nanmax(dist[np.isfinite(dist)])))
+    at_d = float(np.min(dist[tmask]))
+    fin = dist[np.isfinite(dist)]
+    d_max = min(at_d + 0.25 * H, float(fin.max()))
     lev, L, C = geodesic_profile(V, F, dist, step, d_max)
     Ls = _smooth(L, p.smooth_levels)
     # the main tube of the group: the longest; its vertices' median distance = mid-limb
-    tubes = g["tubes"]
+
     if tubes:
-        main = max(tubes, key=lambda t: t.length)
+        main = max(tubes, key=lambda t: t.length)  # the limb's main tube: mid-limb
         d_mid = float(np.median(dist[main.vertices]))
         d_tube_lo = float(np.percentile(dist[main.vertices], 5))
     else:
@@ -435,6 +443,11 @@ def _limb_parts(V, F, W, g, step, H, p, limb, warnings):
     else:
         warnings.append(f"{limb}: the limb/trunk junction was not seen in the section profile")
     d_end = float(lev[i_end])
+    if limb == "arm":
+        # the iso-line stops at the armpit; the shoulder joint (where the arm part starts in
+        # the H-ANIM/ground-truth convention) lies about one arm radius further in, under
+        # the deltoid, so the arm boundary is moved in by the radius of its last section
+        d_end += p.shoulder_margin * Ls[i_end] / (2 * np.pi)
     # extremity boundary
     if limb == "neck":
         # coming down from the head: the neck minimum between the head's widest section and
