@@ -71,6 +71,10 @@ class JointParams:
     dropped (section 4.2: "we filter across all the scales according to the standard
     deviation")."""
 
+    max_region_spread: float = 1.0
+    """Regions whose faces spread along the axis by more than this many limb radii
+    (standard deviation) are not localised joint zones (reconstructed)."""
+
     min_track_scales: int = 2
     """A candidate must be seen at this many scales at least."""
 
@@ -90,6 +94,14 @@ class JointParams:
     brachial indices vary by about 1% s.d.; the control-skeleton ratios are less exact,
     and poses shorten projected segments; reconstructed)."""
 
+    end_tolerance: float = 2.0
+    """The wrist/ankle lies within this many limb radii of the end of the limb tube
+    (where the hand/foot cap begins; reconstructed)."""
+
+    stability_weight: float = 0.3
+    """Weight of the candidates' instability (pair displacement in limb radii, and
+    1 / number of scales) against the proportion terms (reconstructed)."""
+
     symmetry_tolerance: float = 0.12
     """Left and right segment lengths may differ by this fraction before the less
     plausible side is re-chosen (section 4.2: "the first resulting skeleton is not
@@ -98,6 +110,10 @@ class JointParams:
     spine_band: float = 0.25
     """Half-width of the back strip searched for the spine, as a fraction of the trunk
     half-width (section 4.2: the nearest mesh points to the spine's main axis)."""
+
+    hip_probe: float = 0.5
+    """The leg section for the hip's lateral position is cut this many leg radii
+    below the crotch (the leg tube section nearest the trunk; reconstructed)."""
 
     spine_samples: int = 120
     """Catmull-Rom resampling density of the back profile (section 4.2)."""
@@ -287,6 +303,9 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
     Returns ``cand (c, 4)`` rows ``(t, scale, faces, track_std)`` and positions ``(c, 3)``.
     """
     bary = V[F].mean(axis=1)
+    face_t = np.zeros(len(F))
+    inreg = region_mask[F].any(axis=1)
+    face_t[inreg] = poly.project(bary[inreg])[0]
     rows, pos = [], []
     for k in range(tr_labels.shape[1]):
         for lab in feature_labels:
@@ -298,8 +317,14 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
             cnt = np.bincount(region, minlength=nreg)
             cen = np.stack([np.bincount(region, weights=bary[fi, j], minlength=nreg) for j in range(3)], 1)
             cen /= np.maximum(cnt, 1)[:, None]
+            # a joint zone is localised along the limb: regions spreading along the
+            # tube (small scales label whole limbs Blend) carry no position
+            tf = face_t[fi]
+            m1 = np.bincount(region, weights=tf, minlength=nreg) / np.maximum(cnt, 1)
+            m2 = np.bincount(region, weights=tf ** 2, minlength=nreg) / np.maximum(cnt, 1)
+            spread = np.sqrt(np.maximum(m2 - m1 ** 2, 0.0))
             for r in range(nreg):
-                if cnt[r] >= p.min_region_faces:
+                if cnt[r] >= p.min_region_faces and spread[r] <= p.max_region_spread * radius:
                     rows.append((k, cnt[r]))
                     pos.append(cen[r])
     if not rows:
@@ -350,7 +375,7 @@ def _stable_pair(cand, pos, idx):
     return 0.5 * (P[i] + P[j]), float(D[i, j]), int(np.unique(sc).size)
 
 
-def _cluster_limb(limb, p, n_joints=2):
+def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     """K-means (k = 2: elbow/wrist or knee/ankle) on the candidates' axis parameter;
     the stable pair of each cluster re-projected onto the axis (section 4.2)."""
     from sklearn.cluster import KMeans
@@ -477,7 +502,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
     for s in "lr":
-        roots[f"{s}_leg"] = _root_joint(V, masks, limbs[f"{s}_leg"], spine["basin_y"], s, p)
+        roots[f"{s}_leg"] = _hip_joint(V, masks, limbs[f"{s}_leg"], spine, s, p)
         roots[f"{s}_arm"] = _root_joint(V, masks, limbs[f"{s}_arm"], spine["shoulder_y"], s, p)
 
     # ---- limb joints: cluster, then integrity --------------------------------
@@ -506,78 +531,131 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
 # limb joints with integrity check
 # --------------------------------------------------------------------------- #
 
+def _cluster_pool(limb, p, kmax=6):
+    """Joint candidates of a limb: the stable pair of every K-means cluster, for
+    k = 2 (the paper's choice) up to ``kmax`` (the "other clusters" the integrity
+    check may choose from).  Returns a list of (t, displacement, n_scales, k)."""
+    pool = []
+    for k in range(2, kmax + 1):
+        if len(limb.candidates) < k:
+            break
+        for t, disp, nsc, _ in _cluster_limb(limb, p, k):
+            if not any(abs(t - q[0]) < 0.25 * limb.radius for q in pool):
+                pool.append((t, disp, nsc, k))
+    return pool
+
+
 def _limb_joints(limbs, roots, p, warnings, n_scales):
     """Mid (elbow/knee) and end (wrist/ankle) joints of every limb, checked against the
-    control-skeleton proportions and the other side (section 4.2, integrity check)."""
-    options = {}
-    for name, limb in limbs.items():
-        root_t = float(limb.axis.project(roots[name][0][None])[0][0])
-        clusters = _cluster_limb(limb, p)
-        # all plausible alternatives: every stable candidate's axis parameter
-        alt = []
-        cand = limb.candidates
-        for i in range(len(cand)):
-            alt.append((float(cand[i, 0]), float(cand[i, 3]), 1, np.array([i])))
-        options[name] = (root_t, clusters, alt)
+    control-skeleton proportions and the other side (section 4.2, integrity check).
 
-    def ratio_err(limb, root_t, tm, te):
-        up, lo = tm - root_t, te - tm
-        if up <= 0 or lo <= 0:
+    The paper's detection is K-means with k = 2 on the stable candidates.  It is
+    accepted when it is plausible: the lower/upper ratio within ``ratio_tolerance``
+    of the control-skeleton proportion and the end joint at the junction of the
+    tube with its cap (the wrist/ankle is where the hand/foot begins, within
+    ``end_tolerance`` limb radii).  Otherwise the most plausible pair among the
+    clusters of finer K-means partitions is chosen, and the correction recorded.
+    """
+    def cost(limb, root_t, a, b):
+        up, lo = a[0] - root_t, b[0] - a[0]
+        if up <= limb.radius or lo <= limb.radius:
             return np.inf
         expect = p.arm_ratio if limb.kind == "arm" else p.leg_ratio
-        return abs(np.log((lo / up) / expect))
+        c = abs(np.log((lo / up) / expect)) / p.ratio_tolerance
+        c += abs(b[0] - limb.axis.length) / (p.end_tolerance * limb.radius)
+        for q in (a, b):
+            c += p.stability_weight * (min(q[1], 2 * limb.radius) / limb.radius + 1.0 / max(q[2], 1))
+        return c
 
     for name, limb in limbs.items():
-        root_t, clusters, alt = options[name]
+        root_t = float(limb.axis.project(roots[name][0][None])[0][0])
+        first = _cluster_limb(limb, p, 2)
+        pool = _cluster_pool(limb, p)
         corr = []
-        if len(clusters) == 2 and clusters[0][0] > root_t:
-            (tm, dm, nm, _), (te, de, ne, _) = clusters
-            conf_m = _confidence(dm, nm, limb.radius, n_scales)
-            conf_e = _confidence(de, ne, limb.radius, n_scales)
-            src = "Blend/Dip clusters (K-means, stable pair)"
-        else:
-            tm = te = None
-            conf_m = conf_e = 0.0
-            src = ""
-        err = ratio_err(limb, root_t, tm, te) if tm is not None else np.inf
-        if err > p.ratio_tolerance:
-            # choose the most plausible pair of stable candidates: proportions first,
-            # then the candidates' stability
-            ts = sorted({round(a[0], 4) for a in alt if a[0] > root_t})
+        chosen = None
+        if len(first) == 2:
+            a, b = first
+            ok_ratio = cost(limb, root_t, a, b) < np.inf
+            up, lo = a[0] - root_t, b[0] - a[0]
+            expect = p.arm_ratio if limb.kind == "arm" else p.leg_ratio
+            if ok_ratio and abs(np.log((lo / up) / expect)) <= p.ratio_tolerance \
+                    and abs(b[0] - limb.axis.length) <= p.end_tolerance * limb.radius:
+                chosen = (a, b)
+        src = "Blend/Dip clusters (K-means k=2, stable pair)"
+        if chosen is None:
             best = None
-            for i, a in enumerate(ts):
-                for b in ts[i + 1:]:
-                    e = ratio_err(limb, root_t, a, b)
-                    if best is None or e < best[0]:
-                        best = (e, a, b)
-            if best is not None and best[0] < err:
-                msg = (f"{name}: the detected joints gave a lower/upper ratio off the control-skeleton "
-                       f"proportion; re-chosen among the other stable candidates")
-                warnings.append(msg)
-                corr.append("proportions: re-chosen among stable candidates")
-                tm, te = best[1], best[2]
-                conf_m *= 0.5
-                conf_e *= 0.5
-                src = "Blend/Dip candidates (proportion-checked)"
-            elif tm is None:
-                raise SkelexError(f"joints: no stable joint features were found on the {name.replace('_', ' ')}.")
-        limb.joints["mid"] = [tm, max(conf_m, 0.05), src, list(corr)]
-        limb.joints["end"] = [te, max(conf_e, 0.05), src, list(corr)]
+            for i, a in enumerate(pool):
+                for b in pool:
+                    if b[0] <= a[0]:
+                        continue
+                    c = cost(limb, root_t, a, b)
+                    if best is None or c < best[0]:
+                        best = (c, a, b)
+            if (best is None or not np.isfinite(best[0])) and len(first) == 2:
+                best = (0.0, first[0], first[1])
+            if best is None or not np.isfinite(best[0]):
+                raise SkelexError(f"joints: no stable joint features were found on the "
+                                  f"{name.replace('_', ' ')}; its joints cannot be located.")
+            chosen = (best[1], best[2])
+            msg = (f"{name}: the two K-means clusters were implausible (proportions or end position); "
+                   f"the joints were re-chosen among the other stable clusters")
+            warnings.append(msg)
+            corr.append("integrity: re-chosen among the other stable clusters (proportions)")
+            src = "Blend/Dip clusters (integrity-checked)"
+        a, b = chosen
+        conf_m = _confidence(a[1], a[2], limb.radius, n_scales) * (0.6 if corr else 1.0)
+        conf_e = _confidence(b[1], b[2], limb.radius, n_scales) * (0.6 if corr else 1.0)
+        limb.joints["mid"] = [a[0], max(conf_m, 0.05), src, list(corr)]
+        limb.joints["end"] = [b[0], max(conf_e, 0.05), src, list(corr)]
+        limb.joints["root_t"] = root_t
+        limb.joints["pool"] = pool
+        limb.joints["cost"] = cost(limb, root_t, a, b)
 
-    # symmetry: compare left/right segment lengths
+    # symmetry: left and right segments should match (section 4.2: "the first
+    # resulting skeleton is not necessarily symmetric"); the side whose choice is
+    # less plausible is re-chosen among its own clusters to match the other side.
     for kind in ("arm", "leg"):
         L, R = limbs[f"l_{kind}"], limbs[f"r_{kind}"]
-        segs = {}
-        for limb in (L, R):
-            rt = options[limb.name][0]
-            segs[limb.name] = (limb.joints["mid"][0] - rt, limb.joints["end"][0] - limb.joints["mid"][0])
-        for k, seg in enumerate(("upper", "lower")):
-            a, b = segs[L.name][k], segs[R.name][k]
-            if max(a, b) <= 0:
-                continue
-            if abs(a - b) / max(a, b) > p.symmetry_tolerance:
-                warnings.append(f"{kind}s: the {seg} segments differ left/right by "
-                                f"{100 * abs(a - b) / max(a, b):.0f}% (pose or detection)")
+
+        def segs(limb):
+            rt = limb.joints["root_t"]
+            return np.array([limb.joints["mid"][0] - rt, limb.joints["end"][0] - limb.joints["mid"][0]])
+
+        sl, sr = segs(L), segs(R)
+        rel = np.abs(sl - sr) / np.maximum(np.maximum(sl, sr), 1e-6)
+        if rel.max() <= p.symmetry_tolerance:
+            continue
+        cl, cr = L.joints["cost"], R.joints["cost"]
+        worse, other = (L, R) if cl > cr else (R, L)
+        target = segs(other)
+        rt = worse.joints["root_t"]
+        best = None
+        for a in worse.joints["pool"]:
+            for b in worse.joints["pool"]:
+                if b[0] <= a[0]:
+                    continue
+                c = cost(worse, rt, a, b)
+                if not np.isfinite(c):
+                    continue
+                mis = np.abs(np.array([a[0] - rt, b[0] - a[0]]) - target) / np.maximum(target, 1e-6)
+                c += mis.sum() / p.symmetry_tolerance
+                if best is None or c < best[0]:
+                    best = (c, a, b)
+        if best is None:
+            warnings.append(f"{kind}s: left and right segments differ by {100 * rel.max():.0f}% "
+                            f"and no symmetric alternative was found")
+            continue
+        _, a, b = best
+        new_rel = np.abs(np.array([a[0] - rt, b[0] - a[0]]) - target) / np.maximum(target, 1e-6)
+        if new_rel.max() < rel.max():
+            note = f"symmetry: re-chosen to match the {other.name.replace('_', ' ')}"
+            warnings.append(f"{worse.name}: segments differed from the other side by {100 * rel.max():.0f}%; "
+                            f"joints re-chosen among its stable clusters")
+            for key, q in (("mid", a), ("end", b)):
+                worse.joints[key] = [q[0], max(0.05, 0.6 * _confidence(q[1], q[2], worse.radius, n_scales)),
+                                     "Blend/Dip clusters (symmetry-checked)", worse.joints[key][3] + [note]]
+        else:
+            warnings.append(f"{kind}s: the left and right segments differ by {100 * rel.max():.0f}% (pose?)")
 
 
 # --------------------------------------------------------------------------- #
@@ -643,7 +721,7 @@ def _spine(V, N, labels, masks, axes, p, warnings):
         if top.any() else n - 1
     if dev[i_lumbar] - dev[i_basin] < 0.5 * sd:
         warnings.append("spine: the lumbar curve is weak; spine heights are less certain.")
-    return {"y": y, "z": z, "kappa": kappa, "x0": x0,
+    return {"y": y, "z": z, "kappa": kappa, "x0": x0, "half_w": half_w,
             "basin_y": float(y[i_basin]), "lumbar_y": float(y[i_lumbar]), "dorsal_y": float(y[i_dorsal]),
             "shoulder_y": float(y[i_sh]), "top_y": y_top, "bottom_y": y_bot,
             "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
@@ -684,16 +762,47 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
     # vl5 between the basin and the lumbar minimum, vl1 at the lumbar minimum,
     # vt10 at the dorsal maximum (section 4.2: the spine's curvature extrema)
-    joints["vl5"] = Joint(_spine_point(V, masks, spine, 0.5 * (sac[1] + yl), p), c, "joint",
-                          "spine: between basin and lumbar minimum")
-    joints["vl1"] = Joint(_spine_point(V, masks, spine, yl, p), c, "joint", "spine: lumbar minimum")
-    yd = min(max(yd, yl + 0.02), vt1[1] - 0.02)
+    yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
+    joints["vl5"] = Joint(_spine_point(V, masks, spine, yl, p), c, "joint", "spine: lumbar minimum")
+    joints["vl1"] = Joint(_spine_point(V, masks, spine, 0.5 * (yl + yd), p), c, "joint",
+                          "spine: between the lumbar minimum and the dorsal maximum")
     joints["vt10"] = Joint(_spine_point(V, masks, spine, yd, p), c, "joint", "spine: dorsal maximum")
 
 
 # --------------------------------------------------------------------------- #
 # hips and shoulders
 # --------------------------------------------------------------------------- #
+
+def _hip_joint(V, masks, limb, spine, side, p):
+    """Hip: the centre of the leg section at the basin height (section 4.2).
+
+    Across: the centre of the leg tube's section nearest the trunk (just below the
+    crotch, where the thigh is still a tube of its own); height: the basin height
+    of the back profile; depth: the centre of that side's half of the trunk
+    section at the basin height.
+    """
+    x0 = spine["x0"]
+    sgn = 1.0 if side == "l" else -1.0
+    trunk = masks["trunk"]
+    legs = masks["l_leg"] | masks["r_leg"]
+    near_mid = np.abs(V[:, 0] - x0) < 0.25 * p.spine_band * spine["half_w"] + 0.01
+    low = (trunk | legs) & near_mid & (V[:, 1] < spine["lumbar_y"])
+    crotch = float(V[low, 1].min()) if low.any() else spine["bottom_y"]
+    yb = spine["basin_y"]
+    conf = 0.8
+    S = _slice(V, masks[limb.name] & (sgn * (V[:, 0] - x0) > 0), crotch - p.hip_probe * limb.radius, 0.008)
+    if len(S) < 6:
+        S = _slice(V, masks[limb.name], crotch - p.hip_probe * limb.radius, 0.008)
+        conf = 0.4
+    if len(S) >= 6:
+        x = 0.5 * (S[:, 0].min() + S[:, 0].max())
+    else:
+        x = float(limb.axis.A[0][0])
+        conf = 0.3
+    H = _slice(V, (trunk | legs) & (sgn * (V[:, 0] - x0) > 0), yb, 0.01)
+    z = 0.5 * (H[:, 2].min() + H[:, 2].max()) if len(H) >= 6 else float(limb.axis.A[0][2])
+    return np.array([x, yb, z]), conf * spine["confidence"] ** 0.5, "leg section at the basin height"
+
 
 def _root_joint(V, masks, limb, height, side, p):
     """Hip or shoulder: the centre of the limb section cut at the basin or shoulder
@@ -780,7 +889,7 @@ def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
     # head
     neck = axes["neck"]
     Hd = V[masks["head"]]
-    d = _unit(Hd.mean(0) - neck.A[-1])
+    d = _unit(Hd.mean(0) - neck.A[0])
     joints["skull_tip"] = Joint(Hd[np.argmax(Hd @ d)], 0.8, "site", "head cap: extremal point")
     jb = _boundary_centroid(V, masks, "neck", "head")
     _, q, _ = neck.project(jb[None])
