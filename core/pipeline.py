@@ -159,6 +159,7 @@ def extract(V, F, params=None, progress=None):
     result.parts = parts
     result.part_names = list(ann.part_names)
     result.skeleton = skel.transformed(prep.frame.to_input)
+    result.warnings = list(dict.fromkeys(result.warnings))  # stages may repeat a warning
     result.timings_s["total"] = time.perf_counter() - t0
     if progress is not None:
         progress(1.0, "done")
