@@ -28,7 +28,9 @@ class PrepareParams:
         (a standing adult is 1.4-2.1 m; children and margins widen it).
     proxy_vertices : int
         The analysis runs on a decimated proxy of about this many vertices
-        when the body shell is larger (labels are transferred back).
+        when the body shell is larger than ``proxy_margin`` times it (labels
+        are transferred back); a mesh barely larger is analysed as it is.
+    proxy_margin : float
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -38,6 +40,7 @@ class PrepareParams:
     min_stature_m: float = 0.9
     max_stature_m: float = 2.5
     proxy_vertices: int = 12000
+    proxy_margin: float = 1.25
     max_vertices: int = 3_000_000
     symmetry_samples: int = 1500
 
@@ -432,7 +435,7 @@ def prepare(V, F, params=PrepareParams()):
     remap = -np.ones(len(V), np.int64)
     remap[idx] = np.arange(len(idx))
     pV, pF = Vc[idx], remap[bf]
-    if len(pV) > params.proxy_vertices:
+    if len(pV) > params.proxy_margin * params.proxy_vertices:
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
     _, proxy_of_input = cKDTree(pV).query(Vc, k=1)
