@@ -123,6 +123,61 @@ class JointParams:
     (the control spine runs inside the torso, a few cm in front of the vertebrae;
     bodies README)."""
 
+    profile_step: float = 0.005
+    """Spacing (metres) of the cross-sections cut along each limb's centre line
+    (reconstructed: well below the size of the narrowings, about a vertex spacing)."""
+
+    foot_turn_deg: float = 40.0
+    """The foot begins where the leg centre line turns below this elevation (degrees
+    above horizontal): the leg axis meets the horizontal foot (section 4.2 cue)."""
+
+    end_window: float = 4.0
+    """The wrist/ankle narrowing is searched up to this many section radii before the
+    hand boundary / foot turn (reconstructed)."""
+
+    end_after: float = 1.5
+    """... and this many radii after the annotated hand boundary."""
+
+    ankle_widening: float = 1.25
+    """The ankle centre is where the section, past the narrowest shank section, has
+    widened by this factor into the heel and instep (dev bodies: 1.12-1.39 at the
+    ground-truth ankle, i.e. 1.1-2.6 radii below the narrowest section)."""
+
+    wrist_offset: float = 0.45
+    """The wrist centre lies this many section radii distal of the narrowest forearm
+    section (dev bodies: 0.2-0.85; the narrowest section is the distal end of the
+    forearm, the radiocarpal joint just beyond it)."""
+
+    knee_offset: float = 0.6
+    """The knee centre lies this many section radii proximal of the narrowest section
+    between thigh and calf (dev bodies: 0.1-0.8; the narrowest section is the top of
+    the shin, just below the femoral condyles)."""
+
+    elbow_offset: float = 0.25
+    """The elbow centre lies this many section radii proximal of the narrowest section
+    between the upper arm and the forearm bulge (dev bodies: -0.5..+0.9)."""
+
+    min_half_width: float = 1.2
+    """A narrowing is a minimum of the section perimeter over +-this many radii."""
+
+    mid_margin: float = 1.5
+    """Knee/elbow candidates are kept this many radii away from the root and the end."""
+
+    bend_half_width: float = 2.0
+    """The bend of the axis is measured over +-this many radii."""
+
+    bend_min_deg: float = 25.0
+    """A bend of the axis above this angle marks the elbow/knee directly (bent poses);
+    below it the limb is straight and only the narrowing counts."""
+
+    prominence_weight: float = 0.5
+    """Weight of a narrowing's depth against the control-skeleton ratio when choosing
+    among several narrowings (integrity check, section 4.2)."""
+
+    tailor_support: float = 1.5
+    """Stable Tailor Blend/Dip candidates within this many radii of a joint raise its
+    confidence (the paper's cue, used as corroboration)."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -405,6 +460,358 @@ def _confidence(disp, nsc, radius, n_scales):
 
 
 # --------------------------------------------------------------------------- #
+# limb cross-section profile (geometric cues of section 4.2's joint zones)
+# --------------------------------------------------------------------------- #
+
+@dataclass
+class _Profile:
+    """Cross-section profile of a limb chain (limb + hand/foot), root to tip.
+
+    ``s (k,)`` arc length from the trunk junction, ``P (k, 3)`` centre-line points,
+    ``T (k, 3)`` unit tangents, ``c (k, 3)`` planar section centres, ``per (k,)``
+    section perimeters (0 where no section was cut), ``r (k,)`` mean section radii.
+    """
+
+    s: np.ndarray
+    P: np.ndarray
+    T: np.ndarray
+    c: np.ndarray
+    per: np.ndarray
+    r: np.ndarray
+
+    def at(self, sq):
+        """Section centre at arc length ``sq`` (interpolated; the centre line where no section)."""
+        i = int(np.clip(np.searchsorted(self.s, sq), 1, len(self.s) - 1))
+        w = float(np.clip((sq - self.s[i - 1]) / max(self.s[i] - self.s[i - 1], 1e-12), 0.0, 1.0))
+        q = []
+        for j in (i - 1, i):
+            q.append(self.c[j] if np.isfinite(self.c[j]).all() else self.P[j])
+        return (1 - w) * q[0] + w * q[1]
+
+    def index(self, sq):
+        return int(np.clip(np.searchsorted(self.s, sq), 0, len(self.s) - 1))
+
+
+def _edges(F):
+    return np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+
+
+def _geodesic_from(V, F, chain, sources):
+    E = _edges(F)
+    Ek = E[chain[E[:, 0]] & chain[E[:, 1]]]
+    w = np.linalg.norm(V[Ek[:, 0]] - V[Ek[:, 1]], axis=1)
+    G = sp.coo_matrix((w, (Ek[:, 0], Ek[:, 1])), shape=(len(V), len(V))).tocsr()
+    G = G + G.T
+    dist = csgraph.dijkstra(G, indices=sources, min_only=True)
+    dist[~chain] = np.inf
+    return dist
+
+
+def _iso_centres(V, F, dist, step):
+    """Barycentres and lengths of the iso-lines ``dist = k * step`` (k = 1..K)."""
+    fin = np.isfinite(dist)
+    K = max(int(dist[fin].max() / step), 1)
+    f = dist[F]
+    ok = np.isfinite(f).all(1)
+    Fo, f = F[ok], f[ok]
+    order = np.argsort(f, axis=1)
+    Fs = np.take_along_axis(Fo, order, 1)
+    fs = np.take_along_axis(f, order, 1)
+    lo = np.floor(fs[:, 0] / step).astype(np.int64) + 1
+    hi = np.minimum(np.ceil(fs[:, 2] / step).astype(np.int64) - 1, K)
+    cnt = np.maximum(hi - lo + 1, 0)
+    face = np.repeat(np.arange(len(Fs)), cnt)
+    k = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + lo[face]
+    t = k * step
+    a, b, c = (V[Fs[face, j]] for j in range(3))
+    fa, fb, fc = (fs[face, j] for j in range(3))
+
+    def lerp(p0, p1, f0, f1):
+        u = np.where(f1 > f0, (t - f0) / np.where(f1 > f0, f1 - f0, 1.0), 0.5)
+        return p0 + np.clip(u, 0, 1)[:, None] * (p1 - p0)
+
+    p1 = lerp(a, c, fa, fc)
+    p2 = np.where((t < fb)[:, None], lerp(a, b, fa, fb), lerp(b, c, fb, fc))
+    L = np.linalg.norm(p2 - p1, axis=1)
+    mid = 0.5 * (p1 + p2)
+    lengths = np.bincount(k - 1, weights=L, minlength=K)[:K]
+    cen = np.stack([np.bincount(k - 1, weights=L * mid[:, d], minlength=K)[:K] for d in range(3)], 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cen = cen / lengths[:, None]
+    ok = np.isfinite(cen).all(1) & (lengths > 0)
+    return cen[ok], lengths[ok]
+
+
+def _running_mean(X, w):
+    out = np.empty_like(X)
+    for i in range(len(X)):
+        out[i] = X[max(0, i - w):i + w + 1].mean(0)
+    return out
+
+
+def _plane_sections(V, F, fmask, P, T, rmax):
+    """Planar sections of the faces ``fmask`` perpendicular to ``T`` at ``P``.
+
+    Only intersection segments within ``rmax`` of the station are kept (the loop
+    around the limb, not the neighbouring limb or trunk).  Returns centres
+    ``(k, 3)`` (NaN where no section), perimeters ``(k,)`` and mean radii ``(k,)``.
+    """
+    Fi = F[fmask]
+    A, B, C = V[Fi[:, 0]], V[Fi[:, 1]], V[Fi[:, 2]]
+    bary = (A + B + C) / 3.0
+    cen = np.full((len(P), 3), np.nan)
+    per = np.zeros(len(P))
+    rad = np.zeros(len(P))
+    for i in range(len(P)):
+        near = np.linalg.norm(bary - P[i], axis=1) < rmax[i] + 0.02
+        a, b, c = A[near] - P[i], B[near] - P[i], C[near] - P[i]
+        da, db, dc = a @ T[i], b @ T[i], c @ T[i]
+        ids, pts = [], []
+        for (p0, p1, d0, d1) in ((a, b, da, db), (b, c, db, dc), (c, a, dc, da)):
+            x = (d0 * d1) < 0
+            u = d0[x] / (d0[x] - d1[x])
+            ids.append(np.flatnonzero(x))
+            pts.append(p0[x] + u[:, None] * (p1[x] - p0[x]))
+        idx, X = np.concatenate(ids), np.concatenate(pts)
+        if len(idx) < 6:
+            continue
+        o = np.argsort(idx, kind="stable")
+        idx, X = idx[o], X[o]
+        _, st, cnt = np.unique(idx, return_index=True, return_counts=True)
+        st = st[cnt == 2]
+        q1, q2 = X[st], X[st + 1]
+        mid = 0.5 * (q1 + q2)
+        L = np.linalg.norm(q2 - q1, axis=1)
+        keep = np.linalg.norm(mid, axis=1) < rmax[i]
+        if keep.sum() < 4:
+            continue
+        mid, L = mid[keep], L[keep]
+        c0 = (mid * L[:, None]).sum(0) / L.sum()
+        cen[i] = P[i] + c0
+        per[i] = L.sum()
+        rad[i] = float(np.mean(np.linalg.norm(mid - c0, axis=1)))
+    return cen, per, rad
+
+
+def _limb_profile(V, F, masks, limb, distal, p):
+    """Centre line (iso-line barycentres of the geodesic distance from the trunk
+    junction) and planar cross-sections of a limb chain (limb + hand/foot)."""
+    from scipy.spatial import cKDTree
+
+    chain = masks[limb] | masks[distal]
+    E = _edges(F)
+    sources = np.unique(E[chain[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
+    if sources.size == 0:
+        # no shared edge with the trunk (gap in the annotation): the chain vertices nearest the trunk
+        d, _ = cKDTree(V[masks["trunk"]]).query(V[chain])
+        sources = np.flatnonzero(chain)[d <= np.percentile(d, 2)]
+    dist = _geodesic_from(V, F, chain, sources)
+    if not np.isfinite(dist).sum() > 20:
+        raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
+                          f"its joints cannot be located.")
+    step = p.profile_step
+    C, L = _iso_centres(V, F, dist, step)
+    if len(C) < 10:
+        raise SkelexError(f"joints: the {limb.replace('_', ' ')} is too short to be profiled.")
+    C = _running_mean(C, 3)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))]
+    ss = np.arange(0.0, s[-1], step)
+    P = np.stack([np.interp(ss, s, C[:, j]) for j in range(3)], 1)
+    Lr = np.interp(ss, s, L)
+    T = np.gradient(_running_mean(P, 4), axis=0)
+    T /= np.maximum(np.linalg.norm(T, axis=1), 1e-12)[:, None]
+    fmask = chain[F].any(1)
+    c, per, r = _plane_sections(V, F, fmask, P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
+    per = _fill_zero(per)
+    r = _fill_zero(r)
+    per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(3) / 3, "valid")
+    return _Profile(s=ss, P=P, T=T, c=c, per=per_s, r=r)
+
+
+def _fill_zero(x):
+    ok = x > 0
+    if not ok.any():
+        return x
+    i = np.arange(len(x))
+    return np.interp(i, i[ok], x[ok])
+
+
+def _turn_index(prof, i0, max_turn_deg):
+    """First station after ``i0`` where the centre line has turned more than
+    ``max_turn_deg`` from its direction at ``i0`` (the leg axis meeting the foot)."""
+    t0 = prof.T[max(i0 - 4, 0):i0 + 5].mean(0)
+    t0 /= np.linalg.norm(t0)
+    cosang = prof.T[i0:] @ t0
+    hit = np.flatnonzero(cosang < np.cos(np.radians(max_turn_deg)))
+    return i0 + int(hit[0]) if hit.size else len(prof.s) - 1
+
+
+def _local_minima(x, lo, hi, half):
+    """Indices of local minima of ``x`` in ``[lo, hi)`` (minimum over +-half stations)."""
+    out = []
+    for i in range(max(lo, 0), min(hi, len(x))):
+        a, b = max(0, i - half), min(len(x), i + half + 1)
+        if x[i] <= x[a:b].min() and x[i] > 0:
+            out.append(i)
+    # merge plateaus: keep the first of adjacent minima
+    merged = []
+    for i in out:
+        if merged and i - merged[-1] <= 2:
+            continue
+        merged.append(i)
+    return merged
+
+
+def _bend(prof, i, half):
+    """Turn angle (degrees) of the centre line over +-``half`` stations around ``i``."""
+    a, b = max(0, i - half), min(len(prof.s) - 1, i + half)
+    ta = prof.P[i] - prof.P[a]
+    tb = prof.P[b] - prof.P[i]
+    na, nb = np.linalg.norm(ta), np.linalg.norm(tb)
+    if na < 1e-9 or nb < 1e-9:
+        return 0.0
+    return float(np.degrees(np.arccos(np.clip(ta @ tb / (na * nb), -1, 1))))
+
+
+def _boundary_s(V, masks, prof, limb, distal):
+    """Arc length of the annotated limb/hand (limb/foot) boundary on the profile."""
+    from scipy.spatial import cKDTree
+
+    A, B = V[masks[distal]], V[masks[limb]]
+    if len(A) == 0 or len(B) == 0:
+        return None
+    d, _ = cKDTree(B).query(A)
+    q = A[d <= np.percentile(d, 5)].mean(0)
+    return float(prof.s[np.argmin(np.linalg.norm(prof.P - q, axis=1))])
+
+
+def _profile_joints(prof, kind, root_s, s_bound, tailor_t, p):
+    """Mid (elbow/knee) and end (wrist/ankle) joints of one limb from its section
+    profile, with the Tailor candidates as corroborating evidence.
+
+    Returns two tuples ``(s, confidence, source)`` and a list of notes.
+    """
+    s, per, r = prof.s, prof.per, prof.r
+    n = len(s)
+    S = float(s[-1])
+    step = p.profile_step
+    notes = []
+    # ---- end joint: the narrowing before the hand / foot -----------------------
+    if kind == "leg":
+        steep = np.flatnonzero(np.abs(prof.T[:, 1]) > np.sin(np.radians(p.foot_turn_deg)))
+        i_turn = int(steep[-1]) if steep.size else n - 1
+        hi = i_turn + 1
+        rb = float(r[min(i_turn, n - 1)])
+        lo = prof.index(s[min(i_turn, n - 1)] - p.end_window * rb)
+        if s_bound is not None and s[lo] <= s_bound <= s[i_turn] + rb:
+            pass
+        elif s_bound is not None:
+            notes.append("ankle: the annotated foot boundary is far from the foot turn; the turn was used")
+    else:
+        if s_bound is not None and 0.3 * S < s_bound < S:
+            ib = prof.index(s_bound)
+            rb = float(r[ib])
+            lo, hi = prof.index(s_bound - p.end_window * rb), prof.index(s_bound + p.end_after * rb) + 1
+        else:
+            lo, hi = prof.index(0.5 * S), prof.index(0.9 * S)
+            notes.append("wrist: no usable hand boundary; searched the distal half of the arm")
+    lo = max(lo, 1)
+    hi = max(hi, lo + 2)
+    i_min = lo + int(np.argmin(per[lo:hi]))
+    r_min = float(r[i_min])
+    if kind == "leg":
+        # the ankle: the axis leaves the narrowest shank section and the section
+        # widens into the heel and instep (bodies: ankle centre 1.1-2.6 section
+        # radii below the narrowest section, where the perimeter has grown by 12-39%)
+        grow = np.flatnonzero((np.arange(n) > i_min) & (per >= p.ankle_widening * per[i_min]))
+        i_end = int(grow[0]) if grow.size else i_min
+        i_end = min(i_end, max(i_turn, i_min))
+        s_end = float(s[i_end])
+        src_end = "narrowest shank section, then where it widens into the foot"
+    else:
+        s_end = float(s[i_min] + p.wrist_offset * r_min)
+        src_end = "narrowest forearm section before the hand"
+    # ---- mid joint: narrowing (or bend) between the root and the end ------------
+    ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
+    r_typ = float(np.median(r[prof.index(root_s):i_min + 1])) if i_min > prof.index(root_s) else r_min
+    half = max(int(round(p.min_half_width * r_typ / step)), 2)
+    lo_m = prof.index(root_s + p.mid_margin * r_typ)
+    hi_m = prof.index(s_end - p.mid_margin * r_typ)
+    cands = []
+    for i in _local_minima(per, lo_m, hi_m, half):
+        a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
+        prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
+        cands.append((i, "narrowing", prom))
+    bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
+    bends = np.array([_bend(prof, i, bh) for i in range(n)])
+    if hi_m > lo_m:
+        ib = lo_m + int(np.argmax(bends[lo_m:hi_m]))
+        if bends[ib] >= p.bend_min_deg:
+            cands.append((ib, "bend", 1.0))
+    best = None
+    for i, why, prom in cands:
+        up, low = s[i] - root_s, s_end - s[i]
+        if up <= 0 or low <= 0:
+            continue
+        c = abs(np.log((low / up) / ratio)) / p.ratio_tolerance - p.prominence_weight * min(prom, 0.5) / 0.5
+        if best is None or c < best[0]:
+            best = (c, i, why, prom)
+    if best is None:
+        # no narrowing: the control-skeleton proportion (integrity fallback, recorded)
+        s_mid = root_s + (s_end - root_s) / (1.0 + ratio)
+        notes.append(f"{'knee' if kind == 'leg' else 'elbow'}: no section narrowing or bend; "
+                     f"placed by the control-skeleton proportion")
+        conf_mid = 0.2
+        src_mid = "control-skeleton proportion (no geometric cue)"
+    else:
+        c, i, why, prom = best
+        if why == "bend":
+            s_mid = float(s[i])
+            src_mid = "bend of the limb axis"
+        else:
+            off = p.knee_offset if kind == "leg" else p.elbow_offset
+            s_mid = float(s[i] - off * r[i])
+            src_mid = "narrowest section between the two bulges"
+        rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
+        conf_mid = float(np.clip(np.exp(-rt) * min(1.0, 0.3 + prom / 0.3), 0.05, 1.0))
+        if rt > 1.0:
+            notes.append(f"{'knee' if kind == 'leg' else 'elbow'}: lower/upper ratio "
+                         f"{(s_end - s_mid) / max(s_mid - root_s, 1e-6):.2f} outside the control-skeleton range")
+    conf_end = 0.8 if kind == "arm" else 0.7
+    # corroboration by the stable Tailor Blend/Dip candidates (section 4.2)
+    out = []
+    for sq, cf in ((s_mid, conf_mid), (s_end, conf_end)):
+        rq = float(r[prof.index(sq)])
+        near = np.sum(np.abs(np.asarray(tailor_t) - sq) < p.tailor_support * rq) if len(tailor_t) else 0
+        cf = cf * (0.75 + 0.25 * min(near, 3) / 3.0)
+        out.append(cf)
+    return (s_mid, out[0], src_mid), (s_end, out[1], src_end), notes
+
+
+def _neck_axis(V, masks, annotation, warnings):
+    """The neck's tube axis from the annotation, or derived from the neck vertices
+    (slices from the trunk towards the head) when the annotation has none."""
+    ax = getattr(annotation, "axes", {}).get("neck") if getattr(annotation, "axes", None) else None
+    if ax is not None and len(ax) >= 2:
+        try:
+            return _Polyline(ax)
+        except SkelexError:
+            pass
+    warnings.append("neck: the annotation gave no tube axis; it was derived from the neck vertices")
+    Nk = V[masks["neck"]]
+    start = V[masks["trunk"]]
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(start).query(Nk)
+    a = Nk[d <= np.percentile(d, 10)].mean(0)
+    dH, _ = cKDTree(V[masks["head"]]).query(Nk)
+    b = Nk[dH <= np.percentile(dH, 10)].mean(0)
+    if np.linalg.norm(b - a) < 1e-4:
+        b = a + np.array([0.0, 0.05, 0.0])
+    return _Polyline(np.stack([a, b]))
+
+
+# --------------------------------------------------------------------------- #
 # main entry
 # --------------------------------------------------------------------------- #
 
@@ -434,10 +841,6 @@ def _validate(V, F, tailor_result, annotation):
             "joints: the body parts " + ", ".join(missing) + " were not recognised, so their joints cannot be "
             "located (the scan must show a standing person with arms and legs apart from the body)."
         )
-    for n in ("l_arm", "r_arm", "l_leg", "r_leg", "neck"):
-        ax = getattr(annotation, "axes", {}).get(n)
-        if ax is None or len(ax) < 2:
-            raise SkelexError(f"joints: the {n.replace('_', ' ')} has no tube axis; its joints cannot be located.")
     return V, F, np.asarray(labels)
 
 
@@ -476,25 +879,22 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     n_scales = labels.shape[1]
 
     masks = {n: _part_mask(annotation, n) for n in PART_NAMES}
-    axes = {n: _Polyline(annotation.axes[n]) for n in ("l_arm", "r_arm", "l_leg", "r_leg", "neck")}
 
-    # ---- limbs: candidates -------------------------------------------------
-    limbs = {}
+    # ---- limbs: section profiles and Tailor candidates ------------------------
+    limbs, profs, axes = {}, {}, {}
     for s in "lr":
         for kind, distal in (("arm", "hand"), ("leg", "foot")):
             name = f"{s}_{kind}"
-            poly = axes[name]
-            lm = masks[name]
-            dm = masks[f"{s}_{distal}"]
-            radius = _limb_radius(annotation, name, V, np.flatnonzero(lm), poly)
-            td, _, _ = poly.project(V[dm])
-            extent = max(float(np.percentile(td, 98) - poly.length), 0.0) if td.size else 0.0
-            near = np.zeros(len(V), bool)
-            near[np.flatnonzero(dm)[td <= poly.length + p.distal_margin * extent]] = True
-            region = lm | near
+            prof = _limb_profile(V, F, masks, name, f"{s}_{distal}", p)
+            profs[name] = prof
+            poly = _Polyline(prof.P)
+            axes[name] = poly
+            radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
+            region = masks[name] | masks[f"{s}_{distal}"]
             cand, pos = _limb_candidates(V, F, labels, p.feature_labels, region, poly, radius, p)
             limbs[name] = _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius,
                                 candidates=cand, cand_pos=pos)
+    axes["neck"] = _neck_axis(V, masks, annotation, warnings)
 
     # ---- spine (back profile) -----------------------------------------------
     spine = _spine(V, N, labels, masks, axes, p, warnings)
@@ -505,19 +905,25 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
         roots[f"{s}_leg"] = _hip_joint(V, masks, limbs[f"{s}_leg"], spine, s, p)
         roots[f"{s}_arm"] = _root_joint(V, masks, limbs[f"{s}_arm"], spine["shoulder_y"], s, p)
 
-    # ---- limb joints: cluster, then integrity --------------------------------
-    _limb_joints(limbs, roots, p, warnings, n_scales)
-
+    # ---- limb joints: section profile, bend, Tailor corroboration -------------
     names_mid = {"arm": "elbow", "leg": "knee"}
     names_end = {"arm": "radiocarpal", "leg": "talocrural"}
     names_root = {"arm": "shoulder", "leg": "hip"}
+    distal_of = {"arm": "hand", "leg": "foot"}
     for name, limb in limbs.items():
         s, kind = limb.side, limb.kind
+        prof = profs[name]
         rp, rc, rsrc = roots[name]
         joints[f"{s}_{names_root[kind]}"] = Joint(rp, rc, "joint", rsrc)
-        for key, jn in (("mid", names_mid[kind]), ("end", names_end[kind])):
-            t, conf, src, corr = limb.joints[key]
-            joints[f"{s}_{jn}"] = Joint(limb.axis.point(t)[0], conf, "joint", src, tuple(corr))
+        root_s = float(limb.axis.project(rp[None])[0][0])
+        s_bound = _boundary_s(V, masks, prof, name, f"{s}_{distal_of[kind]}")
+        tailor_t = limb.candidates[:, 0] if len(limb.candidates) else np.zeros(0)
+        mid, end, notes = _profile_joints(prof, kind, root_s, s_bound, tailor_t, p)
+        for nt in notes:
+            warnings.append(f"{name}: {nt}")
+        for (sq, conf, src), jn in ((mid, names_mid[kind]), (end, names_end[kind])):
+            corr = tuple(nt for nt in notes if nt.startswith("knee" if jn == "knee" else jn[:4]))
+            joints[f"{s}_{jn}"] = Joint(prof.at(sq), conf, "joint", src, corr)
 
     # ---- tips, neck, head -----------------------------------------------------
     _tips_and_neck(V, masks, axes, joints, limbs, p, warnings)
