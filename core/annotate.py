@@ -91,6 +91,25 @@ class AnnotateParams:
     """Arm/trunk boundary this many arm radii beyond the armpit section (the deltoid
     belongs to the arm: the shoulder joint is about one radius inside; reconstructed)."""
 
+    head_ratio: float = 1.15
+    """Head/neck boundary on the planar neck profile (slices perpendicular to the neck
+    axis): coming down from the head, the first slice shorter than this times the
+    neck's narrowest slice (the slice leaves the chin; dev bodies: 1.13-1.15x at the
+    ground-truth jaw line; reconstructed)."""
+
+    neck_base_ratio: float = 1.35
+    """Neck/trunk boundary: below the narrowest neck slice, the first slice longer than
+    this times it (the trapezius slope; reconstructed)."""
+
+    neck_base_radii: float = 0.8
+    """...but at most this many neck radii (``L_min / 2 pi``) below the narrowest slice
+    (ground truth 0.6-0.8 radii; reconstructed)."""
+
+    ankle_ratio: float = 1.10
+    """Foot/leg boundary on the planar shin profile (slices perpendicular to the shin
+    axis): below the narrowest shin slice, the first slice longer than this times it
+    (the slice reaches the heel and instep below the ankle joint; reconstructed)."""
+
     tip_cluster: float = 0.1
     """Limb-end tips closer than this fraction of the stature are one limb (fingertips
     of one hand, toes of one foot)."""
@@ -171,7 +190,7 @@ def geodesic_profile(V, F, dist, step, d_max):
     order = np.argsort(f, axis=1)
     Fs = np.take_along_axis(Fo, order, 1)
     fs = np.take_along_axis(f, order, 1)
-    lo = np.floor(fs[:, 0] / step).astype(np.int64) + 1
+    lo = np.maximum(np.floor(fs[:, 0] / step).astype(np.int64) + 1, 1)
     hi = np.minimum(np.ceil(fs[:, 2] / step).astype(np.int64) - 1, K)
     cnt = np.maximum(hi - lo + 1, 0)
     face = np.repeat(np.arange(len(Fs)), cnt)
@@ -372,18 +391,29 @@ def annotate(V, F, segmentation, params=None):
         limb, extremity = names[k]
         d_ext, d_end, lev, L, C = prof[k][1:]
         dist = dists[k]
-        inside = dist < d_end
+        tip = V[roles[k][0]]
+        if roles[k][1] == "neck":
+            cut = _neck_planes(V, F, dist, d_end, lev, L, C, tip, step, p, warnings)
+        elif roles[k][1] == "leg":
+            cut = _ankle_plane(V, F, dist, d_ext, d_end, lev, L, C, step, p, warnings)
+        else:
+            cut = None
+        if cut is None:
+            inside = dist < d_end
+            is_ext = dist < d_ext
+            m_ext = lev < d_ext
+            m_limb = (lev >= d_ext) & (lev < d_end)
+            ax_limb, sec_limb = C[m_limb][::-1], L[m_limb][::-1]
+            ax_ext, sec_ext = C[m_ext][::-1], L[m_ext][::-1]
+        else:
+            inside, is_ext, ax_limb, sec_limb, ax_ext, sec_ext = cut
         better = inside & (dist / d_end < claimed)
         claimed[better] = dist[better] / d_end
-        parts[better & (dist < d_ext)] = name_id[extremity]
-        parts[better & (dist >= d_ext)] = name_id[limb]
-        m_ext = lev < d_ext
-        m_limb = (lev >= d_ext) & (lev < d_end)
+        parts[better & is_ext] = name_id[extremity]
+        parts[better & ~is_ext] = name_id[limb]
         # ordered from the trunk outwards (the profile runs from the tip inwards)
-        axes[limb] = C[m_limb][::-1]
-        sections[limb] = L[m_limb][::-1]
-        axes[extremity] = C[m_ext][::-1]
-        sections[extremity] = L[m_ext][::-1]
+        axes[limb], sections[limb] = ax_limb, sec_limb
+        axes[extremity], sections[extremity] = ax_ext, sec_ext
     segment_part = {}
     for s in seg.segments:
         v = s.vertices
@@ -468,3 +498,138 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         warnings.append(f"{limb}: the extremity boundary was found beyond the limb/trunk junction")
         d_ext = 0.5 * d_end
     return dist, d_ext, d_end, lev, L, C
+
+
+def planar_profile(V, F, mask, origin, u, h_lo, h_hi, step):
+    """Slices of the faces inside ``mask`` by the planes ``(x - origin) . u = h``.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    mask : (n,) bool
+        Vertices of the region sliced (faces with all three corners inside).
+    origin : (3,) float
+    u : (3,) float
+        Unit normal of the planes.
+    h_lo, h_hi : float
+        Range of the plane offsets.
+    step : float
+
+    Returns
+    -------
+    levels : (K,) float
+        Plane offsets ``h``.
+    lengths : (K,) float
+        Slice length per plane (restricted to the region).
+    centroids : (K, 3) float
+    h : (n,) float
+        Offset of every vertex.
+    """
+    h = (V - origin) @ u
+    Fm = F[mask[F].all(1)]
+    lev, L, C = geodesic_profile(V, Fm, h - h_lo, step, max(h_hi - h_lo, step))
+    return lev + h_lo, L, C, h
+
+
+def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):
+    """Head and neck by slices perpendicular to the neck axis (reconstructed).
+
+    The neck is the narrowest slice between the head and the trunk; the head ends
+    where the slice, coming down, has shrunk to near it (the jaw line); the neck
+    ends where the slices widen into the shoulders.  Returns ``inside, is_head,
+    neck axis, neck sections, head axis, head sections`` (axes upwards), or None.
+    """
+    i_b = min(int(np.searchsorted(lev_g, d_end)), len(lev_g) - 1)
+    base = C_g[i_b]
+    if not np.all(np.isfinite(base)):
+        return None
+    u = tip - base
+    reach = float(np.linalg.norm(u))
+    if reach <= 4 * step:
+        return None
+    u = u / reach
+    r_b = L_g[i_b] / (2 * np.pi)
+    region = dist < d_end + 2 * r_b
+    lev, L, C, h = planar_profile(V, F, region, base, u, -2 * r_b, reach, step)
+    Ls = _smooth(L, 3)
+    up = np.flatnonzero(lev >= 0)
+    if up.size < 6:
+        return None
+    # the neck: the narrowest slice with a wider head above it and wider shoulders below
+    suf = np.maximum.accumulate(Ls[::-1])[::-1]
+    pre = np.maximum.accumulate(Ls)
+    ok = (suf[up] >= 1.3 * Ls[up]) & (pre[up] >= 1.3 * Ls[up])
+    if not ok.any():
+        return None
+    cand = up[ok]
+    i_min = cand[int(np.argmin(Ls[cand]))]
+    i_top = i_min + int(np.argmax(Ls[i_min:]))
+    Lmin = Ls[i_min]
+    if not Lmin > 0:
+        return None
+    # head/neck: going up from the narrowest slice, the last one below head_ratio * Lmin
+    j = i_min
+    while j + 1 <= i_top and Ls[j + 1] <= p.head_ratio * Lmin:
+        j += 1
+    h_head = float(lev[j])
+    # neck/trunk: going down, the first slice wider than neck_base_ratio * Lmin, within
+    # neck_base_radii neck radii
+    r_n = Lmin / (2 * np.pi)
+    h_cap = float(lev[i_min]) - p.neck_base_radii * r_n
+    i = i_min
+    while i - 1 >= 0 and Ls[i - 1] <= p.neck_base_ratio * Lmin and lev[i - 1] >= h_cap:
+        i -= 1
+    h_base = float(lev[i])
+    inside = region & (h >= h_base)
+    is_head = h >= h_head
+    mn = (lev >= h_base) & (lev <= h_head) & np.isfinite(C[:, 0])
+    mh = (lev > h_head) & np.isfinite(C[:, 0])
+    ax_n, sec_n = C[mn], L[mn]
+    if len(ax_n) < 2:
+        warnings.append("neck: too few neck slices; the neck axis is the straight line from the "
+                        "neck base to the jaw line")
+        ax_n = np.array([base + h_base * u, base + max(h_head, h_base + step) * u])
+        sec_n = np.full(2, Lmin)
+    return inside, is_head, ax_n, sec_n, C[mh], L[mh]
+
+
+def _ankle_plane(V, F, dist, d_ext, d_end, lev_g, L_g, C_g, step, p, warnings):
+    """Foot/leg boundary by slices perpendicular to the shin (reconstructed).
+
+    The ankle joint lies where the slices, going down from the narrowest shin
+    section, start to widen into the heel and instep (the leg axis turns into the
+    horizontal foot).  Returns ``inside, is_foot, leg axis, leg sections, foot axis,
+    foot sections`` or None.
+    """
+    i_a = min(int(np.searchsorted(lev_g, d_ext)), len(lev_g) - 1)
+    c_a = C_g[i_a]
+    r_a = L_g[i_a] / (2 * np.pi)
+    if not (np.all(np.isfinite(c_a)) and r_a > 0):
+        return None
+    # shin direction: towards the section a few radii further up the leg
+    i_u = min(int(np.searchsorted(lev_g, d_ext + 4 * r_a)), len(lev_g) - 1)
+    u = C_g[i_u] - c_a
+    nu = float(np.linalg.norm(u))
+    if not nu > 0:
+        return None
+    u = u / nu
+    region = dist < d_end
+    lev, L, C, h = planar_profile(V, F, region, c_a, u, -8 * r_a, 3 * r_a, step)
+    Ls = _smooth(L, 3)
+    near = np.flatnonzero((lev >= -1.5 * r_a) & (lev <= 2 * r_a))
+    if near.size < 3:
+        return None
+    i0 = near[int(np.argmin(Ls[near]))]
+    Lmin = Ls[i0]
+    i = i0
+    while i - 1 >= 0 and Ls[i - 1] <= p.ankle_ratio * Lmin:
+        i -= 1
+    h_b = float(lev[i])
+    inside = region
+    is_foot = h < h_b
+    hc = (C_g - c_a) @ u
+    ok = np.isfinite(hc)
+    ml = ok & (lev_g < d_end) & (hc >= h_b)
+    mf = ok & (lev_g < d_end) & (hc < h_b)
+    return inside, is_foot, C_g[ml][::-1], L_g[ml][::-1], C_g[mf][::-1], L_g[mf][::-1]
