@@ -550,10 +550,12 @@ def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):
         return None
     u = u / reach
     r_b = L_g[i_b] / (2 * np.pi)
-    region = dist < d_end + 2 * r_b
-    lev, L, C, h = planar_profile(V, F, region, base, u, -2 * r_b, reach, step)
+    # the geodesic junction level is only a first guess (the iso-lines from the crown are
+    # oblique at the chin): slice on well below it
+    region = dist < d_end + 3 * r_b
+    lev, L, C, h = planar_profile(V, F, region, base, u, -3 * r_b, reach, step)
     Ls = _smooth(L, 3)
-    up = np.flatnonzero(lev >= 0)
+    up = np.flatnonzero(lev >= -2 * r_b)
     if up.size < 6:
         return None
     # the neck: the narrowest slice with a wider head above it and wider shoulders below
