@@ -396,8 +396,115 @@ def detect_frame(V, F=None, params=PrepareParams()):
                      origin=origin, stature_m=stature)
 
 
+def weld(V, F, tol):
+    """Merge vertices that coincide within ``tol`` (unwelded seams, duplicates).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    tol : float
+
+    Returns
+    -------
+    Vw : (k, 3) float
+        One vertex per cluster (the first of each).
+    Fw : (m', 3) int64
+        Faces on ``Vw``, less faces that became degenerate or repeated.
+    inv : (n,) int64
+        Welded vertex of every input vertex.
+    """
+    key = np.round(np.asarray(V) / tol).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    Vw = np.asarray(V)[first]
+    Fw = inv[F]
+    ok = (Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 0] != Fw[:, 2])
+    Fw = Fw[ok]
+    _, keep = np.unique(np.sort(Fw, axis=1), axis=0, return_index=True)
+    Fw = Fw[np.sort(keep)]
+    return Vw, Fw, inv
+
+
+def orient_faces(V, F):
+    """Make the winding consistent across manifold edges and outward per shell.
+
+    Scans come with flipped triangles; Tailor's convexity reads the normals.
+    A spanning tree of the face adjacency (manifold edges only) carries the
+    flip parity from a root face to every face (pointer jumping, vectorised);
+    each shell is then turned outward by the sign of its enclosed volume.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+
+    Returns
+    -------
+    F2 : (m, 3) int64
+        Re-wound faces.
+    n_flipped : int
+    """
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    F = np.asarray(F, dtype=np.int64)
+    m, n = len(F), len(V)
+    a = F.reshape(-1)
+    b = np.roll(F, -1, axis=1).reshape(-1)
+    face = np.repeat(np.arange(m), 3)
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    # manifold edges: exactly two face sides share the key
+    start = np.r_[True, ks[1:] != ks[:-1]]
+    grp = np.cumsum(start) - 1
+    cnt = np.bincount(grp)
+    first = np.flatnonzero(start)
+    two = first[cnt == 2]
+    s1, s2 = order[two], order[two + 1]
+    f1, f2 = face[s1], face[s2]
+    parity = (a[s1] == a[s2]).astype(np.int8)  # same direction: one of them must flip
+    G = sp.coo_matrix((parity.astype(np.float64) + 1.0, (f1, f2)), shape=(m, m)).tocsr()
+    n_comp, comp = csgraph.connected_components(G, directed=False)
+    T = csgraph.minimum_spanning_tree(G + G.T)
+    T = (T + T.T).tocsr()
+    flip = np.zeros(m, np.int8)
+    pred = np.arange(m)
+    roots = np.unique(comp, return_index=True)[1]
+    for r in roots:
+        # breadth-first tree of this component
+        nodes, p = csgraph.breadth_first_order(T, r, directed=False, return_predecessors=True)
+        sel = nodes[1:]
+        pred[sel] = p[sel]
+    w = np.asarray(T[np.arange(m), pred]).reshape(-1)
+    x = np.where(pred != np.arange(m), (w > 1.5).astype(np.int8), 0).astype(np.int8)
+    p = pred.copy()
+    for _ in range(64):
+        x = x ^ x[p]
+        p2 = p[p]
+        if np.array_equal(p2, p):
+            break
+        p = p2
+    flip = x.astype(bool)
+    F2 = F.copy()
+    F2[flip] = F2[flip][:, ::-1]
+    # outward per shell (vertex components)
+    Vd = np.asarray(V, dtype=np.float64)
+    vol = np.einsum("ij,ij->i", Vd[F2[:, 0]], np.cross(Vd[F2[:, 1]], Vd[F2[:, 2]]))
+    shell_vol = np.bincount(comp, weights=vol, minlength=n_comp)
+    inward = shell_vol[comp] < 0
+    F2[inward] = F2[inward][:, ::-1]
+    n_flipped = int((flip ^ inward).sum())
+    return F2, min(n_flipped, m - n_flipped)
+
+
 def prepare(V, F, params=PrepareParams()):
     """Validate a scan, find its body frame and build the analysis proxy.
+
+    The analysis mesh is the body shell, welded (coincident vertices merged),
+    consistently wound outward, and decimated when large.  The input arrays
+    are never modified.
 
     Parameters
     ----------
@@ -410,7 +517,13 @@ def prepare(V, F, params=PrepareParams()):
     PreparedMesh
     """
     V, F, warnings = validate_mesh(V, F, params.max_vertices)
-    shell, body_mask, shell_area, main = _main_shell(V, F)
+    scale = float(np.ptp(V, axis=0).max())
+    Vw, Fw, inv = weld(V, F, scale * 1e-7)
+    if len(Vw) < len(V):
+        warnings.append(f"merged {len(V) - len(Vw)} duplicate vertices for the analysis.")
+    shell_w, body_w, shell_area, main = _main_shell(Vw, Fw)
+    shell = shell_w[inv]
+    body_mask = body_w[inv]
     n_shells = len(shell_area)
     if n_shells > 1:
         other = np.delete(shell_area, main)
@@ -418,23 +531,26 @@ def prepare(V, F, params=PrepareParams()):
             f"{n_shells - 1} extra shell(s) besides the body ({int((~body_mask).sum())} vertices, "
             f"{100 * other.sum() / shell_area.sum():.1f}% of the area): treated as debris, not as body parts."
         )
-    _check_single_body(V, shell, shell_area, main)
-    used = np.zeros(len(V), bool)
-    used[F.ravel()] = True
-    body_mask &= used
-    if body_mask.sum() < 100:
+    _check_single_body(Vw, shell_w, shell_area, main)
+    used = np.zeros(len(Vw), bool)
+    used[Fw.ravel()] = True
+    body_w &= used
+    body_mask &= body_w[inv]
+    if body_w.sum() < 100:
         raise SkelexError(
-            f"the main shell has only {int(body_mask.sum())} vertices; a body scan needs thousands."
+            f"the main shell has only {int(body_w.sum())} vertices; a body scan needs thousands."
         )
-    bf0 = F[body_mask[F[:, 0]]]
-    frame = detect_frame(V, bf0, params=params)
+    bf = Fw[body_w[Fw[:, 0]]]
+    frame = detect_frame(Vw, bf, params=params)
     Vc = frame.to_canonical(V)
     # body shell as its own mesh
-    bf = F[body_mask[F[:, 0]]]
-    idx = np.flatnonzero(body_mask)
-    remap = -np.ones(len(V), np.int64)
+    idx = np.flatnonzero(body_w)
+    remap = -np.ones(len(Vw), np.int64)
     remap[idx] = np.arange(len(idx))
-    pV, pF = Vc[idx], remap[bf]
+    pV, pF = frame.to_canonical(Vw[idx]), remap[bf]
+    pF, n_flipped = orient_faces(pV, pF)
+    if n_flipped:
+        warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     if len(pV) > params.proxy_margin * params.proxy_vertices:
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
