@@ -53,6 +53,7 @@ from .mesh import edge_topology
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
 
 #: Part labels (paper section 4.1 label set, with sides), index = value in ``parts``.
+
 PART_NAMES = ("trunk", "head", "neck", "l_arm", "r_arm", "l_hand", "r_hand",
               "l_leg", "r_leg", "l_foot", "r_foot")
 
@@ -109,6 +110,16 @@ class AnnotateParams:
     """Foot/leg boundary on the planar shin profile (slices perpendicular to the shin
     axis): below the narrowest shin slice, the first slice longer than this times it
     (the slice reaches the heel and instep below the ankle joint; reconstructed)."""
+
+    same_limb_ratio: float = 0.75
+    """Two tips belong to one limb when the geodesic path between them is shorter than
+    this times the sum of their distances to the trunk (a path over the trunk would be
+    longer than that sum; reconstructed)."""
+
+    crown_ratio: float = 1.3
+    """The head tip (farthest from the trunk along the surface) is replaced by the head
+    point farthest from the neck junction in space when that is this many times farther
+    (a cavity or a hole's rim of a scan held the surface tip; reconstructed)."""
 
     tip_cluster: float = 0.1
     """Limb-end tips closer than this fraction of the stature are one limb (fingertips
@@ -337,6 +348,33 @@ def annotate(V, F, segmentation, params=None):
     if not top:
         raise _not_human("no part rises above the trunk (no head)")
     head_tip = min(top, key=lambda v: d_trunk[v])
+    # a bump of the head (chin, nose, a hole's rim on a scan) can be a tip of its own: the
+    # head's tip is the farthest tip of the same limb (tips joined by a path much shorter
+    # than their ways to the trunk)
+    d_head = csgraph.dijkstra(W, directed=False, indices=head_tip)
+    same = [v for v in rest if v != head_tip and d_trunk[v] > d_trunk[head_tip] and
+            d_head[v] < p.same_limb_ratio * (d_trunk[v] + d_trunk[head_tip])]
+    if same:
+        far = max(same, key=lambda v: d_trunk[v])
+        warnings.append(f"the head has several tips (at heights {V[head_tip, 1]:.2f} and {V[far, 1]:.2f} m): "
+                        "the farthest from the trunk is the crown")
+        rest = [v for v in rest if v not in same or v == far]
+        rest = [v for v in rest if v != head_tip]
+        head_tip = far
+    # the crown: the point of the head farthest from where the neck meets the trunk (a
+    # scan's cavities or a hole's rim can hold points farther from the trunk along the surface)
+    tv = np.flatnonzero(tmask)
+    junction = V[tv[np.argmin(d_head[tv])]]
+    region = np.flatnonzero(d_head < 0.5 * d_trunk[head_tip])
+    if region.size:
+        far = np.linalg.norm(V[region] - junction, axis=1)
+        crown = int(region[np.argmax(far)])
+        if far.max() > p.crown_ratio * np.linalg.norm(V[head_tip] - junction):
+            warnings.append(f"the head tip found along the surface (height {V[head_tip, 1]:.2f} m) lies well "
+                            f"inside the head: the crown (height {V[crown, 1]:.2f} m) is used")
+            d_c = csgraph.dijkstra(W, directed=False, indices=crown)
+            rest = [crown if v == head_tip else v for v in rest]
+            head_tip, d_head = crown, d_c
     others = [v for v in rest if v != head_tip]
     # rule 5: arms: the two farthest from the trunk among the others; extra tips are not body parts
     others.sort(key=lambda v: -d_trunk[v])
