@@ -42,7 +42,7 @@ class PrepareParams:
     proxy_vertices: int = 12000
     proxy_margin: float = 1.25
     max_vertices: int = 3_000_000
-    symmetry_samples: int = 1500
+    symmetry_samples: int = 800
 
 
 @dataclass(frozen=True)
@@ -312,13 +312,13 @@ def detect_frame(V, F=None, params=PrepareParams()):
     rc = np.sqrt(1 - zc ** 2)
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
     coarse = np.array([_mirror_error(S0, tree, c, n, iterations=1, bound=bound) for n in dirs])
-    cands = dirs[np.argsort(coarse)[:3]]
+    cands = dirs[np.argsort(coarse)[:2]]
     best = (np.inf, None)
     for n0 in cands:
         cur = (_mirror_error(S, tree, c, n0, bound=bound), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
-        for step in (np.radians(3.0), np.radians(1.0), np.radians(0.3)):
+        for step in (np.radians(2.5), np.radians(0.6)):
             improved = True
             while improved:
                 improved = False
