@@ -1,0 +1,92 @@
+#!/usr/bin/env python
+"""Robustness figures: degraded bodies against their clean version, and frame invariance.
+
+    python scripts/robustness.py [--only ID ...]
+
+For each clean dev body: (1) a scan-like degradation (normal noise, holes at the
+head top and soles, flipped faces, unwelded seams, debris, a floor fragment;
+fixed seeds) and (2) the same body in mm, Z-up, yawed and off-origin.  Prints
+the limb-joint error against ground truth for clean and degraded, and the
+largest joint displacement caused by the change of frame.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+import _common
+
+sys.path.insert(0, os.path.join(_common.ROOT, "tests"))
+from evaluate import LIMB  # noqa: E402
+
+Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+
+
+def _yaw(deg):
+    t = np.radians(deg)
+    return np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]])
+
+
+def joints_of(V, F):
+    from core import pipeline
+
+    r = pipeline.extract(V, F)
+    pipeline.require_complete(r)
+    return {k: np.array(v["position"]) for k, v in r.to_json()["joints"].items()}
+
+
+def limb_error(J, gt, s=1.0):
+    return float(np.mean([np.linalg.norm(J[k] * s - np.asarray(gt[k]) * s) * 100 for k in LIMB]))
+
+
+def run(body_id, bodies=_common.DEFAULT_BODIES):
+    import degrade
+    from core.errors import SkelexError
+    from core.mesh_io import load_mesh
+
+    man = {b["id"]: b for b in json.load(open(os.path.join(bodies, "manifest.json")))["bodies"]}
+    b = man[body_id]
+    gt = json.load(open(os.path.join(bodies, b["joints"])))
+    s = _common.UNIT_M[gt["units"]]
+    V, F = load_mesh(os.path.join(bodies, b["file"]))
+    V = V * s
+    G = {k: np.asarray(v) * s for k, v in gt["joints"].items()}
+    out = {"id": body_id}
+    try:
+        Jc = joints_of(V, F)
+        out["clean_cm"] = limb_error(Jc, G)
+        Vd, Fd = degrade.scan_like(V, F, seed=7)
+        Jd = joints_of(Vd, Fd)
+        out["degraded_cm"] = limb_error(Jd, G)
+        M = Z_UP @ _yaw(211.0)
+        t = np.array([0.3, -1.2, 2.0])
+        Jf = joints_of((V @ M.T + t) * 1000.0, F)
+        back = {k: (p / 1000.0 - t) @ M for k, p in Jf.items()}
+        out["frame_shift_cm"] = float(max(np.linalg.norm(back[k] - Jc[k]) * 100 for k in Jc))
+    except SkelexError as exc:
+        out["error"] = str(exc)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", nargs="*")
+    ap.add_argument("--bodies", default=_common.DEFAULT_BODIES)
+    args = ap.parse_args(argv)
+    man = json.load(open(os.path.join(args.bodies, "manifest.json")))
+    ids = [b["id"] for b in man["bodies"] if not b["degradations"] and (not args.only or b["id"] in args.only)]
+    print(f"{'body':34s} {'clean':>6s} {'degr.':>6s} {'diff':>6s} {'frame':>6s}  (cm; limb-joint mean; frame = max joint shift)")
+    for i in ids:
+        r = run(i, args.bodies)
+        if "error" in r:
+            print(f"{i:34s} FAILED: {r['error'][:120]}")
+            continue
+        print(f"{i:34s} {r['clean_cm']:6.2f} {r['degraded_cm']:6.2f} {r['degraded_cm'] - r['clean_cm']:6.2f} "
+              f"{r['frame_shift_cm']:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
