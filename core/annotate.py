@@ -88,9 +88,20 @@ class AnnotateParams:
     """Head/neck boundary: coming down from the head, the first level whose section
     is below this times the neck minimum (the jaw line)."""
 
-    shoulder_margin: float = 1.0
-    """Arm/trunk boundary this many arm radii beyond the armpit section (the deltoid
-    belongs to the arm: the shoulder joint is about one radius inside; reconstructed)."""
+    junction_slope: float = 2.0
+    """A limb meets the trunk where its section (iso-line length) grows faster than this
+    per unit of geodesic distance, measured over one limb radius (2 pi sin(alpha): a
+    cone of half-angle 18.6 deg; limbs taper at 0.2-0.8, bent elbows included;
+    reconstructed)."""
+
+    shoulder_margin: float = 0.3
+    """Arm/trunk boundary this many arm radii beyond the junction (the deltoid belongs
+    to the arm; dev bodies: ground truth 0-0.3 radii beyond, more on scans with holes
+    in the armpits; reconstructed)."""
+
+    crotch_margin: float = 0.3
+    """Leg/trunk boundary this many leg radii before the junction (the buttock belongs
+    to the trunk; dev bodies: ground truth 0.1-0.5 radii before; reconstructed)."""
 
     head_ratio: float = 1.15
     """Head/neck boundary on the planar neck profile (slices perpendicular to the neck
@@ -496,26 +507,35 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         d_mid = 0.5 * at_d
         d_tube_lo = 0.25 * at_d
     i_mid = max(int(np.searchsorted(lev, d_mid)), 2)
-    # limb end: the first level beyond mid-limb whose section jumps above the trailing minimum
+    # limb end.  Limbs: the first level beyond mid-limb where the section grows faster than
+    # ``junction_slope`` per unit of distance, measured over one limb radius (the iso-line
+    # runs from the limb onto the trunk: armpit, crotch); a bent elbow or a muscle widens
+    # the section slowly.  The neck: the section jumps above its own minimum so far (the
+    # trapezius slope widens it slowly into the shoulders); its boundaries are refined by
+    # planar slices later.
     win = max(int(p.merge_window * H / step), 2)
     i_end = len(lev) - 1
+    found = False
     for i in range(i_mid, len(lev)):
-        # the neck is a short cylinder: its reference is its own minimum so far (the
-        # trapezius slope widens it slowly into the shoulders); limbs taper over their
-        # whole length, so theirs is the trailing window's minimum
-        lo = i_mid if limb == "neck" else max(i - win, 0)
-        ref = Ls[lo:i].min() if i > lo else Ls[i]
-        if Ls[i] > p.merge_ratio * ref:
-            i_end = i - 1
-            break
-    else:
+        if limb == "neck":
+            ref = Ls[i_mid:i].min() if i > i_mid else Ls[i]
+            if Ls[i] > p.merge_ratio * ref:
+                i_end, found = i - 1, True
+                break
+        else:
+            w = max(int(round(Ls[i] / (2 * np.pi) / step)), 2)
+            if i - w < i_mid:
+                continue
+            if (Ls[i] - Ls[i - w]) / (lev[i] - lev[i - w]) > p.junction_slope:
+                r_j = Ls[i - w] / (2 * np.pi)
+                margin = p.shoulder_margin if limb == "arm" else -p.crotch_margin
+                d_j = lev[i] + margin * r_j
+                i_end = max(min(int(np.searchsorted(lev, d_j)), len(lev) - 1), i_mid)
+                found = True
+                break
+    if not found:
         warnings.append(f"{limb}: the limb/trunk junction was not seen in the section profile")
     d_end = float(lev[i_end])
-    if limb == "arm":
-        # the iso-line stops at the armpit; the shoulder joint (where the arm part starts in
-        # the H-ANIM/ground-truth convention) lies about one arm radius further in, under
-        # the deltoid, so the arm boundary is moved in by the radius of its last section
-        d_end += p.shoulder_margin * Ls[i_end] / (2 * np.pi)
     # extremity boundary
     if limb == "neck":
         # coming down from the head: the neck minimum between the head's widest section and
