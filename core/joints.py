@@ -178,6 +178,26 @@ class JointParams:
     """Stable Tailor Blend/Dip candidates within this many radii of a joint raise its
     confidence (the paper's cue, used as corroboration)."""
 
+    crotch_band: float = 0.02
+    """Half-width (metres) of the mid-plane strip whose lowest trunk vertex is the crotch."""
+
+    hip_probe_m: float = 0.03
+    """The thigh section measured for the hip is cut this far (metres) below the
+    crotch: the first section of the thigh as a tube of its own."""
+
+    hip_rise: float = 0.62
+    """The hip centre lies this many thigh radii above the crotch (dev bodies:
+    0.32-0.89; the femoral head sits in the pelvis above the thigh junction)."""
+
+    hip_depth_back: float = 0.35
+    """... and this many thigh radii behind the thigh section centre (dev bodies:
+    0.15-0.75: the femoral head is behind the bulk of the thigh)."""
+
+    shoulder_inset: float = 0.3
+    """The shoulder centre lies on the upper-arm line extended this many upper-arm
+    radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
+    truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -811,6 +831,46 @@ def _neck_axis(V, masks, annotation, warnings):
     return _Polyline(np.stack([a, b]))
 
 
+def _crotch_height(V, masks, x0, p):
+    """Height of the crotch: the lowest trunk vertex near the body's mid-plane."""
+    T = V[masks["trunk"]]
+    for w in (p.crotch_band, 2 * p.crotch_band, 4 * p.crotch_band):
+        m = np.abs(T[:, 0] - x0) < w
+        if m.sum() >= 3:
+            return float(T[m, 1].min())
+    return float(T[:, 1].min())
+
+
+def _hip_from_profile(V, masks, prof, x0, p):
+    """Hip centre from the thigh section just below the crotch (section 4.2, the
+    crotch junction loop; rules in the local thigh radius, see JointParams)."""
+    cy = _crotch_height(V, masks, x0, p)
+    ok = np.isfinite(prof.c).all(1)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return prof.P[0].copy(), 0.2, "start of the leg centre line"
+    i = idx[np.argmin(np.abs(prof.c[idx, 1] - (cy - p.hip_probe_m)))]
+    c, r = prof.c[i], float(prof.r[i])
+    q = np.array([c[0], cy + p.hip_rise * r, c[2] - p.hip_depth_back * r])
+    conf = 0.7 if abs(prof.c[i, 1] - (cy - p.hip_probe_m)) < 0.02 else 0.35
+    return q, conf, "thigh section below the crotch, raised into the pelvis"
+
+
+def _shoulder_from_profile(prof, elbow, p):
+    """Shoulder centre on the upper-arm line (elbow -> arm junction) extended into the
+    trunk by ``shoulder_inset`` upper-arm radii (section 4.2, armpit junction loop)."""
+    ok = np.isfinite(prof.c).all(1)
+    k = min(int(np.flatnonzero(ok)[0]) if ok.any() else 0, len(prof.s) - 1)
+    j0 = prof.c[k] if ok.any() else prof.P[0]
+    u = j0 - elbow
+    L = np.linalg.norm(u)
+    if L < 1e-6:
+        return j0, 0.2, "arm junction"
+    u /= L
+    r = float(np.median(prof.r[k:prof.index(prof.s[k] + 0.1)]))
+    return j0 + p.shoulder_inset * r * u, 0.5, "upper-arm line extended into the armpit junction"
+
+
 # --------------------------------------------------------------------------- #
 # main entry
 # --------------------------------------------------------------------------- #
@@ -902,8 +962,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_joint(V, masks, limbs[f"{s}_leg"], spine, s, p)
-        roots[f"{s}_arm"] = _root_joint(V, masks, limbs[f"{s}_arm"], spine["shoulder_y"], s, p)
+        roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p)
+        roots[f"{s}_arm"] = (profs[f"{s}_arm"].P[0].copy(), 0.3, "arm junction")
 
     # ---- limb joints: section profile, bend, Tailor corroboration -------------
     names_mid = {"arm": "elbow", "leg": "knee"}
@@ -924,6 +984,9 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
         for (sq, conf, src), jn in ((mid, names_mid[kind]), (end, names_end[kind])):
             corr = tuple(nt for nt in notes if nt.startswith("knee" if jn == "knee" else jn[:4]))
             joints[f"{s}_{jn}"] = Joint(prof.at(sq), conf, "joint", src, corr)
+        if kind == "arm":
+            q, c, src = _shoulder_from_profile(prof, joints[f"{s}_elbow"].position, p)
+            joints[f"{s}_shoulder"] = Joint(q, c * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
     _tips_and_neck(V, masks, axes, joints, limbs, p, warnings)
