@@ -764,9 +764,13 @@ def _profile_joints(prof, kind, root_s, s_bound, tailor_t, p):
         cands.append((i, "narrowing", prom))
     bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
     bends = np.array([_bend(prof, i, bh) for i in range(n)])
-    if hi_m > lo_m:
-        ib = lo_m + int(np.argmax(bends[lo_m:hi_m]))
-        if bends[ib] >= p.bend_min_deg:
+    # the bend is measured only where its whole window lies on the limb tube (the
+    # centre line is noisy inside the armpit / crotch junction), and must be a peak
+    lo_b = prof.index(root_s + (p.bend_half_width + 0.3) * r_typ)
+    hi_b = prof.index(s_end - (p.bend_half_width + 1.0) * r_typ)
+    if hi_b > lo_b + 2:
+        ib = lo_b + int(np.argmax(bends[lo_b:hi_b]))
+        if bends[ib] >= p.bend_min_deg and lo_b < ib < hi_b - 1:
             cands.append((ib, "bend", 1.0))
     best = None
     for i, why, prom in cands:

@@ -425,3 +425,36 @@ def from_ground_truth(doc):
     warnings = []
     _derive_missing(pos, warnings)
     return _assemble(pos, {}, {}, warnings, "from_ground_truth")
+
+
+def rename_json(joints_json, preset="hanim2"):
+    """The ``joints`` dict of :meth:`Skeleton.to_json` with names in another convention.
+
+    Parameters
+    ----------
+    joints_json : dict of str to dict
+        H-Anim 2.0 name -> ``{"position", "parent", ...}`` (as from :meth:`Skeleton.to_json`).
+    preset : str
+        A preset of :func:`bone_name_map`.
+
+    Returns
+    -------
+    dict of str to dict
+        The same entries (copied) keyed by the preset's names, with ``"parent"``
+        mapped the same way; names the preset does not know are kept as they are.
+
+    Raises
+    ------
+    SkelexError
+        Unknown preset, or not a joints dict.
+    """
+    if not isinstance(joints_json, dict):
+        raise SkelexError("rename_json: expected the 'joints' dict of a skeleton document.")
+    names = bone_name_map(preset)
+    out = {}
+    for n, d in joints_json.items():
+        e = dict(d) if isinstance(d, dict) else {"position": d}
+        if e.get("parent") is not None:
+            e["parent"] = names.get(e["parent"], e["parent"])
+        out[names.get(n, n)] = e
+    return out

@@ -118,3 +118,15 @@ def test_from_json_rejects_bad_documents():
     with pytest.raises(SkelexError):
         Skeleton.from_json({"a": {"position": [0, 0, 0], "parent": "b"},
                             "b": {"position": [0, 0, 0], "parent": "a"}})
+
+
+def test_rename_json_maps_names_and_parents():
+    from core.skeleton import bone_name_map, rename_json
+    doc = {"humanoid_root": {"position": [0, 1, 0], "parent": None},
+           "l_hip": {"position": [0.1, 0.9, 0], "parent": "humanoid_root"},
+           "l_talocrural": {"position": [0.1, 0.08, 0], "parent": "l_knee"}}
+    out = rename_json(doc, "hanim1")
+    m = bone_name_map("hanim1")
+    assert set(out) == {"HumanoidRoot", "l_hip", "l_ankle"}
+    assert out["l_hip"]["parent"] == "HumanoidRoot" and out["l_ankle"]["parent"] == m["l_knee"]
+    assert out["HumanoidRoot"]["parent"] is None and doc["l_hip"]["parent"] == "humanoid_root"
