@@ -685,6 +685,10 @@ def _ankle_plane(V, F, dist, d_ext, d_end, lev_g, L_g, C_g, step, p, warnings):
     i = i0
     while i - 1 >= 0 and Ls[i - 1] <= p.ankle_ratio * Lmin:
         i -= 1
+    if i == 0 or not Ls[i - 1] > p.ankle_ratio * Lmin:
+        warnings.append("leg: the slices never widen into a foot below the shin; the foot starts "
+                        "at the narrowest section")
+        return None
     h_b = float(lev[i])
     inside = region
     is_foot = h < h_b

@@ -74,5 +74,25 @@ def test_dev_body_parts_agree_with_ground_truth(bid):
         assert np.any(lab[m] == i), nm
         # each part found mostly where the ground truth has it (right side)
         assert np.mean(gt[m][lab[m] == i] == i) > 0.35, nm
-    # brief target: 0.90; the current version reaches 0.84-0.95 on the dev bodies (see report)
-    assert np.mean(lab[m] == gt[m]) >= 0.83
+    assert np.mean(lab[m] == gt[m]) >= 0.90
+    # axes for the joints stage: limbs ordered outwards from the trunk, neck from trunk to head
+    V_ = prep.proxy_V
+    trunk_c = V_[A.parts == 0].mean(0)
+    for nm in ("l_arm", "r_arm", "l_leg", "r_leg", "neck"):
+        ax = A.axes[nm]
+        assert len(ax) >= 2 and np.all(np.isfinite(ax)), nm
+    for nm in ("l_arm", "r_arm", "l_leg", "r_leg"):
+        ax = A.axes[nm]
+        assert np.linalg.norm(ax[0] - trunk_c) < np.linalg.norm(ax[-1] - trunk_c), nm
+    head_c = V_[A.parts == 1].mean(0)
+    assert np.linalg.norm(A.axes["neck"][-1] - head_c) < np.linalg.norm(A.axes["neck"][0] - head_c)
+    # the hand starts at the wrist and the foot at the ankle (ground-truth joints within 1.5 limb radii)
+    J = json.load(open(os.path.join(BODIES, b["joints"])))
+    to_c = prep.frame.to_canonical
+    for s_, kind, joint in (("l", "foot", "talocrural"), ("r", "foot", "talocrural"),
+                            ("l", "hand", "radiocarpal"), ("r", "hand", "radiocarpal")):
+        ext = A.axes[f"{s_}_{kind}"]
+        limb = A.axes[f"{s_}_{'leg' if kind == 'foot' else 'arm'}"]
+        r = np.median(A.sections[f"{s_}_{'leg' if kind == 'foot' else 'arm'}"]) / (2 * np.pi)
+        j = np.asarray(to_c(np.asarray(J["joints"][f"{s_}_{joint}"], float)[None]))[0]
+        assert np.linalg.norm(limb[-1] - j) < 1.5 * r + 0.02, (s_, kind)
