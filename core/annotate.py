@@ -376,7 +376,7 @@ def annotate(V, F, segmentation, params=None):
     # scan's cavities or a hole's rim can hold points farther from the trunk along the surface)
     tv = np.flatnonzero(tmask)
     junction = V[tv[np.argmin(d_head[tv])]]
-    region = np.flatnonzero(d_head < 0.5 * d_trunk[head_tip])
+    region = np.flatnonzero(d_head < d_trunk[head_tip])
     if region.size:
         far = np.linalg.norm(V[region] - junction, axis=1)
         crown = int(region[np.argmax(far)])
