@@ -5,10 +5,11 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import BODIES
 from core.errors import SkelexError
 from core.weights import normalize_limit, part_bones_from_names, solve_weights
 
+BODIES = os.environ.get("SKELEX_BODIES", os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))), "shared", "bodies"))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "blender"))
 sys.path.insert(0, os.path.dirname(__file__))
 from shapes import capsule_sdf, icosphere, sdf_mesh  # noqa: E402

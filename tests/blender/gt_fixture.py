@@ -9,7 +9,7 @@ kinds, confidence, warnings, to_json), ``.parts``, ``.part_names``,
 """
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -28,21 +28,6 @@ for _s in "lr":
         f"{_s}_sternoclavicular": "vt1", f"{_s}_shoulder": f"{_s}_sternoclavicular",
         f"{_s}_elbow": f"{_s}_shoulder", f"{_s}_radiocarpal": f"{_s}_elbow", f"{_s}_hand_tip": f"{_s}_radiocarpal",
     })
-
-
-@dataclass
-class GTSkeleton:
-    names: tuple
-    parents: tuple
-    positions: np.ndarray
-    kinds: tuple
-    confidence: np.ndarray
-    warnings: list = field(default_factory=list)
-
-    def to_json(self):
-        return {n: {"position": [float(x) for x in p], "parent": (None if q is None else self.names[q]),
-                    "kind": k, "confidence": float(c)}
-                for n, p, q, k, c in zip(self.names, self.positions, self.parents, self.kinds, self.confidence)}
 
 
 def expected_parents(names):
@@ -65,22 +50,21 @@ def gt_result(body_id, bodies_dir, V=None, transform=None):
     body_id : str
         e.g. ``"dev01_m_avg_A"``.
     V : (n, 3) float, optional
-        The vertices as given to ``extract`` (for extra debris vertices, whose
-        parts are -1); default: the ground-truth vertex count.
+        The vertices given to ``extract``: vertices beyond the ground truth's
+        count (added debris) get part -1.
     transform : callable (k,3)->(k,3), optional
         Maps file coordinates to the coordinates the mesh was given in.
     """
+    from core.skeleton import from_ground_truth
+
     meta = json.load(open(os.path.join(bodies_dir, body_id + ".joints.json")))
     parts = np.load(os.path.join(bodies_dir, body_id + ".parts.npy")).astype(np.int64)
-    joints = meta["joints"]
-    names = [n for n in HANIM_PARENT if n in joints]
-    par = expected_parents(names)
-    parents = tuple(None if par[n] is None else names.index(par[n]) for n in names)
-    P = np.array([joints[n] for n in names], float)
+    sk = from_ground_truth(meta)
     if transform is not None:
-        P = transform(P)
-    kinds = tuple("site" if n in meta["sites"] else "joint" for n in names)
-    conf = np.linspace(0.95, 0.6, len(names))
+        sk = sk.transformed(transform)
+    # varied confidences so that the panel and reports have something to show
+    sk = replace(sk, confidence=np.linspace(0.95, 0.6, len(sk.names)),
+                 warnings=("ground-truth skeleton (test fixture)",) + tuple(sk.warnings))
     if V is not None and len(V) > len(parts):
         parts = np.concatenate([parts, -np.ones(len(V) - len(parts), np.int64)])
     up = np.array([0, 1.0, 0]) if meta["up"] == "+Y" else np.array([0, 0, 1.0])
@@ -92,7 +76,6 @@ def gt_result(body_id, bodies_dir, V=None, transform=None):
         up, front, left = (v / np.linalg.norm(v) for v in (up, front, left))
     mpu = {"m": 1.0, "cm": 0.01, "mm": 0.001}[meta["units"]]
     frame = SimpleNamespace(up=up, front=front, left=left, metres_per_unit=mpu, units=meta["units"])
-    skel = GTSkeleton(tuple(names), parents, P, kinds, conf, ["ground-truth skeleton (test fixture)"])
-    return SimpleNamespace(skeleton=skel, parts=parts, part_names=list(meta["parts"]["names"]),
+    return SimpleNamespace(skeleton=sk, parts=parts, part_names=list(meta["parts"]["names"]),
                            warnings=["ground-truth test fixture"], timings_s={"total": 0.0}, missing=[],
                            prepared=SimpleNamespace(frame=frame))

@@ -1,0 +1,105 @@
+"""The "Skelex" tab of the 3D View sidebar."""
+import bpy
+
+from . import rigging
+
+
+class SKELEX_PT_main(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Skelex"
+    bl_label = "Skelex"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        layout.operator("skelex.import_scan", icon="IMPORT")
+        col = layout.column()
+        col.scale_y = 1.5
+        col.enabled = obj is not None and obj.type == "MESH"
+        col.operator("skelex.rig_scan", icon="ARMATURE_DATA")
+        if obj is None or obj.type != "MESH":
+            layout.label(text="Select a mesh (the scan).", icon="INFO")
+
+
+class SKELEX_PT_settings(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Skelex"
+    bl_label = "Settings"
+    bl_parent_id = "SKELEX_PT_main"
+
+    def draw(self, context):
+        s = context.scene.skelex
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(s, "preset")
+        layout.prop(s, "weights")
+        layout.prop(s, "max_influences")
+        layout.prop(s, "loa")
+        layout.prop(s, "n_scales")
+
+
+def _rig_of(context):
+    obj = context.active_object
+    if obj is None:
+        return None
+    if obj.type == "ARMATURE" and obj.get(rigging.RIG_TAG):
+        return obj
+    if obj.type == "MESH":
+        return rigging.find_rig(obj)
+    return None
+
+
+class SKELEX_PT_result(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Skelex"
+    bl_label = "Result"
+    bl_parent_id = "SKELEX_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        arm = _rig_of(context)
+        if arm is None:
+            layout.label(text="No Skelex rig on the selection.")
+            return
+        layout.label(text=f"Rig: {arm.name} ({arm.get('skelex_method', '')})")
+        box = layout.box()
+        box.label(text="Parts (colour attribute 'skelex_part')")
+        grid = box.grid_flow(columns=2, even_columns=True)
+        for item in context.scene.skelex_legend:
+            row = grid.row(align=True)
+            row.prop(item, "color", text="")
+            row.label(text=item.label)
+        box = layout.box()
+        box.label(text="Joint confidence")
+        conf = arm.get("skelex_confidence", {})
+        for name in conf.keys():
+            c = float(conf[name])
+            row = box.row()
+            row.label(text=name, icon="ERROR" if c < 0.5 else "CHECKMARK")
+            row.label(text=f"{c:.2f}")
+        warnings = list(arm.get("skelex_warnings", []))
+        if warnings:
+            box = layout.box()
+            box.label(text="Warnings", icon="ERROR")
+            for w in warnings:
+                for line in _wrap(str(w), 48):
+                    box.label(text=line)
+
+
+def _wrap(text, width):
+    words, line, out = text.split(), "", []
+    for w in words:
+        if len(line) + len(w) + 1 > width and line:
+            out.append(line)
+            line = w
+        else:
+            line = (line + " " + w).strip()
+    if line:
+        out.append(line)
+    return out
+
+
+CLASSES = (SKELEX_PT_main, SKELEX_PT_settings, SKELEX_PT_result)
