@@ -187,3 +187,84 @@ def test_label_tables():
 def test_bad_input_raises(bad):
     with pytest.raises(SkelexError):
         T.tailor(**bad)
+
+
+def _reference(V, F, radii, verts, min_loop_ratio=T.TailorParams().min_loop_ratio):
+    """Slow plain-Python Tailor geometry: region = connected component of
+    ``{u : |u - v| < r}`` (vertex graph) containing ``v``; loops = components of the
+    crossing edges linked by the crossed faces.  Returns n_loops, the three longest
+    counted loop lengths, open flags and region sizes."""
+    import scipy.sparse as sps
+    from scipy.sparse.csgraph import connected_components
+    from core.mesh import edge_topology
+
+    n, K, p = len(V), len(radii), len(verts)
+    edges, FE, efc = edge_topology(F, n)
+    nl = np.zeros((p, K), int)
+    lens = np.zeros((p, K, 3))
+    opn = np.zeros((p, K), bool)
+    size = np.zeros((p, K), int)
+    E = edges[edges[:, 0] != edges[:, 1]]
+    for row, v in enumerate(verts):
+        d = np.linalg.norm(V - V[v], axis=1)
+        for k, r in enumerate(radii):
+            near = d < r
+            keep = near[E[:, 0]] & near[E[:, 1]]
+            G = sps.coo_matrix((np.ones(keep.sum()), (E[keep, 0], E[keep, 1])), shape=(n, n))
+            _, comp = connected_components(G, directed=False)
+            inside = near & (comp == comp[v])
+            size[row, k] = inside.sum()
+            parent, length, point = {}, {}, {}
+
+            def find(x):
+                while parent[x] != x:
+                    x = parent[x]
+                return x
+
+            segs = []
+            for f in range(len(F)):
+                ids = []
+                for j in range(3):
+                    a, b = F[f, j], F[f, (j + 1) % 3]
+                    if inside[a] == inside[b]:
+                        continue
+                    if not inside[a]:
+                        a, b = b, a
+                    e = FE[f, j]
+                    if e not in parent:
+                        parent[e] = e
+                        w, dd = V[a] - V[v], V[b] - V[a]
+                        A, B, C = dd @ dd, w @ dd, w @ w - r * r
+                        t = np.clip((-B + np.sqrt(max(B * B - A * C, 0.0))) / A, 0, 1) if A > 0 else 0.0
+                        point[e] = V[a] + t * dd
+                        opn[row, k] |= efc[e] == 1
+                    ids.append(e)
+                if len(ids) == 2:
+                    segs.append((ids[0], np.linalg.norm(point[ids[0]] - point[ids[1]])))
+                    ra, rb = find(ids[0]), find(ids[1])
+                    parent[rb] = ra
+            for e0, L in segs:
+                rt = find(e0)
+                length[rt] = length.get(rt, 0.0) + L
+            Ls = sorted((L for L in length.values() if L >= min_loop_ratio * 2 * np.pi * r and L > 0),
+                        reverse=True)
+            nl[row, k] = len(Ls)
+            lens[row, k, :min(3, len(Ls))] = Ls[:3]
+    return nl, lens, opn, size
+
+
+@pytest.mark.parametrize("make,radii", [
+    (lambda: shapes.icosphere(2), [0.3, 0.7, 1.2, 1.9, 2.5]),
+    (lambda: shapes.y_tube(radius=0.5, arm=1.5, h=0.3), [0.4, 0.9, 1.6]),
+    (lambda: shapes.plane_with_hole(15, centre=(0.3, 0.0), hole_radius=0.25), [0.2, 0.5]),
+])
+def test_kernel_matches_slow_reference(make, radii):
+    V, F = make()
+    verts = np.arange(0, len(V), max(1, len(V) // 25))   # a spread subset: the reference is slow
+    R = T.tailor(V, F, radii=radii, vertices=verts)
+    nl, lens, opn, size = _reference(np.asarray(V, float), np.asarray(F), np.asarray(radii, float),
+                                     verts)
+    np.testing.assert_array_equal(R.region_size, size)
+    np.testing.assert_array_equal(R.n_loops, nl)
+    np.testing.assert_array_equal(R.open_loops, opn)
+    np.testing.assert_allclose(R.loop_lengths, lens, rtol=1e-5, atol=1e-6)
