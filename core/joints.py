@@ -4,14 +4,20 @@ The contribution of Dellas et al.: joints are found where the multi-scale
 Tailor analysis marks *curvature variation zones* on each annotated body part,
 and anatomical knowledge turns those zones into H-ANIM joints.
 
-* **Limbs** (arms, legs): saddle-like (Blend) and concave (Dip) regions mark the
-  places where a limb bends or changes section: elbow and wrist, knee and ankle.
-  Their centroids are collected at every scale, filtered by their position
-  invariance across scales (standard deviation of the centroid's track), split
-  into the known number of joints by K-means, and in each cluster the pair of
-  centroids with the smallest displacement between scales gives the joint,
-  re-projected onto the tube axis (the limb's control skeleton runs on its
-  centre line).
+* **Limbs** (arms, legs): each limb chain (limb + hand/foot) is profiled from
+  its trunk junction: centre line = barycentres of the iso-lines of the geodesic
+  distance from the junction loop, then planar sections perpendicular to it
+  (centre, perimeter, radius).  Wrist = narrowest forearm section near the
+  hand boundary (+0.45 radii); ankle = narrowest shank section above where the
+  leg axis turns into the horizontal foot, then where the section has widened
+  by 25% into the heel; knee/elbow = a bend of the axis (bent poses) or the
+  narrowest section between the bulges, chosen among the narrowings by the
+  control-skeleton lower/upper ratio (integrity check) and shifted by a rule in
+  section radii (JointParams).  The paper's stable Blend/Dip centroids
+  (position invariance across scales) corroborate each joint's confidence.
+  Hips: thigh section below the crotch, raised/moved back in thigh radii;
+  shoulders: the upper-arm line (elbow -> armpit junction loop) extended into
+  the trunk.
 * **Spine**: the spine is *not* the torso centre line; the back is analysed
   instead.  Dip features on the back give the spine's main direction, the back
   surface points along it are resampled by a 2D Catmull-Rom spline in
