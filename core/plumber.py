@@ -35,14 +35,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
-from scipy.spatial import cKDTree
+from numba import njit
 
 from .errors import SkelexError
 from .mesh import edge_topology
 
 __all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume"]
 
-_LIMB = 5  # core.tailor.LIMB (kept literal so this module does not import numba)
+_LIMB = 5  # core.tailor.LIMB (literal: no import of the Tailor module needed)
 
 
 @dataclass(frozen=True)
@@ -207,34 +207,228 @@ class Segmentation:
 # --------------------------------------------------------------------------- #
 
 class _Mesh:
-    """Topology and search structures shared by all sphere cuts."""
+    """Topology shared by all sphere cuts (built once per mesh).
+
+    Vertex -> (neighbour, edge) and vertex -> face incidences are CSR arrays, so
+    that a cut is a bounded search from its anchor vertices over the piece of
+    surface inside the sphere (:func:`_cut_kernel`).
+    """
 
     def __init__(self, V, F):
-        self.V = V
-        self.F = F
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        V, F = self.V, self.F
         n = V.shape[0]
         self.n = n
         self.E, self.FE, self.efc = edge_topology(F, n)
-        self.tree = cKDTree(V)
+        ne = self.E.shape[0]
+        # vertex -> (neighbour, edge id), rows sorted by vertex (stable: by edge id within a row)
+        src = np.concatenate([self.E[:, 0], self.E[:, 1]])
+        dst = np.concatenate([self.E[:, 1], self.E[:, 0]])
+        eid = np.concatenate([np.arange(ne), np.arange(ne)])
+        o = np.argsort(src, kind="stable")
+        self.adj_ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
+        self.adj_nbr = dst[o].astype(np.int64)
+        self.adj_eid = eid[o].astype(np.int64)
         m = F.shape[0]
-        M = sp.csr_matrix((np.ones(3 * m, np.int8), (F.reshape(-1), np.repeat(np.arange(m), 3))),
-                          shape=(n, m))
-        M.sort_indices()
-        self.vf_ptr = M.indptr.astype(np.int64)
-        self.vf_idx = M.indices.astype(np.int64)
-        # scratch buffers (reset after every use)
-        self._mask = np.zeros(n, bool)
-        self._loc = np.full(n, -1, np.int64)
+        fv = F.reshape(-1)
+        o = np.argsort(fv, kind="stable")
+        self.vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(fv, minlength=n))]).astype(np.int64)
+        self.vf_idx = np.repeat(np.arange(m, dtype=np.int64), 3)[o]
+        # scratch buffers of the kernel (left reset after every use)
+        self._comp = np.full(n, -1, np.int64)
+        self._queue = np.zeros(n, np.int64)
+        self._fmark = np.zeros(m, np.bool_)
 
-    def faces_of(self, verts):
-        """Unique faces incident to ``verts`` (vectorised CSR row gather)."""
-        s = self.vf_ptr[verts]
-        c = self.vf_ptr[verts + 1] - s
-        tot = int(c.sum())
-        if tot == 0:
-            return np.zeros(0, np.int64)
-        off = np.repeat(s - np.concatenate([[0], np.cumsum(c)[:-1]]), c)
-        return np.unique(self.vf_idx[np.arange(tot) + off])
+
+@njit(cache=True)
+def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, comp, queue, fmark):
+    """Piece of surface inside the sphere S(c, r) holding most anchors, and its boundary loops.
+
+    Components of the inside vertices reachable from the inside anchors are
+    labelled by breadth-first search restricted to the ball (``comp``, ``queue``
+    and ``fmark`` are scratch buffers, reset before returning).  The piece is the
+    component holding most anchors (ties: the one with the smallest vertex id).
+    Its crossing edges (one end in the piece, the other outside the sphere) are
+    the nodes of the loop graph; faces with two crossing sides link them.
+
+    Returns
+    -------
+    status : int
+        0 = no anchor inside the sphere, 1 = ok.
+    piece : (k,) int64, sorted
+    ce : (q,) int64
+        Crossing edges, sorted.
+    pin, pout : (q,) int64
+        Their ends inside (in the piece) and outside.
+    lab : (q,) int64
+        Loop label of each crossing edge (labels in order of the first crossing edge).
+    L : (nl,) float64
+        Loop lengths.
+    W : (nl, 3) float64
+        Length-weighted sums of the segment midpoints of each loop.
+    """
+    r2 = r * r
+    c0, c1, c2 = c[0], c[1], c[2]
+    nq = 0
+    ncomp = 0
+    starts = np.zeros(anchors.size + 1, np.int64)
+    minv = np.zeros(anchors.size, np.int64)
+    for ia in range(anchors.size):
+        a = anchors[ia]
+        if comp[a] >= 0:
+            continue
+        dx, dy, dz = V[a, 0] - c0, V[a, 1] - c1, V[a, 2] - c2
+        if dx * dx + dy * dy + dz * dz > r2:
+            continue
+        starts[ncomp] = nq
+        comp[a] = ncomp
+        queue[nq] = a
+        nq += 1
+        head = starts[ncomp]
+        mv = a
+        while head < nq:
+            u = queue[head]
+            head += 1
+            if u < mv:
+                mv = u
+            for j in range(adj_ptr[u], adj_ptr[u + 1]):
+                w = adj_nbr[j]
+                if comp[w] >= 0:
+                    continue
+                dx, dy, dz = V[w, 0] - c0, V[w, 1] - c1, V[w, 2] - c2
+                if dx * dx + dy * dy + dz * dz <= r2:
+                    comp[w] = ncomp
+                    queue[nq] = w
+                    nq += 1
+        minv[ncomp] = mv
+        ncomp += 1
+    starts[ncomp] = nq
+    empty_i = np.zeros(0, np.int64)
+    if ncomp == 0:
+        return 0, empty_i, empty_i, empty_i, empty_i, empty_i, np.zeros(0), np.zeros((0, 3))
+    cnt = np.zeros(ncomp, np.int64)
+    for ia in range(anchors.size):
+        k = comp[anchors[ia]]
+        if k >= 0:
+            cnt[k] += 1
+    best = 0
+    for k in range(1, ncomp):
+        if cnt[k] > cnt[best] or (cnt[k] == cnt[best] and minv[k] < minv[best]):
+            best = k
+    piece = np.sort(queue[starts[best]:starts[best + 1]].copy())
+    # crossing edges and the faces around the piece
+    nce = 0
+    nf = 0
+    for u in piece:
+        nce += adj_ptr[u + 1] - adj_ptr[u]
+        nf += vf_ptr[u + 1] - vf_ptr[u]
+    ce = np.empty(nce, np.int64)
+    q = 0
+    for u in piece:
+        for j in range(adj_ptr[u], adj_ptr[u + 1]):
+            if comp[adj_nbr[j]] != best:
+                ce[q] = adj_eid[j]
+                q += 1
+    ce = np.sort(ce[:q])
+    faces = np.empty(nf, np.int64)
+    nf = 0
+    for u in piece:
+        for j in range(vf_ptr[u], vf_ptr[u + 1]):
+            f = vf_idx[j]
+            if not fmark[f]:
+                fmark[f] = True
+                faces[nf] = f
+                nf += 1
+    faces = np.sort(faces[:nf])
+    for f in faces:
+        fmark[f] = False
+    pin = np.empty(q, np.int64)
+    pout = np.empty(q, np.int64)
+    X = np.empty((q, 3))
+    for i in range(q):
+        a, b = E[ce[i], 0], E[ce[i], 1]
+        if comp[a] == best:
+            pin[i], pout[i] = a, b
+        else:
+            pin[i], pout[i] = b, a
+        # exact sphere/segment intersection: |p + t d - c| = r, t in [0, 1]
+        p0 = V[pin[i]] - c
+        d = V[pout[i]] - V[pin[i]]
+        A = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        B = 2.0 * (p0[0] * d[0] + p0[1] * d[1] + p0[2] * d[2])
+        C = (p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]) - r2
+        t = (-B + np.sqrt(max(B * B - 4 * A * C, 0.0))) / (2 * A)
+        t = min(max(t, 0.0), 1.0)
+        X[i] = V[pin[i]] + t * d
+    # links: faces with two crossing sides (in face order), as local crossing-edge indices
+    l0 = np.empty(nf, np.int64)
+    l1 = np.empty(nf, np.int64)
+    nl_ = 0
+    for f in faces:
+        k = 0
+        e0 = -1
+        e1 = -1
+        for s in range(3):
+            e = FE[f, s]
+            if (comp[E[e, 0]] == best) != (comp[E[e, 1]] == best):
+                if k == 0:
+                    e0 = e
+                else:
+                    e1 = e
+                k += 1
+        if k == 2:
+            l0[nl_] = np.searchsorted(ce, e0)
+            l1[nl_] = np.searchsorted(ce, e1)
+            nl_ += 1
+    # reset the component marks
+    for i in range(nq):
+        comp[queue[i]] = -1
+    # loops = connected components of the link graph, labelled in crossing-edge order
+    deg = np.zeros(q + 1, np.int64)
+    for i in range(nl_):
+        deg[l0[i] + 1] += 1
+        deg[l1[i] + 1] += 1
+    for i in range(q):
+        deg[i + 1] += deg[i]
+    nb = np.empty(2 * nl_, np.int64)
+    fill = deg[:q].copy()
+    for i in range(nl_):
+        nb[fill[l0[i]]] = l1[i]
+        fill[l0[i]] += 1
+        nb[fill[l1[i]]] = l0[i]
+        fill[l1[i]] += 1
+    lab = np.full(q, -1, np.int64)
+    nloops = 0
+    stack = np.empty(q, np.int64)
+    for s0 in range(q):
+        if lab[s0] >= 0:
+            continue
+        lab[s0] = nloops
+        top = 1
+        stack[0] = s0
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for j in range(deg[u], deg[u + 1]):
+                w = nb[j]
+                if lab[w] < 0:
+                    lab[w] = nloops
+                    stack[top] = w
+                    top += 1
+        nloops += 1
+    L = np.zeros(nloops)
+    W = np.zeros((nloops, 3))
+    for i in range(nl_):
+        x0 = X[l0[i]]
+        x1 = X[l1[i]]
+        dx, dy, dz = x0[0] - x1[0], x0[1] - x1[1], x0[2] - x1[2]
+        sl = np.sqrt(dx * dx + dy * dy + dz * dz)
+        k = lab[l0[i]]
+        L[k] += sl
+        for j in range(3):
+            W[k, j] += sl * (0.5 * (x0[j] + x1[j]))
+    return 1, piece, ce, pin, pout, lab, L, W
 
 
 @dataclass(frozen=True)
@@ -244,7 +438,7 @@ class Cut:
     Attributes
     ----------
     piece : (k,) int64
-        Vertices of the piece (inside the sphere, connected through inside edges).
+        Vertices of the piece (inside the sphere, connected through inside edges), sorted.
     lengths : (l,) float
         Boundary loop lengths, descending (loops shorter than the noise bound dropped).
     centroids : (l, 3) float
@@ -260,71 +454,18 @@ class Cut:
 
 
 def _cut(M, c, r, anchors, min_len):
-    V, E = M.V, M.E
-    idx = np.asarray(M.tree.query_ball_point(c, r), dtype=np.int64)
-    if idx.size == 0:
+    anchors = np.asarray(anchors, dtype=np.int64)
+    status, piece, ce, pin, pout, lab, L, W = _cut_kernel(
+        M.V, M.E, M.FE, M.adj_ptr, M.adj_nbr, M.adj_eid, M.vf_ptr, M.vf_idx,
+        np.asarray(c, np.float64), float(r), anchors, M._comp, M._queue, M._fmark)
+    if status == 0:
         return None
-    faces = M.faces_of(idx)
-    FEl = M.FE[faces]
-    ue = np.unique(FEl)
-    ins = M._mask
-    loc = M._loc
-    ins[idx] = True
-    loc[idx] = np.arange(idx.size)
-    try:
-        a, b = E[ue, 0], E[ue, 1]
-        both = ins[a] & ins[b]
-        k = idx.size
-        G = sp.coo_matrix((np.ones(int(both.sum()), np.int8), (loc[a[both]], loc[b[both]])), shape=(k, k))
-        _, comp = csgraph.connected_components(G, directed=False)
-        anc = np.asarray(anchors, dtype=np.int64)
-        anc = anc[ins[anc]]
-        if anc.size == 0:
-            return None
-        best = np.bincount(comp[loc[anc]]).argmax()
-        piece = idx[comp == best]
-    finally:
-        ins[idx] = False
-        loc[idx] = -1
-    # crossing edges of the piece: one end in the piece, the other outside the sphere
-    pm = M._mask
-    pm[piece] = True
-    try:
-        cross = pm[a] ^ pm[b]
-        ce = ue[cross]
-        ca, cb = E[ce, 0], E[ce, 1]
-        a_in = pm[ca]
-        fcross = pm[M.E[FEl, 0]] ^ pm[M.E[FEl, 1]]  # (f, 3) crossing sides of the local faces
-    finally:
-        pm[piece] = False
     if ce.size == 0:
         return Cut(piece, np.zeros(0), np.zeros((0, 3)), ())
-    pin = np.where(a_in, ca, cb)
-    pout = np.where(a_in, cb, ca)
-    # exact sphere/segment intersection: |p + t d - c| = r, t in (0, 1]
-    P0 = V[pin] - c
-    D = V[pout] - V[pin]
-    A = np.einsum("ij,ij->i", D, D)
-    B = 2.0 * np.einsum("ij,ij->i", P0, D)
-    C = np.einsum("ij,ij->i", P0, P0) - r * r
-    t = (-B + np.sqrt(np.maximum(B * B - 4 * A * C, 0.0))) / (2 * A)
-    X = V[pin] + np.clip(t, 0.0, 1.0)[:, None] * D
-    # faces with two crossing sides give one curve segment; loops = components
-    two = fcross.sum(1) == 2
-    fe2 = FEl[two][fcross[two]].reshape(-1, 2)
-    q = ce.size
-    eloc = np.searchsorted(ce, fe2)  # ce is sorted (subset of sorted ue)
-    G = sp.coo_matrix((np.ones(len(eloc), np.int8), (eloc[:, 0], eloc[:, 1])), shape=(q, q))
-    nl, lab = csgraph.connected_components(G, directed=False)
-    seg_len = np.linalg.norm(X[eloc[:, 0]] - X[eloc[:, 1]], axis=1)
-    mid = 0.5 * (X[eloc[:, 0]] + X[eloc[:, 1]])
-    sl = lab[eloc[:, 0]]
-    L = np.bincount(sl, weights=seg_len, minlength=nl)
-    W = np.stack([np.bincount(sl, weights=seg_len * mid[:, d], minlength=nl) for d in range(3)], 1)
     # loops made of crossing edges without segments (isolated) have zero length
     cen = np.where(L[:, None] > 0, W / np.maximum(L, 1e-300)[:, None], 0.0)
     keep = np.flatnonzero(L >= min_len)
-    keep = keep[np.argsort(-L[keep])]
+    keep = keep[np.argsort(-L[keep], kind="stable")]
     lv = tuple(np.concatenate([pin[lab == i], pout[lab == i]]) for i in keep)
     return Cut(piece, L[keep], cen[keep], lv)
 
