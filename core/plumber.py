@@ -541,6 +541,50 @@ def closed_volume(V, F, face_mask):
     return abs(float(vol) / 6.0)
 
 
+def _segment_volumes(V, F, fseg, nseg):
+    """:func:`closed_volume` of every segment at once.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    fseg : (m,) int
+        Segment of every face.
+    nseg : int
+
+    Returns
+    -------
+    (nseg,) float
+        Volume of each segment's faces with its boundary loops closed by fans.
+    """
+    n = np.int64(V.shape[0])
+    tri = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]]))
+    vol = np.bincount(fseg, weights=tri, minlength=nseg)
+    h = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    hs = np.tile(fseg, 3).astype(np.int64)
+    # boundary of a segment = its half-edges whose twin is not in the same segment
+    key = (hs * n + h[:, 0]) * n + h[:, 1]
+    twin = (hs * n + h[:, 1]) * n + h[:, 0]
+    bnd = ~np.isin(twin, key)
+    hb, sb = h[bnd], hs[bnd]
+    if hb.size:
+        # loops = components of the boundary vertices of one segment
+        nodes, inv = np.unique(np.concatenate([sb * n + hb[:, 0], sb * n + hb[:, 1]]), return_inverse=True)
+        q = hb.shape[0]
+        G = sp.coo_matrix((np.ones(q), (inv[:q], inv[q:])), shape=(nodes.size, nodes.size))
+        _, lab = csgraph.connected_components(G, directed=False)
+        el = lab[inv[:q]]
+        w = np.linalg.norm(V[hb[:, 0]] - V[hb[:, 1]], axis=1) + 1e-30
+        mid = 0.5 * (V[hb[:, 0]] + V[hb[:, 1]])
+        nl = int(lab.max()) + 1
+        cnt = np.bincount(el, weights=w, minlength=nl)
+        cen = np.stack([np.bincount(el, weights=w * mid[:, d], minlength=nl) for d in range(3)], 1)
+        cen = cen / np.maximum(cnt, 1e-300)[:, None]
+        fan = np.einsum("ij,ij->i", V[hb[:, 1]], np.cross(V[hb[:, 0]], cen[el]))
+        vol += np.bincount(sb, weights=fan, minlength=nseg)
+    return np.abs(vol) / 6.0
+
+
 # --------------------------------------------------------------------------- #
 # the sweep
 # --------------------------------------------------------------------------- #
@@ -763,10 +807,13 @@ def _assemble(M, owner, tubes, p):
     # face -> segment by majority of corners (ties: first corner)
     fs = seg[F]
     fseg = np.where(fs[:, 1] == fs[:, 2], fs[:, 1], fs[:, 0])
+    vols = _segment_volumes(V, F, fseg, used.size)
+    order = np.argsort(seg, kind="stable")
+    bounds = np.searchsorted(seg[order], np.arange(used.size + 1))
     segments = []
     for new_id, old in enumerate(used):
-        verts = np.flatnonzero(seg == new_id)
-        vol = closed_volume(V, F, fseg == new_id)
+        verts = order[bounds[new_id]:bounds[new_id + 1]]
+        vol = float(vols[new_id])
         if old < nt:
             axis, sec, length, reasons, scale = tubes[old]
             segments.append(Segment(new_id, "tube", verts, axis, sec, length, vol, scale, reasons))
