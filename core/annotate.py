@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
@@ -173,13 +174,93 @@ class Annotation:
 # geodesic profiles
 # --------------------------------------------------------------------------- #
 
-def _edge_graph(V, F):
-    E, _, _ = edge_topology(F, V.shape[0])
-    w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
-    n = V.shape[0]
-    W = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([E[:, 0], E[:, 1]]),
-                                               np.concatenate([E[:, 1], E[:, 0]]))), shape=(n, n)).tocsr()
-    return E, w, W
+class _Graph:
+    """The mesh edge graph with edge lengths as a CSR adjacency (built once per call).
+
+    Attributes
+    ----------
+    E : (e, 2) int64
+    w : (e,) float
+        Edge lengths.
+    ptr, nbr, wt : CSR rows (vertex -> neighbours, edge lengths)
+    """
+
+    def __init__(self, V, F):
+        n = V.shape[0]
+        self.E, _, _ = edge_topology(F, n)
+        E = self.E
+        self.w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+        src = np.concatenate([E[:, 0], E[:, 1]])
+        dst = np.concatenate([E[:, 1], E[:, 0]])
+        o = np.argsort(src, kind="stable")
+        self.ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
+        self.nbr = dst[o].astype(np.int64)
+        self.wt = np.concatenate([self.w, self.w])[o]
+
+    def dijkstra(self, sources):
+        """Shortest edge-path distance from the nearest of ``sources`` to every vertex (inf if unreached)."""
+        return _dijkstra(self.ptr, self.nbr, self.wt, np.atleast_1d(np.asarray(sources, np.int64)))
+
+
+@njit(cache=True)
+def _dijkstra(ptr, nbr, wt, sources):
+    """Multi-source Dijkstra with a binary heap (lazy deletion)."""
+    n = ptr.size - 1
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    cap = sources.size + nbr.size + 1
+    hk = np.empty(cap)
+    hv = np.empty(cap, np.int64)
+    size = 0
+    for s in sources:
+        if dist[s] > 0.0:
+            dist[s] = 0.0
+            # push (0, s)
+            i = size
+            size += 1
+            while i > 0:
+                par = (i - 1) // 2
+                if hk[par] <= 0.0:
+                    break
+                hk[i], hv[i] = hk[par], hv[par]
+                i = par
+            hk[i], hv[i] = 0.0, s
+    while size > 0:
+        d, u = hk[0], hv[0]
+        size -= 1
+        # pop: sift the last item down from the root
+        if size > 0:
+            kk, vv = hk[size], hv[size]
+            i = 0
+            while True:
+                ch = 2 * i + 1
+                if ch >= size:
+                    break
+                if ch + 1 < size and hk[ch + 1] < hk[ch]:
+                    ch += 1
+                if hk[ch] >= kk:
+                    break
+                hk[i], hv[i] = hk[ch], hv[ch]
+                i = ch
+            hk[i], hv[i] = kk, vv
+        if done[u]:
+            continue
+        done[u] = True
+        for j in range(ptr[u], ptr[u + 1]):
+            w = nbr[j]
+            nd = d + wt[j]
+            if nd < dist[w]:
+                dist[w] = nd
+                i = size
+                size += 1
+                while i > 0:
+                    par = (i - 1) // 2
+                    if hk[par] <= nd:
+                        break
+                    hk[i], hv[i] = hk[par], hv[par]
+                    i = par
+                hk[i], hv[i] = nd, w
+    return dist
 
 
 def geodesic_profile(V, F, dist, step, d_max):
@@ -314,9 +395,10 @@ def annotate(V, F, segmentation, params=None):
     # close together (the fingers of one hand, the toes of one foot) are one limb.  Tips
     # rather than graph components, because a junction tube on the shoulder can touch
     # both the arm and the neck and join their components.
-    E, ew, W = _edge_graph(V, F)
+    graph = _Graph(V, F)
+    ew = graph.w
     tmask = sov == trunk
-    d_trunk = csgraph.dijkstra(W, directed=False, indices=np.flatnonzero(tmask), min_only=True)
+    d_trunk = graph.dijkstra(np.flatnonzero(tmask))
     cand = []
     for s in seg.segments:
         if s.id == trunk:
@@ -362,7 +444,8 @@ def annotate(V, F, segmentation, params=None):
     # a bump of the head (chin, nose, a hole's rim on a scan) can be a tip of its own: the
     # head's tip is the farthest tip of the same limb (tips joined by a path much shorter
     # than their ways to the trunk)
-    d_head = csgraph.dijkstra(W, directed=False, indices=head_tip)
+    d_head = graph.dijkstra(head_tip)
+    d_head_src = head_tip
     same = [v for v in rest if v != head_tip and d_trunk[v] > d_trunk[head_tip] and
             d_head[v] < p.same_limb_ratio * (d_trunk[v] + d_trunk[head_tip])]
     if same:
@@ -383,9 +466,9 @@ def annotate(V, F, segmentation, params=None):
         if far.max() > p.crown_ratio * np.linalg.norm(V[head_tip] - junction):
             warnings.append(f"the head tip found along the surface (height {V[head_tip, 1]:.2f} m) lies well "
                             f"inside the head: the crown (height {V[crown, 1]:.2f} m) is used")
-            d_c = csgraph.dijkstra(W, directed=False, indices=crown)
+            d_c = graph.dijkstra(crown)
             rest = [crown if v == head_tip else v for v in rest]
-            head_tip, d_head = crown, d_c
+            head_tip, d_head, d_head_src = crown, d_c, crown
     others = [v for v in rest if v != head_tip]
     # rule 5: arms: the two farthest from the trunk among the others; extra tips are not body parts
     others.sort(key=lambda v: -d_trunk[v])
@@ -398,7 +481,8 @@ def annotate(V, F, segmentation, params=None):
     if max(V[v, 1] for v in legs) > min(V[v, 1] for v in arms) - p.arm_floor_clearance * H:
         raise _not_human("four limbs reach the floor (an animal or a piece of furniture?)")
     roles = [(arms[0], "arm"), (arms[1], "arm"), (legs[0], "leg"), (legs[1], "leg"), (head_tip, "neck")]
-    dists = [csgraph.dijkstra(W, directed=False, indices=v) for v, _ in roles]
+    # (the head tip's distances are reused when they are already known)
+    dists = [d_head if v == d_head_src else graph.dijkstra(v) for v, _ in roles]
     # each tube belongs to the limb whose tip is nearest (median geodesic distance)
     owner_of_tube = {}
     for t in tubes:
