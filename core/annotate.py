@@ -696,7 +696,7 @@ def planar_profile(V, F, mask, origin, u, h_lo, h_hi, step):
     h : (n,) float
         Offset of every vertex.
     """
-    h = (V - origin) @ u
+    h = np.einsum("ij,j->i", V - origin, u)  # no BLAS call (its idle threads spin on a shared machine)
     Fm = F[mask[F].all(1)]
     lev, L, C = geodesic_profile(V, Fm, h - h_lo, step, max(h_hi - h_lo, step))
     return lev + h_lo, L, C, h
@@ -804,7 +804,7 @@ def _ankle_plane(V, F, dist, d_ext, d_end, lev_g, L_g, C_g, step, p, warnings):
     h_b = float(lev[i])
     inside = region
     is_foot = h < h_b
-    hc = (C_g - c_a) @ u
+    hc = np.einsum("ij,j->i", C_g - c_a, u)
     ok = np.isfinite(hc)
     ml = ok & (lev_g < d_end) & (hc >= h_b)
     mf = ok & (lev_g < d_end) & (hc < h_b)
