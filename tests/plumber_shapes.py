@@ -1,4 +1,6 @@
 """Analytic fixtures for the Plumber and annotation tests (closed, outward-oriented meshes)."""
+import functools
+
 import numpy as np
 
 from shapes import capsule_sdf, sdf_mesh
@@ -18,6 +20,15 @@ def capsule_body(h=0.02):
     legs = [capsule_sdf((s * 0.09, 0.85, 0), (s * 0.12, 0.08, 0), 0.065) for s in (1, -1)]
     V, F = sdf_mesh(_union(trunk, neck, head, *arms, *legs), (-0.75, -0.02, -0.2), (0.75, 1.84, 0.2), h)
     return V, F
+
+
+@functools.lru_cache(maxsize=1)
+def capsule_body_tailored():
+    """``capsule_body()`` and its Tailor result at the default radii, computed once per
+    test session (shared by the Plumber and annotation tests; do not modify)."""
+    from core.tailor import tailor
+    V, F = capsule_body()
+    return V, F, tailor(V, F)
 
 
 def y_branch(h=0.02):

@@ -20,8 +20,8 @@ def _run(V, F, **kw):
 
 
 def test_capsule_body_parts_and_sides():
-    V, F = ps.capsule_body()
-    A = _run(V, F)
+    V, F, T = ps.capsule_body_tailored()
+    A = annotate(V, F, segment(V, F, T))
     P = {nm: V[A.parts == i] for i, nm in enumerate(A.part_names)}
     for nm in MAIN:
         assert len(P[nm]) > 0, nm
@@ -41,7 +41,9 @@ def test_capsule_body_parts_and_sides():
 
 @pytest.mark.parametrize("shape", ["torus", "y_branch"])
 def test_not_human_raises(shape):
-    V, F = getattr(ps, shape)()
+    # (a 2 cm grid: 3 cells per tube radius, enough for one closed tube; the fine torus is
+    # test_plumber's)
+    V, F = getattr(ps, shape)(h=0.02)
     with pytest.raises(SkelexError, match="human"):
         _run(V, F, radii=np.linspace(0.04, 0.2, 5))
 

@@ -61,8 +61,8 @@ def test_torus_is_one_closed_tube(ring):
 
 
 def test_capsule_body_graph():
-    V, F = ps.capsule_body()
-    S = segment(V, F, tailor(V, F))
+    V, F, T = ps.capsule_body_tailored()
+    S = segment(V, F, T)
     trunk = max(S.blobs, key=lambda b: b.volume)
     nb = S.neighbours(trunk.id)
     assert len(nb) == 5 and all(S.segments[i].kind == "tube" for i in nb)
