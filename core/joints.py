@@ -204,6 +204,27 @@ class JointParams:
     radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
     truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
 
+    tailor_kmax: int = 3
+    """Tailor candidates: the clusters of K-means with k = 2 (the paper's number of
+    joints per limb) and of finer partitions up to this k (the "other clusters" the
+    integrity check chooses from, section 4.2)."""
+
+    tailor_weight: float = 0.5
+    """Weight of a Tailor cluster's stability across scales (pair displacement, number
+    of scales) against the proportion term when choosing the knee/elbow."""
+
+    agree_radius: float = 1.5
+    """Two independent cues (a Tailor cluster, a narrowing, a bend) within this many
+    section radii agree on the joint (reconstructed: about the size of the joint zone)."""
+
+    agree_weight: float = 0.5
+    """Weight of the agreement between independent cues."""
+
+    symmetry_weight: float = 1.0
+    """Weight of the left/right segment-length mismatch (in ``symmetry_tolerance``
+    units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
+    not necessarily symmetric")."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -711,27 +732,24 @@ def _boundary_s(V, masks, prof, limb, distal):
     return float(prof.s[np.argmin(np.linalg.norm(prof.P - q, axis=1))])
 
 
-def _profile_joints(prof, kind, root_s, s_bound, tailor_t, p):
-    """Mid (elbow/knee) and end (wrist/ankle) joints of one limb from its section
-    profile, with the Tailor candidates as corroborating evidence.
+def _end_joint(prof, kind, s_bound, p):
+    """End joint (wrist/ankle) of one limb from its section profile (section 4.2 cues:
+    the narrowing before the hand; the leg axis turning into the foot).
 
-    Returns two tuples ``(s, confidence, source)`` and a list of notes.
+    Returns ``(s_end, confidence, source, i_min, notes)``: arc length of the joint, and
+    the station of the narrowest section before the hand / foot.
     """
     s, per, r = prof.s, prof.per, prof.r
     n = len(s)
     S = float(s[-1])
-    step = p.profile_step
     notes = []
-    # ---- end joint: the narrowing before the hand / foot -----------------------
     if kind == "leg":
         steep = np.flatnonzero(np.abs(prof.T[:, 1]) > np.sin(np.radians(p.foot_turn_deg)))
         i_turn = int(steep[-1]) if steep.size else n - 1
         hi = i_turn + 1
         rb = float(r[min(i_turn, n - 1)])
         lo = prof.index(s[min(i_turn, n - 1)] - p.end_window * rb)
-        if s_bound is not None and s[lo] <= s_bound <= s[i_turn] + rb:
-            pass
-        elif s_bound is not None:
+        if s_bound is not None and not (s[lo] <= s_bound <= s[i_turn] + rb):
             notes.append("ankle: the annotated foot boundary is far from the foot turn; the turn was used")
     else:
         if s_bound is not None and 0.3 * S < s_bound < S:
@@ -747,75 +765,131 @@ def _profile_joints(prof, kind, root_s, s_bound, tailor_t, p):
     r_min = float(r[i_min])
     if kind == "leg":
         # the ankle: the axis leaves the narrowest shank section and the section
-        # widens into the heel and instep (bodies: ankle centre 1.1-2.6 section
-        # radii below the narrowest section, where the perimeter has grown by 12-39%)
+        # widens into the heel and instep
         grow = np.flatnonzero((np.arange(n) > i_min) & (per >= p.ankle_widening * per[i_min]))
         i_end = int(grow[0]) if grow.size else i_min
         i_end = min(i_end, max(i_turn, i_min))
-        s_end = float(s[i_end])
-        src_end = "narrowest shank section, then where it widens into the foot"
-    else:
-        s_end = float(s[i_min] + p.wrist_offset * r_min)
-        src_end = "narrowest forearm section before the hand"
-    # ---- mid joint: narrowing (or bend) between the root and the end ------------
-    ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
-    r_typ = float(np.median(r[prof.index(root_s):i_min + 1])) if i_min > prof.index(root_s) else r_min
+        return float(s[i_end]), 0.7, "narrowest shank section, then where it widens into the foot", i_min, notes
+    return float(s[i_min] + p.wrist_offset * r_min), 0.8, "narrowest forearm section before the hand", \
+        i_min, notes
+
+
+@dataclass
+class _Cand:
+    """A knee/elbow candidate: arc length ``s`` on the limb centre line, the cue that
+    produced it, and its evidence (narrowing depth; Tailor stability)."""
+
+    s: float
+    cue: str            # 'narrowing' / 'bend' / 'tailor'
+    strength: float     # 0..1: narrowing depth (relative), bend, Tailor stability
+    agree: float = 0.0  # 0..1: support by an independent cue at the same place
+    cost: float = 0.0   # plausibility cost of this candidate alone (lower is better)
+
+
+def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
+    """The paper's candidates (section 4.2): K-means with the known number of joints
+    (k = 2: elbow + wrist, knee + ankle) on the stable Blend/Dip centroids of the
+    limb, the most stable pair of centroids of each cluster re-projected on the limb
+    centre line.  Finer partitions (k = 3, 4) add the "other clusters" the integrity
+    check may choose from.  Returns knee/elbow candidates and end candidates."""
+    mids, ends = [], []
+    r_typ = float(np.median(prof.r))
+    for k in range(2, p.tailor_kmax + 1):
+        for t, disp, nsc, idx in _cluster_limb(limb, p, k):
+            stab = float(np.exp(-min(disp, 10 * r_typ) / max(r_typ, 1e-6))
+                         * min(1.0, nsc / max(2.0, 0.5 * n_scales)))
+            c = _Cand(s=float(t), cue="tailor", strength=stab)
+            if root_s + p.mid_margin * r_typ < t < s_end - p.mid_margin * r_typ:
+                if not any(abs(q.s - t) < 0.5 * r_typ for q in mids):
+                    mids.append(c)
+            elif abs(t - s_end) < p.end_tolerance * r_typ:
+                ends.append(c)
+    return mids, ends
+
+
+def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
+    """Knee/elbow candidates from the section profile: perimeter narrowings between
+    the two bulges (joint centre shifted by a rule in section radii) and the bend of
+    the limb centre line (bent poses)."""
+    s, per, r = prof.s, prof.per, prof.r
+    n = len(s)
+    step = p.profile_step
+    r_typ = float(np.median(r[prof.index(root_s):i_min + 1])) if i_min > prof.index(root_s) else float(r[i_min])
     half = max(int(round(p.min_half_width * r_typ / step)), 2)
     lo_m = prof.index(root_s + p.mid_margin * r_typ)
     hi_m = prof.index(s_end - p.mid_margin * r_typ)
-    cands = []
+    out = []
     for i in _local_minima(per, lo_m, hi_m, half):
         a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
         prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
-        cands.append((i, "narrowing", prom))
+        out.append((i, "narrowing", float(min(prom, 0.5) / 0.5)))
     bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
-    bends = np.array([_bend(prof, i, bh) for i in range(n)])
     # the bend is measured only where its whole window lies on the limb tube (the
     # centre line is noisy inside the armpit / crotch junction), and must be a peak
     lo_b = prof.index(root_s + (p.bend_half_width + 0.3) * r_typ)
     hi_b = prof.index(s_end - (p.bend_half_width + 1.0) * r_typ)
     if hi_b > lo_b + 2:
-        ib = lo_b + int(np.argmax(bends[lo_b:hi_b]))
-        if bends[ib] >= p.bend_min_deg and lo_b < ib < hi_b - 1:
-            cands.append((ib, "bend", 1.0))
-    best = None
-    for i, why, prom in cands:
-        up, low = s[i] - root_s, s_end - s[i]
+        bends = np.array([_bend(prof, i, bh) for i in range(lo_b, hi_b)])
+        j = int(np.argmax(bends))
+        if bends[j] >= p.bend_min_deg and 0 < j < len(bends) - 1:
+            out.append((lo_b + j, "bend", 1.0))
+    return out, r_typ
+
+
+def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
+    """All knee/elbow candidates of one limb (geometric cues and the Tailor clusters),
+    each with its plausibility cost: the control-skeleton lower/upper ratio (0.95 legs,
+    0.90 arms), the strength of its own cue, and the agreement of an independent cue
+    at the same place (a Tailor cluster on a narrowing is strong evidence)."""
+    geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p)
+    off = p.knee_offset if kind == "leg" else p.elbow_offset
+    pool = []
+    for i, cue, strength in geo:
+        sq = float(prof.s[i]) if cue == "bend" else float(prof.s[i] - off * prof.r[i])
+        pool.append(_Cand(s=sq, cue=cue, strength=strength))
+    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p)
+    pool += tmid
+    ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
+    R = p.agree_radius * r_typ
+    weight = {"narrowing": p.prominence_weight, "bend": p.prominence_weight, "tailor": p.tailor_weight}
+    for c in pool:
+        # evidence of the place: the candidate's own cue plus, per other independent
+        # cue, the strongest candidate of that cue within agree_radius section radii
+        others = {}
+        for q in pool:
+            if q.cue != c.cue and abs(q.s - c.s) < R:
+                others[q.cue] = max(others.get(q.cue, 0.0), weight[q.cue] * q.strength * (1 - abs(q.s - c.s) / R))
+        c.agree = float(sum(others.values()))
+        up, low = c.s - root_s, s_end - c.s
         if up <= 0 or low <= 0:
+            c.cost = np.inf
             continue
-        c = abs(np.log((low / up) / ratio)) / p.ratio_tolerance - p.prominence_weight * min(prom, 0.5) / 0.5
-        if best is None or c < best[0]:
-            best = (c, i, why, prom)
-    if best is None:
-        # no narrowing: the control-skeleton proportion (integrity fallback, recorded)
-        s_mid = root_s + (s_end - root_s) / (1.0 + ratio)
-        notes.append(f"{'knee' if kind == 'leg' else 'elbow'}: no section narrowing or bend; "
-                     f"placed by the control-skeleton proportion")
-        conf_mid = 0.2
-        src_mid = "control-skeleton proportion (no geometric cue)"
-    else:
-        c, i, why, prom = best
-        if why == "bend":
-            s_mid = float(s[i])
-            src_mid = "bend of the limb axis"
-        else:
-            off = p.knee_offset if kind == "leg" else p.elbow_offset
-            s_mid = float(s[i] - off * r[i])
-            src_mid = "narrowest section between the two bulges"
-        rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
-        conf_mid = float(np.clip(np.exp(-rt) * min(1.0, 0.3 + prom / 0.3), 0.05, 1.0))
-        if rt > 1.0:
-            notes.append(f"{'knee' if kind == 'leg' else 'elbow'}: lower/upper ratio "
-                         f"{(s_end - s_mid) / max(s_mid - root_s, 1e-6):.2f} outside the control-skeleton range")
-    conf_end = 0.8 if kind == "arm" else 0.7
-    # corroboration by the stable Tailor Blend/Dip candidates (section 4.2)
-    out = []
-    for sq, cf in ((s_mid, conf_mid), (s_end, conf_end)):
-        rq = float(r[prof.index(sq)])
-        near = np.sum(np.abs(np.asarray(tailor_t) - sq) < p.tailor_support * rq) if len(tailor_t) else 0
-        cf = cf * (0.75 + 0.25 * min(near, 3) / 3.0)
-        out.append(cf)
-    return (s_mid, out[0], src_mid), (s_end, out[1], src_end), notes
+        c.cost = (abs(np.log((low / up) / ratio)) / p.ratio_tolerance
+                  - weight[c.cue] * c.strength - p.agree_weight * c.agree)
+    return [c for c in pool if np.isfinite(c.cost)], tend
+
+
+def _choose_mids(pools, lens, p):
+    """Integrity check of the knee/elbow choice (section 4.2) over both sides at once:
+    each side's cost plus the left/right mismatch of the segment lengths (upper and
+    lower; lengths match even when a pose is asymmetric).  ``pools``: side -> list of
+    candidates; ``lens``: side -> (root_s, s_end).  Returns side -> (candidate,
+    chosen-by-symmetry flag)."""
+    L, R = pools["l"], pools["r"]
+    if not L or not R:
+        return {sd: (min(pools[sd], key=lambda c: c.cost) if pools[sd] else None, False) for sd in "lr"}
+    best = None
+    (rl, el), (rr, er) = lens["l"], lens["r"]
+    for a in L:
+        for b in R:
+            ul, ll, ur, lr_ = a.s - rl, el - a.s, b.s - rr, er - b.s
+            mis = abs(ul - ur) / max(0.5 * (ul + ur), 1e-6) + abs(ll - lr_) / max(0.5 * (ll + lr_), 1e-6)
+            c = a.cost + b.cost + p.symmetry_weight * mis / p.symmetry_tolerance
+            if best is None or c < best[0]:
+                best = (c, a, b)
+    _, a, b = best
+    la, lb = min(L, key=lambda c: c.cost), min(R, key=lambda c: c.cost)
+    return {"l": (a, a is not la), "r": (b, b is not lb)}
 
 
 def _neck_axis(V, masks, annotation, warnings):
@@ -975,28 +1049,72 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
         roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p)
         roots[f"{s}_arm"] = (profs[f"{s}_arm"].P[0].copy(), 0.3, "arm junction")
 
-    # ---- limb joints: section profile, bend, Tailor corroboration -------------
+    # ---- limb joints: end joints, then the knee/elbow candidate pools -------------
     names_mid = {"arm": "elbow", "leg": "knee"}
     names_end = {"arm": "radiocarpal", "leg": "talocrural"}
     names_root = {"arm": "shoulder", "leg": "hip"}
     distal_of = {"arm": "hand", "leg": "foot"}
-    for name, limb in limbs.items():
-        s, kind = limb.side, limb.kind
-        prof = profs[name]
-        rp, rc, rsrc = roots[name]
-        joints[f"{s}_{names_root[kind]}"] = Joint(rp, rc, "joint", rsrc)
-        root_s = float(limb.axis.project(rp[None])[0][0])
-        s_bound = _boundary_s(V, masks, prof, name, f"{s}_{distal_of[kind]}")
-        tailor_t = limb.candidates[:, 0] if len(limb.candidates) else np.zeros(0)
-        mid, end, notes = _profile_joints(prof, kind, root_s, s_bound, tailor_t, p)
-        for nt in notes:
-            warnings.append(f"{name}: {nt}")
-        for (sq, conf, src), jn in ((mid, names_mid[kind]), (end, names_end[kind])):
-            corr = tuple(nt for nt in notes if nt.startswith("knee" if jn == "knee" else jn[:4]))
-            joints[f"{s}_{jn}"] = Joint(prof.at(sq), conf, "joint", src, corr)
-        if kind == "arm":
-            q, c, src = _shoulder_from_profile(prof, joints[f"{s}_elbow"].position, p)
-            joints[f"{s}_shoulder"] = Joint(q, c * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
+    for kind in ("arm", "leg"):
+        pools, lens, ends = {}, {}, {}
+        for s in "lr":
+            name = f"{s}_{kind}"
+            limb, prof = limbs[name], profs[name]
+            rp, rc, rsrc = roots[name]
+            joints[f"{s}_{names_root[kind]}"] = Joint(rp, rc, "joint", rsrc)
+            root_s = float(limb.axis.project(rp[None])[0][0])
+            s_bound = _boundary_s(V, masks, prof, name, f"{s}_{distal_of[kind]}")
+            s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p)
+            pool, tend = _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p)
+            if any(abs(c.s - s_end) < p.tailor_support * prof.r[i_min] for c in tend):
+                conf_end = min(1.0, conf_end + 0.2)
+            for nt in notes:
+                warnings.append(f"{name}: {nt}")
+            jn = names_end[kind]
+            joints[f"{s}_{jn}"] = Joint(prof.at(s_end), conf_end, "joint", src_end,
+                                        tuple(nt for nt in notes if nt.startswith(jn[:4])))
+            pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
+            limb.joints["pool"] = pool
+        chosen = _choose_mids(pools, lens, p)
+        for s in "lr":
+            name = f"{s}_{kind}"
+            prof, jn = profs[name], names_mid[kind]
+            root_s, s_end = lens[s]
+            c, by_sym = chosen[s]
+            corr = []
+            ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
+            if c is None:
+                s_mid = root_s + (s_end - root_s) / (1.0 + ratio)
+                msg = f"{jn}: no section narrowing, bend or stable Tailor cluster; placed by the " \
+                      f"control-skeleton proportion"
+                warnings.append(f"{name}: {msg}")
+                corr.append(msg)
+                conf, src = 0.2, "control-skeleton proportion (no cue)"
+            else:
+                s_mid = c.s
+                cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
+                                  and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
+                src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
+                       "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)"}[c.cue]
+                if len(cues) > 1:
+                    src += " + " + ", ".join(sorted(cues - {c.cue}))
+                rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
+                conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
+                if by_sym:
+                    other = "right" if s == "l" else "left"
+                    msg = (f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
+                           f"the {c.cue} candidate whose segment lengths match the {other} side")
+                    warnings.append(f"{name}: {msg}")
+                    corr.append(msg)
+                if rt > 1.0:
+                    msg = (f"{jn}: lower/upper ratio {(s_end - s_mid) / max(s_mid - root_s, 1e-6):.2f} "
+                           f"outside the control-skeleton range")
+                    warnings.append(f"{name}: {msg}")
+                    corr.append(msg)
+            limbs[name].joints["mid_s"] = s_mid
+            joints[f"{s}_{jn}"] = Joint(prof.at(s_mid), conf, "joint", src, tuple(corr))
+            if kind == "arm":
+                q, cf, src = _shoulder_from_profile(prof, joints[f"{s}_elbow"].position, p)
+                joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
     _tips_and_neck(V, masks, axes, joints, limbs, p, warnings)
@@ -1004,137 +1122,6 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     # ---- spine joints -----------------------------------------------------------
     _spine_joints(V, masks, spine, joints, p, warnings)
     return JointSet(joints=joints, warnings=tuple(warnings))
-
-
-# --------------------------------------------------------------------------- #
-# limb joints with integrity check
-# --------------------------------------------------------------------------- #
-
-def _cluster_pool(limb, p, kmax=6):
-    """Joint candidates of a limb: the stable pair of every K-means cluster, for
-    k = 2 (the paper's choice) up to ``kmax`` (the "other clusters" the integrity
-    check may choose from).  Returns a list of (t, displacement, n_scales, k)."""
-    pool = []
-    for k in range(2, kmax + 1):
-        if len(limb.candidates) < k:
-            break
-        for t, disp, nsc, _ in _cluster_limb(limb, p, k):
-            if not any(abs(t - q[0]) < 0.25 * limb.radius for q in pool):
-                pool.append((t, disp, nsc, k))
-    return pool
-
-
-def _limb_joints(limbs, roots, p, warnings, n_scales):
-    """Mid (elbow/knee) and end (wrist/ankle) joints of every limb, checked against the
-    control-skeleton proportions and the other side (section 4.2, integrity check).
-
-    The paper's detection is K-means with k = 2 on the stable candidates.  It is
-    accepted when it is plausible: the lower/upper ratio within ``ratio_tolerance``
-    of the control-skeleton proportion and the end joint at the junction of the
-    tube with its cap (the wrist/ankle is where the hand/foot begins, within
-    ``end_tolerance`` limb radii).  Otherwise the most plausible pair among the
-    clusters of finer K-means partitions is chosen, and the correction recorded.
-    """
-    def cost(limb, root_t, a, b):
-        up, lo = a[0] - root_t, b[0] - a[0]
-        if up <= limb.radius or lo <= limb.radius:
-            return np.inf
-        expect = p.arm_ratio if limb.kind == "arm" else p.leg_ratio
-        c = abs(np.log((lo / up) / expect)) / p.ratio_tolerance
-        c += abs(b[0] - limb.axis.length) / (p.end_tolerance * limb.radius)
-        for q in (a, b):
-            c += p.stability_weight * (min(q[1], 2 * limb.radius) / limb.radius + 1.0 / max(q[2], 1))
-        return c
-
-    for name, limb in limbs.items():
-        root_t = float(limb.axis.project(roots[name][0][None])[0][0])
-        first = _cluster_limb(limb, p, 2)
-        pool = _cluster_pool(limb, p)
-        corr = []
-        chosen = None
-        if len(first) == 2:
-            a, b = first
-            ok_ratio = cost(limb, root_t, a, b) < np.inf
-            up, lo = a[0] - root_t, b[0] - a[0]
-            expect = p.arm_ratio if limb.kind == "arm" else p.leg_ratio
-            if ok_ratio and abs(np.log((lo / up) / expect)) <= p.ratio_tolerance \
-                    and abs(b[0] - limb.axis.length) <= p.end_tolerance * limb.radius:
-                chosen = (a, b)
-        src = "Blend/Dip clusters (K-means k=2, stable pair)"
-        if chosen is None:
-            best = None
-            for i, a in enumerate(pool):
-                for b in pool:
-                    if b[0] <= a[0]:
-                        continue
-                    c = cost(limb, root_t, a, b)
-                    if best is None or c < best[0]:
-                        best = (c, a, b)
-            if (best is None or not np.isfinite(best[0])) and len(first) == 2:
-                best = (0.0, first[0], first[1])
-            if best is None or not np.isfinite(best[0]):
-                raise SkelexError(f"joints: no stable joint features were found on the "
-                                  f"{name.replace('_', ' ')}; its joints cannot be located.")
-            chosen = (best[1], best[2])
-            msg = (f"{name}: the two K-means clusters were implausible (proportions or end position); "
-                   f"the joints were re-chosen among the other stable clusters")
-            warnings.append(msg)
-            corr.append("integrity: re-chosen among the other stable clusters (proportions)")
-            src = "Blend/Dip clusters (integrity-checked)"
-        a, b = chosen
-        conf_m = _confidence(a[1], a[2], limb.radius, n_scales) * (0.6 if corr else 1.0)
-        conf_e = _confidence(b[1], b[2], limb.radius, n_scales) * (0.6 if corr else 1.0)
-        limb.joints["mid"] = [a[0], max(conf_m, 0.05), src, list(corr)]
-        limb.joints["end"] = [b[0], max(conf_e, 0.05), src, list(corr)]
-        limb.joints["root_t"] = root_t
-        limb.joints["pool"] = pool
-        limb.joints["cost"] = cost(limb, root_t, a, b)
-
-    # symmetry: left and right segments should match (section 4.2: "the first
-    # resulting skeleton is not necessarily symmetric"); the side whose choice is
-    # less plausible is re-chosen among its own clusters to match the other side.
-    for kind in ("arm", "leg"):
-        L, R = limbs[f"l_{kind}"], limbs[f"r_{kind}"]
-
-        def segs(limb):
-            rt = limb.joints["root_t"]
-            return np.array([limb.joints["mid"][0] - rt, limb.joints["end"][0] - limb.joints["mid"][0]])
-
-        sl, sr = segs(L), segs(R)
-        rel = np.abs(sl - sr) / np.maximum(np.maximum(sl, sr), 1e-6)
-        if rel.max() <= p.symmetry_tolerance:
-            continue
-        cl, cr = L.joints["cost"], R.joints["cost"]
-        worse, other = (L, R) if cl > cr else (R, L)
-        target = segs(other)
-        rt = worse.joints["root_t"]
-        best = None
-        for a in worse.joints["pool"]:
-            for b in worse.joints["pool"]:
-                if b[0] <= a[0]:
-                    continue
-                c = cost(worse, rt, a, b)
-                if not np.isfinite(c):
-                    continue
-                mis = np.abs(np.array([a[0] - rt, b[0] - a[0]]) - target) / np.maximum(target, 1e-6)
-                c += mis.sum() / p.symmetry_tolerance
-                if best is None or c < best[0]:
-                    best = (c, a, b)
-        if best is None:
-            warnings.append(f"{kind}s: left and right segments differ by {100 * rel.max():.0f}% "
-                            f"and no symmetric alternative was found")
-            continue
-        _, a, b = best
-        new_rel = np.abs(np.array([a[0] - rt, b[0] - a[0]]) - target) / np.maximum(target, 1e-6)
-        if new_rel.max() < rel.max():
-            note = f"symmetry: re-chosen to match the {other.name.replace('_', ' ')}"
-            warnings.append(f"{worse.name}: segments differed from the other side by {100 * rel.max():.0f}%; "
-                            f"joints re-chosen among its stable clusters")
-            for key, q in (("mid", a), ("end", b)):
-                worse.joints[key] = [q[0], max(0.05, 0.6 * _confidence(q[1], q[2], worse.radius, n_scales)),
-                                     "Blend/Dip clusters (symmetry-checked)", worse.joints[key][3] + [note]]
-        else:
-            warnings.append(f"{kind}s: the left and right segments differ by {100 * rel.max():.0f}% (pose?)")
 
 
 # --------------------------------------------------------------------------- #
@@ -1246,79 +1233,6 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     joints["vl1"] = Joint(_spine_point(V, masks, spine, 0.5 * (yl + yd), p), c, "joint",
                           "spine: between the lumbar minimum and the dorsal maximum")
     joints["vt10"] = Joint(_spine_point(V, masks, spine, yd, p), c, "joint", "spine: dorsal maximum")
-
-
-# --------------------------------------------------------------------------- #
-# hips and shoulders
-# --------------------------------------------------------------------------- #
-
-def _hip_joint(V, masks, limb, spine, side, p):
-    """Hip: the centre of the leg section at the basin height (section 4.2).
-
-    Across: the centre of the leg tube's section nearest the trunk (just below the
-    crotch, where the thigh is still a tube of its own); height: the basin height
-    of the back profile; depth: the centre of that side's half of the trunk
-    section at the basin height.
-    """
-    x0 = spine["x0"]
-    sgn = 1.0 if side == "l" else -1.0
-    trunk = masks["trunk"]
-    legs = masks["l_leg"] | masks["r_leg"]
-    near_mid = np.abs(V[:, 0] - x0) < 0.25 * p.spine_band * spine["half_w"] + 0.01
-    low = (trunk | legs) & near_mid & (V[:, 1] < spine["lumbar_y"])
-    crotch = float(V[low, 1].min()) if low.any() else spine["bottom_y"]
-    yb = spine["basin_y"]
-    conf = 0.8
-    S = _slice(V, masks[limb.name] & (sgn * (V[:, 0] - x0) > 0), crotch - p.hip_probe * limb.radius, 0.008)
-    if len(S) < 6:
-        S = _slice(V, masks[limb.name], crotch - p.hip_probe * limb.radius, 0.008)
-        conf = 0.4
-    if len(S) >= 6:
-        x = 0.5 * (S[:, 0].min() + S[:, 0].max())
-    else:
-        x = float(limb.axis.A[0][0])
-        conf = 0.3
-    H = _slice(V, (trunk | legs) & (sgn * (V[:, 0] - x0) > 0), yb, 0.01)
-    z = 0.5 * (H[:, 2].min() + H[:, 2].max()) if len(H) >= 6 else float(limb.axis.A[0][2])
-    return np.array([x, yb, z]), conf * spine["confidence"] ** 0.5, "leg section at the basin height"
-
-
-def _root_joint(V, masks, limb, height, side, p):
-    """Hip or shoulder: the centre of the limb section cut at the basin or shoulder
-    height (section 4.2), found on the limb's own tube axis extended towards the trunk.
-
-    The axis point at the requested height is used when the axis crosses it (legs,
-    lowered arms); a horizontal arm never reaches the shoulder height, and the start
-    of its tube is used instead.
-    """
-    poly = limb.axis
-    ts = np.linspace(-2.0 * limb.radius * 2, poly.length * 0.5, 200)
-    P = poly.point(ts)
-    dy = np.abs(P[:, 1] - height)
-    i = int(np.argmin(dy))
-    if dy[i] < 0.5 * limb.radius:
-        q = P[i]
-        conf = 0.8
-        src = "limb section at the spine height"
-    else:
-        q = poly.A[0]
-        conf = 0.4
-        src = "start of the limb tube"
-    # the centre of the section: mean of the body vertices in a slab perpendicular to the axis
-    t, _, _ = poly.project(q[None])
-    u = poly.dirs[0] if t[0] <= poly.seg_len[0] else poly.dirs[min(np.searchsorted(poly.cum, t[0]) - 1,
-                                                                    len(poly.dirs) - 1)]
-    body = masks["trunk"] | masks[limb.name]
-    d = (V - q) @ u
-    slab = body & (np.abs(d) < 0.01)
-    R = V[slab]
-    if len(R):
-        r = np.linalg.norm((R - q) - np.outer((R - q) @ u, u), axis=1)
-        near = R[r < 2.0 * limb.radius]
-        if len(near) >= 6:
-            c = near.mean(0)
-            q = q + (c - q) - ((c - q) @ u) * u
-    return q, conf, src
 
 
 # --------------------------------------------------------------------------- #
