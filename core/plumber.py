@@ -239,6 +239,7 @@ class _Mesh:
         self._comp = np.full(n, -1, np.int64)
         self._queue = np.zeros(n, np.int64)
         self._fmark = np.zeros(m, np.bool_)
+        self._pmask = np.zeros(n, np.bool_)
 
 
 @njit(cache=True)
@@ -353,14 +354,17 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
         else:
             pin[i], pout[i] = b, a
         # exact sphere/segment intersection: |p + t d - c| = r, t in [0, 1]
-        p0 = V[pin[i]] - c
-        d = V[pout[i]] - V[pin[i]]
-        A = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        B = 2.0 * (p0[0] * d[0] + p0[1] * d[1] + p0[2] * d[2])
-        C = (p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]) - r2
+        vi, vo = pin[i], pout[i]
+        p00, p01, p02 = V[vi, 0] - c0, V[vi, 1] - c1, V[vi, 2] - c2
+        d0, d1, d2 = V[vo, 0] - V[vi, 0], V[vo, 1] - V[vi, 1], V[vo, 2] - V[vi, 2]
+        A = d0 * d0 + d1 * d1 + d2 * d2
+        B = 2.0 * (p00 * d0 + p01 * d1 + p02 * d2)
+        C = (p00 * p00 + p01 * p01 + p02 * p02) - r2
         t = (-B + np.sqrt(max(B * B - 4 * A * C, 0.0))) / (2 * A)
         t = min(max(t, 0.0), 1.0)
-        X[i] = V[pin[i]] + t * d
+        X[i, 0] = V[vi, 0] + t * d0
+        X[i, 1] = V[vi, 1] + t * d1
+        X[i, 2] = V[vi, 2] + t * d2
     # links: faces with two crossing sides (in face order), as local crossing-edge indices
     l0 = np.empty(nf, np.int64)
     l1 = np.empty(nf, np.int64)
@@ -420,15 +424,44 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     L = np.zeros(nloops)
     W = np.zeros((nloops, 3))
     for i in range(nl_):
-        x0 = X[l0[i]]
-        x1 = X[l1[i]]
-        dx, dy, dz = x0[0] - x1[0], x0[1] - x1[1], x0[2] - x1[2]
+        i0, i1 = l0[i], l1[i]
+        dx, dy, dz = X[i0, 0] - X[i1, 0], X[i0, 1] - X[i1, 1], X[i0, 2] - X[i1, 2]
         sl = np.sqrt(dx * dx + dy * dy + dz * dz)
-        k = lab[l0[i]]
+        k = lab[i0]
         L[k] += sl
         for j in range(3):
-            W[k, j] += sl * (0.5 * (x0[j] + x1[j]))
+            W[k, j] += sl * (0.5 * (X[i0, j] + X[i1, j]))
     return 1, piece, ce, pin, pout, lab, L, W
+
+
+@njit(cache=True)
+def _label_components(adj_ptr, adj_nbr, mask):
+    """Connected components of the vertices in ``mask`` (edges with both ends in it).
+
+    Returns ``(n,)`` labels, -1 outside the mask; components are numbered in the
+    order of their smallest vertex (as ``scipy.sparse.csgraph`` numbers them).
+    """
+    n = mask.size
+    lab = np.full(n, -1, np.int64)
+    stack = np.empty(n, np.int64)
+    k = 0
+    for s0 in range(n):
+        if not mask[s0] or lab[s0] >= 0:
+            continue
+        lab[s0] = k
+        top = 1
+        stack[0] = s0
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for j in range(adj_ptr[u], adj_ptr[u + 1]):
+                w = adj_nbr[j]
+                if mask[w] and lab[w] < 0:
+                    lab[w] = k
+                    stack[top] = w
+                    top += 1
+        k += 1
+    return lab
 
 
 @dataclass(frozen=True)
@@ -466,7 +499,9 @@ def _cut(M, c, r, anchors, min_len):
     cen = np.where(L[:, None] > 0, W / np.maximum(L, 1e-300)[:, None], 0.0)
     keep = np.flatnonzero(L >= min_len)
     keep = keep[np.argsort(-L[keep], kind="stable")]
-    lv = tuple(np.concatenate([pin[lab == i], pout[lab == i]]) for i in keep)
+    o = np.argsort(lab, kind="stable")
+    b = np.searchsorted(lab[o], np.arange(L.size + 1))
+    lv = tuple(np.concatenate([pin[o[b[i]:b[i + 1]]], pout[o[b[i]:b[i + 1]]]]) for i in keep)
     return Cut(piece, L[keep], cen[keep], lv)
 
 
@@ -619,7 +654,10 @@ def _sweep(M, owner, tid, prev_c, loop_c, loop_len, loop_verts, prev_piece, r, p
             why = "lost"
         else:
             o = owner[cut.piece]
-            taken = (o >= 0) & ~np.isin(cut.piece, prev_piece)
+            pm = M._pmask
+            pm[prev_piece] = True
+            taken = (o >= 0) & ~pm[cut.piece]
+            pm[prev_piece] = False
             if taken.sum() > max(2, 0.02 * cut.piece.size):
                 why = "tube"
             elif len(cut.lengths) == 1 or len(cut.lengths) == 0:
@@ -750,10 +788,7 @@ def segment(V, F, tailor_result, params=None):
         limb = (labels[:, k] == _LIMB) & (owner < 0)
         if limb.sum() < p.min_seed_vertices:
             continue
-        ok = limb[E[:, 0]] & limb[E[:, 1]]
-        G = sp.coo_matrix((np.ones(int(ok.sum()), np.int8), (E[ok, 0], E[ok, 1])), shape=(n, n))
-        _, comp = csgraph.connected_components(G, directed=False)
-        comp = np.where(limb, comp, -1)
+        comp = _label_components(M.adj_ptr, M.adj_nbr, limb)
         sizes = np.bincount(comp[limb])
         for cid in np.argsort(-sizes, kind="stable"):
             if sizes[cid] < p.min_seed_vertices:
@@ -781,11 +816,7 @@ def _assemble(M, owner, tubes, p):
     seg = owner.copy()
     nt = len(tubes)
     free = seg < 0
-    ok = free[E[:, 0]] & free[E[:, 1]]
-    G = sp.coo_matrix((np.ones(int(ok.sum()), np.int8), (E[ok, 0], E[ok, 1])), shape=(n, n))
-    _, comp = csgraph.connected_components(G, directed=False)
-    _, blob = np.unique(comp[free], return_inverse=True)
-    seg[free] = nt + blob
+    seg[free] = nt + _label_components(M.adj_ptr, M.adj_nbr, free)[free]
     # merge tiny blobs into the neighbour sharing most edges with them
     warnings = []
     for _ in range(3):
