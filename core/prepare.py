@@ -297,6 +297,11 @@ def detect_frame(V, F=None, params=PrepareParams()):
     c = P.mean(axis=0)
     Q = P - c
     _, _, axes = np.linalg.svd(Q, full_matrices=False)  # rows: largest .. smallest variance
+    # Orient each axis by the sign of the third moment, so that the search below
+    # is the same for the body in any pose of the input frame (equivariance:
+    # a rotated, rescaled input gives the same canonical mesh).
+    skew = np.sum((Q @ axes.T) ** 3, axis=0)
+    axes = axes * np.where(skew < 0, -1.0, 1.0)[:, None]
     S = _sample(P, params.symmetry_samples)
     S0 = _sample(P, max(params.symmetry_samples // 8, 200))
     tree = cKDTree(P)
