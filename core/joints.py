@@ -225,6 +225,18 @@ class JointParams:
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
     not necessarily symmetric")."""
 
+    skullbase_depth: float = 0.37
+    """The skull base lies this fraction of the head depth (back of the head to the
+    chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
+    the atlanto-occipital joint is behind the jaw, in the posterior half of the head)."""
+
+    skullbase_strip: float = 0.015
+    """Half-width (metres) of the mid-sagittal strip whose front profile gives the chin."""
+
+    skullbase_slab: float = 0.01
+    """Half-height (metres) of the slab at the chin height measured for the head depth
+    (wide enough to hold vertices of sparse scans)."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -1250,6 +1262,46 @@ def _boundary_centroid(V, masks, a, b):
     return A[d <= thr].mean(0)
 
 
+def _skullbase(V, masks, jb, p):
+    """Skull base (atlanto-occipital joint) from the head/neck midline profile.
+
+    The joint sits where the neck meets the skull, behind the underside of the jaw:
+    on the dev bodies at the height of the chin (the most anterior point of the
+    midline front profile between the neck base and the head centre; -1.2..+1.7 cm)
+    and ``skullbase_depth`` of the head depth in front of the back of the head at
+    that height (0.34-0.39).  Laterally: the middle of the head section there.
+    Returns ``(3,)`` or None when no profile could be traced.
+    """
+    nh = masks["neck"] | masks["head"]
+    body = nh | masks["trunk"]
+    H = V[masks["head"]]
+    hc = H.mean(0)
+    x0 = float(jb[0])
+    y_lo = float(V[masks["neck"], 1].min())
+    if hc[1] - y_lo < 0.04:
+        return None
+    X = V[nh & (np.abs(V[:, 0] - x0) < p.skullbase_strip)]
+    if len(X) < 10:
+        return None
+    edges = np.arange(y_lo, hc[1] + 1e-9, p.profile_step)
+    b = np.digitize(X[:, 1], edges) - 1
+    ok = (b >= 0) & (b < len(edges) - 1)
+    zf = np.full(len(edges) - 1, -np.inf)
+    np.maximum.at(zf, b[ok], X[ok, 2])
+    if not np.isfinite(zf).any():
+        return None
+    ic = int(np.argmax(zf))
+    yc = float(0.5 * (edges[ic] + edges[ic + 1]))
+    slab = body & (np.abs(V[:, 1] - yc) < p.skullbase_slab)
+    W = V[slab & (np.abs(V[:, 0] - x0) < 2 * p.skullbase_strip)]
+    if len(W) < 3:
+        return None
+    zb = float(W[:, 2].min())
+    S = V[slab & nh]
+    x = 0.5 * (S[:, 0].min() + S[:, 0].max()) if len(S) >= 3 else x0
+    return np.array([x, yc, zb + p.skullbase_depth * (zf[ic] - zb)])
+
+
 def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
@@ -1285,8 +1337,14 @@ def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
     d = _unit(Hd.mean(0) - neck.A[0])
     joints["skull_tip"] = Joint(Hd[np.argmax(Hd @ d)], 0.8, "site", "head cap: extremal point")
     jb = _boundary_centroid(V, masks, "neck", "head")
-    _, q, _ = neck.project(jb[None])
-    joints["skullbase"] = Joint(q[0], 0.7, "joint", "neck/head junction on the neck axis")
+    sb = _skullbase(V, masks, jb, p)
+    if sb is None:
+        _, q, _ = neck.project(jb[None])
+        warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")
+        joints["skullbase"] = Joint(q[0], 0.3, "joint", "neck/head junction on the neck axis")
+    else:
+        q = sb[None]
+        joints["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
     jt = _boundary_centroid(V, masks, "neck", "trunk")
     _, q1, _ = neck.project(jt[None])
     joints["vt1"] = Joint(q1[0], 0.7, "joint", "neck/trunk junction on the neck axis")
