@@ -240,15 +240,43 @@ class _Mesh:
         self._queue = np.zeros(n, np.int64)
         self._fmark = np.zeros(m, np.bool_)
         self._pmask = np.zeros(n, np.bool_)
+        self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
 
 
 @njit(cache=True)
-def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, comp, queue, fmark):
+def _sorted_marked(items, mark):
+    """``np.sort(items)`` for distinct items flagged in ``mark`` (flags cleared).
+
+    A scan of the flags over the items' range replaces the sort when that range
+    is short (local pieces of a spatially ordered mesh).
+    """
+    k = items.size
+    if k == 0:
+        return items.copy()
+    lo, hi = items.min(), items.max()
+    if hi - lo + 1 <= 16 * k:
+        out = np.empty(k, np.int64)
+        q = 0
+        for x in range(lo, hi + 1):
+            if mark[x]:
+                out[q] = x
+                q += 1
+                mark[x] = False
+        return out
+    for x in items:
+        mark[x] = False
+    return np.sort(items)
+
+
+@njit(cache=True)
+def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, comp, queue, cbuf, fmark):
     """Piece of surface inside the sphere S(c, r) holding most anchors, and its boundary loops.
 
     Components of the inside vertices reachable from the inside anchors are
-    labelled by breadth-first search restricted to the ball (``comp``, ``queue``
-    and ``fmark`` are scratch buffers, reset before returning).  The piece is the
+    labelled by breadth-first search restricted to the ball (``comp``, ``queue``,
+    ``cbuf`` and ``fmark`` are scratch buffers, reset before returning); the
+    search records the edges it finds leaving the ball, which are the crossing
+    edges of the component.  The piece is the
     component holding most anchors (ties: the one with the smallest vertex id).
     Its crossing edges (one end in the piece, the other outside the sphere) are
     the nodes of the loop graph; faces with two crossing sides link them.
@@ -257,7 +285,7 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     -------
     status : int
         0 = no anchor inside the sphere, 1 = ok.
-    piece : (k,) int64, sorted
+    piece : (k,) int64, in search order
     ce : (q,) int64
         Crossing edges, sorted.
     pin, pout : (q,) int64
@@ -273,7 +301,9 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     c0, c1, c2 = c[0], c[1], c[2]
     nq = 0
     ncomp = 0
+    nc = 0
     starts = np.zeros(anchors.size + 1, np.int64)
+    cstarts = np.zeros(anchors.size + 1, np.int64)
     minv = np.zeros(anchors.size, np.int64)
     for ia in range(anchors.size):
         a = anchors[ia]
@@ -283,6 +313,7 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
         if dx * dx + dy * dy + dz * dz > r2:
             continue
         starts[ncomp] = nq
+        cstarts[ncomp] = nc
         comp[a] = ncomp
         queue[nq] = a
         nq += 1
@@ -302,9 +333,13 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
                     comp[w] = ncomp
                     queue[nq] = w
                     nq += 1
+                else:
+                    cbuf[nc] = adj_eid[j]
+                    nc += 1
         minv[ncomp] = mv
         ncomp += 1
     starts[ncomp] = nq
+    cstarts[ncomp] = nc
     empty_i = np.zeros(0, np.int64)
     if ncomp == 0:
         return 0, empty_i, empty_i, empty_i, empty_i, empty_i, np.zeros(0), np.zeros((0, 3))
@@ -317,33 +352,25 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     for k in range(1, ncomp):
         if cnt[k] > cnt[best] or (cnt[k] == cnt[best] and minv[k] < minv[best]):
             best = k
-    piece = np.sort(queue[starts[best]:starts[best + 1]].copy())
-    # crossing edges and the faces around the piece
-    nce = 0
+    piece = queue[starts[best]:starts[best + 1]].copy()
+    # crossing edges (found by the search) and the faces around them
+    ce = np.sort(cbuf[cstarts[best]:cstarts[best + 1]])
+    q = ce.size
     nf = 0
-    for u in piece:
-        nce += adj_ptr[u + 1] - adj_ptr[u]
-        nf += vf_ptr[u + 1] - vf_ptr[u]
-    ce = np.empty(nce, np.int64)
-    q = 0
-    for u in piece:
-        for j in range(adj_ptr[u], adj_ptr[u + 1]):
-            if comp[adj_nbr[j]] != best:
-                ce[q] = adj_eid[j]
-                q += 1
-    ce = np.sort(ce[:q])
+    for e in ce:
+        for v in (E[e, 0], E[e, 1]):
+            nf += vf_ptr[v + 1] - vf_ptr[v]
     faces = np.empty(nf, np.int64)
     nf = 0
-    for u in piece:
+    for e in ce:
+        u = E[e, 0] if comp[E[e, 0]] == best else E[e, 1]
         for j in range(vf_ptr[u], vf_ptr[u + 1]):
             f = vf_idx[j]
             if not fmark[f]:
                 fmark[f] = True
                 faces[nf] = f
                 nf += 1
-    faces = np.sort(faces[:nf])
-    for f in faces:
-        fmark[f] = False
+    faces = _sorted_marked(faces[:nf], fmark)
     pin = np.empty(q, np.int64)
     pout = np.empty(q, np.int64)
     X = np.empty((q, 3))
@@ -471,7 +498,7 @@ class Cut:
     Attributes
     ----------
     piece : (k,) int64
-        Vertices of the piece (inside the sphere, connected through inside edges), sorted.
+        Vertices of the piece (inside the sphere, connected through inside edges).
     lengths : (l,) float
         Boundary loop lengths, descending (loops shorter than the noise bound dropped).
     centroids : (l, 3) float
@@ -490,7 +517,7 @@ def _cut(M, c, r, anchors, min_len):
     anchors = np.asarray(anchors, dtype=np.int64)
     status, piece, ce, pin, pout, lab, L, W = _cut_kernel(
         M.V, M.E, M.FE, M.adj_ptr, M.adj_nbr, M.adj_eid, M.vf_ptr, M.vf_idx,
-        np.asarray(c, np.float64), float(r), anchors, M._comp, M._queue, M._fmark)
+        np.asarray(c, np.float64), float(r), anchors, M._comp, M._queue, M._cbuf, M._fmark)
     if status == 0:
         return None
     if ce.size == 0:
