@@ -269,7 +269,7 @@ def _sorted_marked(items, mark):
 
 
 @njit(cache=True)
-def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, comp, queue, cbuf, fmark):
+def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, min_len, comp, queue, cbuf, fmark):
     """Piece of surface inside the sphere S(c, r) holding most anchors, and its boundary loops.
 
     Components of the inside vertices reachable from the inside anchors are
@@ -286,16 +286,15 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     status : int
         0 = no anchor inside the sphere, 1 = ok.
     piece : (k,) int64, in search order
-    ce : (q,) int64
-        Crossing edges, sorted.
-    pin, pout : (q,) int64
-        Their ends inside (in the piece) and outside.
-    lab : (q,) int64
-        Loop label of each crossing edge (labels in order of the first crossing edge).
-    L : (nl,) float64
-        Loop lengths.
-    W : (nl, 3) float64
-        Length-weighted sums of the segment midpoints of each loop.
+    lengths : (l,) float64
+        Lengths of the loops not shorter than ``min_len``, descending (stable).
+    centroids : (l, 3) float64
+        Their length-weighted barycentres.
+    lv : (s,) int64
+        Loop vertices, loop after loop: for each loop the inside ends of its
+        crossing edges, then the outside ends (crossing edges in edge order).
+    lv_ptr : (l + 1,) int64
+        Offsets of each loop in ``lv``.
     """
     r2 = r * r
     c0, c1, c2 = c[0], c[1], c[2]
@@ -342,7 +341,7 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     cstarts[ncomp] = nc
     empty_i = np.zeros(0, np.int64)
     if ncomp == 0:
-        return 0, empty_i, empty_i, empty_i, empty_i, empty_i, np.zeros(0), np.zeros((0, 3))
+        return 0, empty_i, np.zeros(0), np.zeros((0, 3)), empty_i, np.zeros(1, np.int64)
     cnt = np.zeros(ncomp, np.int64)
     for ia in range(anchors.size):
         k = comp[anchors[ia]]
@@ -458,7 +457,42 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
         L[k] += sl
         for j in range(3):
             W[k, j] += sl * (0.5 * (X[i0, j] + X[i1, j]))
-    return 1, piece, ce, pin, pout, lab, L, W
+    # kept loops, longest first (stable), their barycentres and vertices
+    keep = np.empty(nloops, np.int64)
+    nk = 0
+    for k in range(nloops):
+        if L[k] >= min_len:
+            j = nk
+            while j > 0 and L[keep[j - 1]] < L[k]:
+                keep[j] = keep[j - 1]
+                j -= 1
+            keep[j] = k
+            nk += 1
+    lengths = np.empty(nk)
+    cen = np.zeros((nk, 3))
+    size = np.zeros(nloops, np.int64)
+    for i in range(q):
+        size[lab[i]] += 2
+    lv_ptr = np.zeros(nk + 1, np.int64)
+    for i in range(nk):
+        k = keep[i]
+        lengths[i] = L[k]
+        if L[k] > 0:
+            for j in range(3):
+                cen[i, j] = W[k, j] / L[k]
+        lv_ptr[i + 1] = lv_ptr[i] + size[k]
+    lv = np.empty(lv_ptr[nk], np.int64)
+    pos = np.full(nloops, -1, np.int64)
+    for i in range(nk):
+        pos[keep[i]] = lv_ptr[i]
+    half = size // 2
+    for i in range(q):
+        k = lab[i]
+        if pos[k] >= 0:
+            lv[pos[k]] = pin[i]
+            lv[pos[k] + half[k]] = pout[i]
+            pos[k] += 1
+    return 1, piece, lengths, cen, lv, lv_ptr
 
 
 @njit(cache=True)
@@ -515,21 +549,12 @@ class Cut:
 
 def _cut(M, c, r, anchors, min_len):
     anchors = np.asarray(anchors, dtype=np.int64)
-    status, piece, ce, pin, pout, lab, L, W = _cut_kernel(
+    status, piece, lengths, cen, lv, ptr = _cut_kernel(
         M.V, M.E, M.FE, M.adj_ptr, M.adj_nbr, M.adj_eid, M.vf_ptr, M.vf_idx,
-        np.asarray(c, np.float64), float(r), anchors, M._comp, M._queue, M._cbuf, M._fmark)
+        np.asarray(c, np.float64), float(r), anchors, float(min_len), M._comp, M._queue, M._cbuf, M._fmark)
     if status == 0:
         return None
-    if ce.size == 0:
-        return Cut(piece, np.zeros(0), np.zeros((0, 3)), ())
-    # loops made of crossing edges without segments (isolated) have zero length
-    cen = np.where(L[:, None] > 0, W / np.maximum(L, 1e-300)[:, None], 0.0)
-    keep = np.flatnonzero(L >= min_len)
-    keep = keep[np.argsort(-L[keep], kind="stable")]
-    o = np.argsort(lab, kind="stable")
-    b = np.searchsorted(lab[o], np.arange(L.size + 1))
-    lv = tuple(np.concatenate([pin[o[b[i]:b[i + 1]]], pout[o[b[i]:b[i + 1]]]]) for i in keep)
-    return Cut(piece, L[keep], cen[keep], lv)
+    return Cut(piece, lengths, cen, tuple(lv[ptr[i]:ptr[i + 1]] for i in range(lengths.size)))
 
 
 def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
