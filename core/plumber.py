@@ -38,7 +38,6 @@ from scipy.sparse import csgraph
 from numba import njit
 
 from .errors import SkelexError
-from .mesh import edge_topology
 
 __all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume"]
 
@@ -220,27 +219,145 @@ class _Mesh:
         V, F = self.V, self.F
         n = V.shape[0]
         self.n = n
-        self.E, self.FE, self.efc = edge_topology(F, n)
-        ne = self.E.shape[0]
-        # vertex -> (neighbour, edge id), rows sorted by vertex (stable: by edge id within a row)
-        src = np.concatenate([self.E[:, 0], self.E[:, 1]])
-        dst = np.concatenate([self.E[:, 1], self.E[:, 0]])
-        eid = np.concatenate([np.arange(ne), np.arange(ne)])
-        o = np.argsort(src, kind="stable")
-        self.adj_ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
-        self.adj_nbr = dst[o].astype(np.int64)
-        self.adj_eid = eid[o].astype(np.int64)
+        (self.E, self.FE, self.efc, self.adj_ptr, self.adj_nbr, self.adj_eid, self.vf_ptr, self.vf_idx,
+         self.ef_ptr, self.ef_idx) = _topology(F, n)
         m = F.shape[0]
-        fv = F.reshape(-1)
-        o = np.argsort(fv, kind="stable")
-        self.vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(fv, minlength=n))]).astype(np.int64)
-        self.vf_idx = np.repeat(np.arange(m, dtype=np.int64), 3)[o]
+        ne = self.E.shape[0]
         # scratch buffers of the kernel (left reset after every use)
         self._comp = np.full(n, -1, np.int64)
         self._queue = np.zeros(n, np.int64)
         self._fmark = np.zeros(m, np.bool_)
         self._pmask = np.zeros(n, np.bool_)
         self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
+
+
+@njit(cache=True)
+def _topology(F, n):
+    """Edges and incidences of a triangle mesh, in one pass.
+
+    Returns the arrays of :func:`core.mesh.edge_topology` (same edge numbering:
+    edges sorted by ``(lo, hi)``) and CSR incidences: vertex -> (neighbour, edge)
+    (edges with the vertex as ``lo`` first, then as ``hi``, by edge id), vertex ->
+    faces (ascending) and edge -> faces (ascending).
+    """
+    m = F.shape[0]
+    # vertex -> faces
+    vf_ptr = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for j in range(3):
+            vf_ptr[F[f, j] + 1] += 1
+    for v in range(n):
+        vf_ptr[v + 1] += vf_ptr[v]
+    vf_idx = np.empty(3 * m, np.int64)
+    fill = vf_ptr[:n].copy()
+    for f in range(m):
+        for j in range(3):
+            v = F[f, j]
+            vf_idx[fill[v]] = f
+            fill[v] += 1
+    # edges (lo, hi) in lexicographic order: per vertex, the distinct his of its sides
+    his = np.empty(3 * m, np.int64)
+    e_ptr = np.zeros(n + 1, np.int64)
+    buf = np.empty(64, np.int64)
+    ne = 0
+    for v in range(n):
+        k = 0
+        for t in range(vf_ptr[v], vf_ptr[v + 1]):
+            f = vf_idx[t]
+            for j in range(3):
+                a, b = F[f, j], F[f, (j + 1) % 3]
+                lo, hi = min(a, b), max(a, b)
+                if lo != v:
+                    continue
+                dup = False
+                for i in range(k):
+                    if buf[i] == hi:
+                        dup = True
+                        break
+                if dup:
+                    continue
+                if k == buf.size:
+                    nb = np.empty(2 * k, np.int64)
+                    nb[:k] = buf
+                    buf = nb
+                # insertion keeps the row sorted
+                i = k
+                while i > 0 and buf[i - 1] > hi:
+                    buf[i] = buf[i - 1]
+                    i -= 1
+                buf[i] = hi
+                k += 1
+        for i in range(k):
+            his[ne + i] = buf[i]
+        ne += k
+        e_ptr[v + 1] = ne
+    E = np.empty((ne, 2), np.int64)
+    for v in range(n):
+        for e in range(e_ptr[v], e_ptr[v + 1]):
+            E[e, 0] = v
+            E[e, 1] = his[e]
+    FE = np.empty((m, 3), np.int64)
+    efc = np.zeros(ne, np.int64)
+    for f in range(m):
+        for j in range(3):
+            a, b = F[f, j], F[f, (j + 1) % 3]
+            lo, hi = min(a, b), max(a, b)
+            for e in range(e_ptr[lo], e_ptr[lo + 1]):
+                if his[e] == hi:
+                    FE[f, j] = e
+                    efc[e] += 1
+                    break
+    # vertex -> (neighbour, edge)
+    adj_ptr = np.zeros(n + 1, np.int64)
+    for e in range(ne):
+        adj_ptr[E[e, 0] + 1] += 1
+        adj_ptr[E[e, 1] + 1] += 1
+    for v in range(n):
+        adj_ptr[v + 1] += adj_ptr[v]
+    adj_nbr = np.empty(2 * ne, np.int64)
+    adj_eid = np.empty(2 * ne, np.int64)
+    fill = adj_ptr[:n].copy()
+    for side in range(2):
+        for e in range(ne):
+            v, w = E[e, side], E[e, 1 - side]
+            adj_nbr[fill[v]] = w
+            adj_eid[fill[v]] = e
+            fill[v] += 1
+    # edge -> faces
+    ef_ptr = np.zeros(ne + 1, np.int64)
+    for e in range(ne):
+        ef_ptr[e + 1] = ef_ptr[e] + efc[e]
+    ef_idx = np.empty(3 * m, np.int64)
+    fill = ef_ptr[:ne].copy()
+    for f in range(m):
+        for j in range(3):
+            e = FE[f, j]
+            ef_idx[fill[e]] = f
+            fill[e] += 1
+    return E, FE, efc, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, ef_ptr, ef_idx
+
+
+@njit(cache=True)
+def _boundary_sides(F, FE, fseg, ef_ptr, ef_idx):
+    """Face sides ``a -> b`` (index ``j * m + f``) whose twin ``b -> a`` is not a side of
+    a face of the same segment: the boundary half-edges of every segment."""
+    m = F.shape[0]
+    bnd = np.empty(3 * m, np.bool_)
+    for j in range(3):
+        for f in range(m):
+            a, b = F[f, j], F[f, (j + 1) % 3]
+            e = FE[f, j]
+            s = fseg[f]
+            found = False
+            for t in range(ef_ptr[e], ef_ptr[e + 1]):
+                g = ef_idx[t]
+                if fseg[g] != s:
+                    continue
+                for jj in range(3):
+                    if F[g, jj] == b and F[g, (jj + 1) % 3] == a:
+                        found = True
+            bnd[j * m + f] = not found
+    return bnd
 
 
 @njit(cache=True)
@@ -628,13 +745,12 @@ def closed_volume(V, F, face_mask):
     return abs(float(vol) / 6.0)
 
 
-def _segment_volumes(V, F, fseg, nseg):
+def _segment_volumes(M, fseg, nseg):
     """:func:`closed_volume` of every segment at once.
 
     Parameters
     ----------
-    V : (n, 3) float
-    F : (m, 3) int
+    M : _Mesh
     fseg : (m,) int
         Segment of every face.
     nseg : int
@@ -644,15 +760,14 @@ def _segment_volumes(V, F, fseg, nseg):
     (nseg,) float
         Volume of each segment's faces with its boundary loops closed by fans.
     """
+    V, F = M.V, M.F
     n = np.int64(V.shape[0])
     tri = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]]))
     vol = np.bincount(fseg, weights=tri, minlength=nseg)
     h = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
     hs = np.tile(fseg, 3).astype(np.int64)
     # boundary of a segment = its half-edges whose twin is not in the same segment
-    key = (hs * n + h[:, 0]) * n + h[:, 1]
-    twin = (hs * n + h[:, 1]) * n + h[:, 0]
-    bnd = ~np.isin(twin, key)
+    bnd = _boundary_sides(F, M.FE, np.ascontiguousarray(fseg, dtype=np.int64), M.ef_ptr, M.ef_idx)
     hb, sb = h[bnd], hs[bnd]
     if hb.size:
         # loops = components of the boundary vertices of one segment
@@ -890,7 +1005,7 @@ def _assemble(M, owner, tubes, p):
     # face -> segment by majority of corners (ties: first corner)
     fs = seg[F]
     fseg = np.where(fs[:, 1] == fs[:, 2], fs[:, 1], fs[:, 0])
-    vols = _segment_volumes(V, F, fseg, used.size)
+    vols = _segment_volumes(M, fseg, used.size)
     order = np.argsort(seg, kind="stable")
     bounds = np.searchsorted(seg[order], np.arange(used.size + 1))
     segments = []
