@@ -237,6 +237,11 @@ class JointParams:
     """Half-height (metres) of the slab at the chin height measured for the head depth
     (wide enough to hold vertices of sparse scans)."""
 
+    shoulder_drop: float = 1.0
+    """The shoulder centre lies this many upper-arm radii below the top of the armpit
+    junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
+    humeral head is about one arm radius under the deltoid surface)."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -952,9 +957,18 @@ def _hip_from_profile(V, masks, prof, x0, p):
     return q, conf, "thigh section below the crotch, raised into the pelvis"
 
 
-def _shoulder_from_profile(prof, elbow, p):
-    """Shoulder centre on the upper-arm line (elbow -> arm junction) extended into the
-    trunk by ``shoulder_inset`` upper-arm radii (section 4.2, armpit junction loop)."""
+def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
+    """Shoulder centre from the armpit junction loop (section 4.2: the junction of the
+    arm with the trunk).
+
+    The loop of arm vertices on an edge with the trunk runs from the armpit up over
+    the shoulder; its top (farthest along the upward direction perpendicular to the
+    upper-arm line elbow -> loop centre) is where the top of the upper arm meets the
+    shoulder.  The gleno-humeral joint lies under it, ``shoulder_drop`` upper-arm
+    radii down (perpendicular to the upper-arm line; dev bodies 0.7-1.2), which holds
+    for lowered, A and T poses (the loop's centre does not: it slides into the armpit
+    when the arm is raised).
+    """
     ok = np.isfinite(prof.c).all(1)
     k = min(int(np.flatnonzero(ok)[0]) if ok.any() else 0, len(prof.s) - 1)
     j0 = prof.c[k] if ok.any() else prof.P[0]
@@ -964,7 +978,18 @@ def _shoulder_from_profile(prof, elbow, p):
         return j0, 0.2, "arm junction"
     u /= L
     r = float(np.median(prof.r[k:prof.index(prof.s[k] + 0.1)]))
-    return j0 + p.shoulder_inset * r * u, 0.5, "upper-arm line extended into the armpit junction"
+    E = _edges(F)
+    A = masks[arm]
+    loop = np.unique(E[A[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
+    up = np.array([0.0, 1.0, 0.0])
+    up = up - (up @ u) * u
+    if loop.size < 3 or np.linalg.norm(up) < 0.2:
+        # no loop, or the arm raised vertically: the upper-arm line into the junction
+        return j0 + p.shoulder_inset * r * u, 0.4, "upper-arm line extended into the armpit junction"
+    up /= np.linalg.norm(up)
+    top = V[loop[np.argmax((V[loop] - j0) @ up)]]
+    q = top - p.shoulder_drop * r * up
+    return q, 0.6, "under the top of the armpit junction loop"
 
 
 # --------------------------------------------------------------------------- #
@@ -1125,7 +1150,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
             limbs[name].joints["mid_s"] = s_mid
             joints[f"{s}_{jn}"] = Joint(prof.at(s_mid), conf, "joint", src, tuple(corr))
             if kind == "arm":
-                q, cf, src = _shoulder_from_profile(prof, joints[f"{s}_elbow"].position, p)
+                q, cf, src = _shoulder_from_profile(V, F, masks, name, prof, joints[f"{s}_elbow"].position, p)
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
