@@ -49,7 +49,7 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import edge_topology
+from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
 
@@ -187,15 +187,11 @@ class _Graph:
 
     def __init__(self, V, F):
         n = V.shape[0]
-        self.E, _, _ = edge_topology(F, n)
-        E = self.E
+        topo = _topology(np.ascontiguousarray(F, dtype=np.int64), n)
+        self.E = E = topo[0]
         self.w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
-        src = np.concatenate([E[:, 0], E[:, 1]])
-        dst = np.concatenate([E[:, 1], E[:, 0]])
-        o = np.argsort(src, kind="stable")
-        self.ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
-        self.nbr = dst[o].astype(np.int64)
-        self.wt = np.concatenate([self.w, self.w])[o]
+        self.ptr, self.nbr = topo[3], topo[4]
+        self.wt = self.w[topo[5]]
 
     def dijkstra(self, sources):
         """Shortest edge-path distance from the nearest of ``sources`` to every vertex (inf if unreached)."""
