@@ -98,3 +98,29 @@ def test_dev_body_parts_agree_with_ground_truth(bid):
         r = np.median(A.sections[f"{s_}_{'leg' if kind == 'foot' else 'arm'}"]) / (2 * np.pi)
         j = np.asarray(to_c(np.asarray(J["joints"][f"{s_}_{joint}"], float)[None]))[0]
         assert np.linalg.norm(limb[-1] - j) < 1.5 * r + 0.02, (s_, kind)
+
+
+def test_geodesic_distances_match_scipy():
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+    from core.annotate import _Graph
+    V, F = ps.y_branch(h=0.03)
+    g = _Graph(V, F)
+    W = sp.coo_matrix((g.w, (g.E[:, 0], g.E[:, 1])), shape=(len(V),) * 2)
+    for src in ([0], [len(V) // 2, len(V) - 1]):
+        ref = csgraph.dijkstra(W, directed=False, indices=src, min_only=True)
+        assert np.allclose(g.dijkstra(src), ref, rtol=1e-12, atol=1e-12)
+
+
+def test_iso_line_profile_of_a_sphere():
+    # the field z + 1.013 on the unit sphere: the level t is the circle at height t - 1.013
+    # (levels off the icosphere's vertex rings)
+    from shapes import icosphere
+    from core.annotate import geodesic_profile
+    V, F = icosphere(4, 1.0)
+    lev, L, C = geodesic_profile(V, F, V[:, 2] + 1.013, 0.1, 1.95)
+    assert np.allclose(lev, 0.1 * np.arange(1, 20))
+    z = lev - 1.013
+    assert np.allclose(L, 2 * np.pi * np.sqrt(1 - z ** 2), rtol=0.01)
+    assert np.allclose(C[:, 2], z, atol=0.01 * np.sqrt(1 - z ** 2) + 1e-3)
+    assert np.abs(C[:, :2]).max() < 0.01
