@@ -137,6 +137,14 @@ class JointParams:
     """The foot begins where the leg centre line turns below this elevation (degrees
     above horizontal): the leg axis meets the horizontal foot (section 4.2 cue)."""
 
+    foot_turn_rel_deg: float = 35.0
+    """... or where it has turned by this angle from the shank direction (a lifted or
+    pointed foot; reconstructed: the foot is at 60-90 deg to the shank)."""
+
+    shank_probe: float = 3.0
+    """The shank direction is taken this many section radii above the annotated foot
+    boundary."""
+
     end_window: float = 4.0
     """The wrist/ankle narrowing is searched up to this many section radii before the
     hand boundary / foot turn (reconstructed)."""
@@ -203,6 +211,13 @@ class JointParams:
     """The shoulder centre lies on the upper-arm line extended this many upper-arm
     radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
     truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
+
+    bulge_half_width: float = 0.6
+    """A weak local maximum of the section perimeter over +-this many radii (the bony
+    elbow/knee between the two narrowings of a thin limb) is a candidate too."""
+
+    bulge_weight: float = 0.2
+    """Weight of such a bulge's relative height (weaker evidence than a narrowing)."""
 
     tailor_kmax: int = 3
     """Tailor candidates: the clusters of K-means with k = 2 (the paper's number of
@@ -763,6 +778,14 @@ def _end_joint(prof, kind, s_bound, p):
     if kind == "leg":
         steep = np.flatnonzero(np.abs(prof.T[:, 1]) > np.sin(np.radians(p.foot_turn_deg)))
         i_turn = int(steep[-1]) if steep.size else n - 1
+        # a lifted or pointed foot never becomes horizontal: the turn relative to the
+        # shank direction (measured above the annotated foot boundary) counts too
+        if s_bound is not None and 0.3 * S < s_bound < S:
+            rb0 = float(r[prof.index(s_bound)])
+            i0 = prof.index(s_bound - p.shank_probe * rb0)
+            i_rel = _turn_index(prof, i0, p.foot_turn_rel_deg)
+            if i_rel < i_turn:
+                i_turn = i_rel
         hi = i_turn + 1
         rb = float(r[min(i_turn, n - 1)])
         lo = prof.index(s[min(i_turn, n - 1)] - p.end_window * rb)
@@ -801,6 +824,7 @@ class _Cand:
     strength: float     # 0..1: narrowing depth (relative), bend, Tailor stability
     agree: float = 0.0  # 0..1: support by an independent cue at the same place
     cost: float = 0.0   # plausibility cost of this candidate alone (lower is better)
+    ratio_term: float = np.inf  # |log(lower/upper / expected)| in ratio_tolerance units
 
 
 def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
@@ -840,6 +864,14 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
         a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
         prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
         out.append((i, "narrowing", float(min(prom, 0.5) / 0.5)))
+    # weak local maxima of the section (the bony elbow / knee prominence between the
+    # two narrowings of a thin limb, where the muscles leave no narrowing)
+    hb = max(int(round(p.bulge_half_width * r_typ / step)), 2)
+    for i in _local_minima(-per + per.max() + 1.0, lo_m, hi_m, hb):
+        a, b = max(0, i - 3 * hb), min(n, i + 3 * hb + 1)
+        rise = per[i] / max(min(per[a:i + 1].min(), per[i:b].min()), 1e-9) - 1.0
+        if rise > 0.005:
+            out.append((i, "bulge", float(min(rise, 0.1) / 0.1)))
     bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
     # the bend is measured only where its whole window lies on the limb tube (the
     # centre line is noisy inside the armpit / crotch junction), and must be a peak
@@ -862,13 +894,14 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     off = p.knee_offset if kind == "leg" else p.elbow_offset
     pool = []
     for i, cue, strength in geo:
-        sq = float(prof.s[i]) if cue == "bend" else float(prof.s[i] - off * prof.r[i])
+        sq = float(prof.s[i]) if cue in ("bend", "bulge") else float(prof.s[i] - off * prof.r[i])
         pool.append(_Cand(s=sq, cue=cue, strength=strength))
     tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p)
     pool += tmid
     ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
     R = p.agree_radius * r_typ
-    weight = {"narrowing": p.prominence_weight, "bend": p.prominence_weight, "tailor": p.tailor_weight}
+    weight = {"narrowing": p.prominence_weight, "bend": p.prominence_weight, "tailor": p.tailor_weight,
+              "bulge": p.bulge_weight}
     for c in pool:
         # evidence of the place: the candidate's own cue plus, per other independent
         # cue, the strongest candidate of that cue within agree_radius section radii
@@ -881,8 +914,13 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
         if up <= 0 or low <= 0:
             c.cost = np.inf
             continue
-        c.cost = (abs(np.log((low / up) / ratio)) / p.ratio_tolerance
-                  - weight[c.cue] * c.strength - p.agree_weight * c.agree)
+        c.ratio_term = abs(np.log((low / up) / ratio)) / p.ratio_tolerance
+        c.cost = c.ratio_term - weight[c.cue] * c.strength - p.agree_weight * c.agree
+    # the bony prominences are a correction pool only: used when no narrowing, bend or
+    # Tailor cluster gives plausible proportions (integrity check, section 4.2)
+    primary = [c for c in pool if c.cue != "bulge" and np.isfinite(c.cost)]
+    if primary and min(c.ratio_term for c in primary) <= 1.0:
+        pool = [c for c in pool if c.cue != "bulge"]
     return [c for c in pool if np.isfinite(c.cost)], tend
 
 
@@ -1131,7 +1169,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                 cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
                                   and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
                 src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
-                       "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)"}[c.cue]
+                       "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)",
+                       "bulge": "bony prominence between the narrowings"}[c.cue]
                 if len(cues) > 1:
                     src += " + " + ", ".join(sorted(cues - {c.cue}))
                 rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
