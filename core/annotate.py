@@ -446,22 +446,37 @@ def annotate(V, F, segmentation, params=None):
     if len(cand) < 4:
         raise _not_human(f"{len(cand)} limb end(s) leave the trunk where a human has 5 (head, two "
                          "hands, two feet)")
-    P = V[cand]
-    D = np.linalg.norm(P[:, None] - P[None], axis=2) < p.tip_cluster * H
-    _, cl = csgraph.connected_components(sp.csr_matrix(D), directed=False)
-    tips = [max((cand[i] for i in np.flatnonzero(cl == c)), key=lambda v: d_trunk[v]) for c in np.unique(cl)]
-    tips.sort(key=lambda v: -d_trunk[v])
+    tips = _cluster_tips(V, cand, d_trunk, p.tip_cluster * H)
     if len(tips) < 4:
         raise _not_human(f"{len(tips)} limb(s) leave the trunk where a human has 5 (head and neck, "
                          "two arms, two legs)")
     # rule 4 first, by the up direction: feet are down (the two lowest tips); length and
     # section are checked below
-    tips_by_y = sorted(tips, key=lambda v: V[v, 1])
-    legs, rest = tips_by_y[:2], tips_by_y[2:]
     # rule 3: the neck is the shortest limb ending in a cap, and heads are up: the tip
     # nearest the trunk among those above the legs' junctions (an arm raised above the
     # head is longer than the neck)
-    top = [v for v in rest if V[v, 1] > np.median(V[tmask, 1])]
+    y_mid = np.median(V[tmask, 1])
+    legs, rest, top = _split_tips(V, tips, y_mid)
+    if not top:
+        # (reconstructed) the head can share its piece of the shape graph with an arm (a
+        # shoulder tube touching both) and end in no terminal segment: the segments' own
+        # extremities (farthest points from the trunk that are local maxima of that
+        # distance on the surface) are limb ends too
+        extra = []
+        for s_ in seg.segments:
+            if s_.id == trunk:
+                continue
+            v = int(s_.vertices[np.argmax(d_trunk[s_.vertices])])
+            nb_ = graph.nbr[graph.ptr[v]:graph.ptr[v + 1]]
+            if (np.isfinite(d_trunk[v]) and d_trunk[v] >= p.min_group_extent * H
+                    and np.all(d_trunk[nb_] <= d_trunk[v])):
+                extra.append(v)
+        tips2 = _cluster_tips(V, cand + [v for v in extra if v not in cand], d_trunk, p.tip_cluster * H)
+        legs2, rest2, top2 = _split_tips(V, tips2, y_mid)
+        if top2:
+            warnings.append("the head ends in no terminal segment of the shape graph (it shares a graph "
+                            "piece with an arm): the segments' extremities were used as limb ends")
+            tips, legs, rest, top = tips2, legs2, rest2, top2
     if not top:
         raise _not_human("no part rises above the trunk (no head)")
     head_tip = min(top, key=lambda v: d_trunk[v])
@@ -580,6 +595,24 @@ def annotate(V, F, segmentation, params=None):
             warnings.append(f"no vertex was labelled {nm}")
     return Annotation(parts=parts, part_names=PART_NAMES, segment_part=segment_part, axes=axes,
                       sections=sections, warnings=warnings)
+
+
+def _cluster_tips(V, cand, d_trunk, radius):
+    """Limb ends: candidate tips closer than ``radius`` are one limb (fingertips of one hand);
+    each cluster keeps its point farthest from the trunk.  Sorted farthest first."""
+    P = V[cand]
+    D = np.linalg.norm(P[:, None] - P[None], axis=2) < radius
+    _, cl = csgraph.connected_components(sp.csr_matrix(D), directed=False)
+    tips = [max((cand[i] for i in np.flatnonzero(cl == c)), key=lambda v: d_trunk[v]) for c in np.unique(cl)]
+    tips.sort(key=lambda v: -d_trunk[v])
+    return tips
+
+
+def _split_tips(V, tips, y_mid):
+    """Legs (the two lowest tips), the rest, and the rest above ``y_mid`` (head candidates)."""
+    tips_by_y = sorted(tips, key=lambda v: V[v, 1])
+    legs, rest = tips_by_y[:2], tips_by_y[2:]
+    return legs, rest, [v for v in rest if V[v, 1] > y_mid]
 
 
 def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
