@@ -124,7 +124,12 @@ def import_scan(path, orient="AUTO"):
     if not os.path.isfile(path):
         raise _core.SkelexError(f"'{path}': no such file.")
     before = set(bpy.data.objects)
-    IMPORTERS[ext](path)
+    try:
+        IMPORTERS[ext](path)
+    except RuntimeError as exc:  # the importer's own error report
+        msg = str(exc).replace("Error: ", "").strip()
+        raise _core.SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: {msg}. "
+                                "The file may be truncated or not a mesh.") from None
     new = [o for o in bpy.data.objects if o not in before and o.type == "MESH"]
     if not new:
         raise _core.SkelexError(f"'{os.path.basename(path)}' holds no mesh.")

@@ -56,6 +56,7 @@ class RigReport:
     timings_s: dict = field(default_factory=dict)
     n_vertices: int = 0
     n_bones: int = 0
+    result: object = None
 
 
 class Progress:
@@ -556,6 +557,7 @@ def rig_object(context, obj, settings=None, progress=None):
     rep.timings_s["commit"] = time.perf_counter() - t
     rep.timings_s["total"] = time.perf_counter() - t0
     rep.armature = arm_obj
+    rep.result = result
     rep.n_bones = len(deform)
     progress(1.0, "done")
     return rep

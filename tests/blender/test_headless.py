@@ -1,0 +1,71 @@
+"""The headless script (scripts/rig.py), its batch mode and the in-Blender test runner."""
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip("bpy")
+
+from blender_helpers import BODIES, ROOT  # noqa: E402
+
+needs_bodies = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
+SCRIPT = os.path.join(ROOT, "scripts", "rig.py")
+
+
+def _run(args, timeout=240):
+    return subprocess.run([sys.executable, SCRIPT] + args, capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT)
+
+
+@needs_bodies
+def test_rig_script_writes_blend_and_glb_and_the_glb_bends(tmp_path):
+    b = os.path.join(BODIES, "dev01_m_avg_A")
+    out, glb = tmp_path / "body.blend", tmp_path / "body.glb"
+    # the Blender form (arguments after "--") is what `blender -b --python` passes
+    p = _run(["--", b + ".ply", "-o", str(out), "--export", str(glb), "--preset", "mixamo",
+              "--joints", b + ".joints.json", "--parts", b + ".parts.npy", "--check"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert out.stat().st_size > 100_000 and glb.stat().st_size > 100_000
+    assert "glTF check" in p.stdout and "mixamorig" not in p.stderr
+
+
+def test_rig_script_reports_a_bad_scan(tmp_path):
+    bad = tmp_path / "broken.ply"
+    bad.write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0 0\n")
+    p = _run([str(bad), "-o", str(tmp_path / "x.blend")])
+    assert p.returncode == 1
+    assert "skelex: error" in p.stderr and "could not be read" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_batch_is_resumable_and_survives_a_bad_scan(tmp_path):
+    import numpy as np
+
+    src = tmp_path / "in"
+    src.mkdir()
+    # a cube (not a body: fails) and garbage bytes (fails): the batch goes on and records both
+    (src / "garbage.ply").write_bytes(b"not a mesh")
+    (src / "cube.obj").write_text("\n".join(["v %d %d %d" % tuple(c) for c in np.ndindex(2, 2, 2)]
+                                            + ["f 1 2 4", "f 1 4 3", "f 5 6 8", "f 5 8 7"]))
+    dst = tmp_path / "out"
+    p = _run(["--batch", str(src), str(dst), "--jobs", "2", "--export-format", "none"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = list(csv.DictReader(open(dst / "summary.csv")))
+    assert sorted(r["mesh"] for r in rows) == ["cube.obj", "garbage.ply"]
+    assert all(r["status"] == "error" and r["message"] for r in rows)
+
+
+def test_run_in_blender_runs_pytest(tmp_path):
+    t = tmp_path / "test_tiny.py"
+    t.write_text("import bpy\n\ndef test_bpy():\n    assert bpy.app.version >= (4, 2, 0)\n")
+    runner = os.path.join(ROOT, "tests", "run_in_blender.py")
+    p = subprocess.run([sys.executable, runner, "--", str(t), "-q", "-p", "no:cacheprovider"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert "1 passed" in p.stdout
+    t.write_text("def test_fails():\n    assert False\n")
+    p = subprocess.run([sys.executable, runner, "--", str(t), "-q", "-p", "no:cacheprovider"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1
