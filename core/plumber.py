@@ -949,7 +949,6 @@ def segment(V, F, tailor_result, params=None):
     cents = np.asarray(tailor_result.loop_centroids, np.float64)
     owner = np.full(n, -1, np.int64)
     tubes = []  # (axis, sections, length, scale, reasons)
-    E = M.E
     for k in np.argsort(radii):  # fine to coarse (paper section 3)
         r = float(radii[k])
         limb = (labels[:, k] == _LIMB) & (owner < 0)
@@ -979,7 +978,6 @@ def segment(V, F, tailor_result, params=None):
 def _assemble(M, owner, tubes, p):
     """Blobs from the leftover vertices, small-blob merging, volumes and the graph."""
     V, F, E = M.V, M.F, M.E
-    n = M.n
     seg = owner.copy()
     nt = len(tubes)
     free = seg < 0
