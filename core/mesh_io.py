@@ -90,6 +90,13 @@ def _to_arrays(loaded, path):
     raise SkelexError(f"'{name}' holds no triangle mesh.")
 
 
+def _public_mode(path):
+    """Give a temporary file the permissions a plain ``open`` would (mkstemp makes 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def _atomic_write(path, write_fn, mode):
     path = os.fspath(path)
     d = os.path.dirname(os.path.abspath(path))
@@ -98,6 +105,7 @@ def _atomic_write(path, write_fn, mode):
     try:
         with os.fdopen(fd, mode) as fh:
             write_fn(fh)
+        _public_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -139,6 +147,7 @@ class _AtomicPath:
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
+            _public_mode(self.tmp)
             os.replace(self.tmp, self.path)
         elif os.path.exists(self.tmp):
             os.unlink(self.tmp)
