@@ -338,24 +338,30 @@ class _Polyline:
         With ``extend``, points beyond an end project on the end segment's line
         (``t < 0`` or ``t > length``).
         """
+        from scipy.spatial import cKDTree
+
         P = np.atleast_2d(np.asarray(P, dtype=np.float64))
-        best_d = np.full(len(P), np.inf)
-        best_t = np.zeros(len(P))
-        best_q = np.zeros_like(P)
         nseg = len(self.seg_len)
-        for i in range(nseg):
-            a, u, L = self.A[i], self.dirs[i], self.seg_len[i]
-            s = (P - a) @ u
-            lo = -np.inf if (extend and i == 0) else 0.0
-            hi = np.inf if (extend and i == nseg - 1) else L
-            s = np.clip(s, lo, hi)
-            Q = a + s[:, None] * u
-            d = np.linalg.norm(P - Q, axis=1)
-            better = d < best_d
-            best_d[better] = d[better]
-            best_t[better] = self.cum[i] + s[better]
-            best_q[better] = Q[better]
-        return best_t, best_q, best_d
+        if not hasattr(self, "_tree"):
+            self._tree = cKDTree(self.A)
+        # candidate segments: the ones around the few nearest axis vertices
+        kq = min(3, len(self.A))
+        _, J = self._tree.query(P, k=kq)
+        J = np.asarray(J).reshape(len(P), kq)
+        segs = np.clip(np.concatenate([J, J - 1], axis=1), 0, nseg - 1)
+        a = self.A[segs]                       # (m, c, 3)
+        u = self.dirs[segs]
+        L = self.seg_len[segs]
+        sp_ = np.einsum("mcd,mcd->mc", P[:, None, :] - a, u)
+        lo = np.where((segs == 0) & extend, -np.inf, 0.0)
+        hi = np.where((segs == nseg - 1) & extend, np.inf, L)
+        sp_ = np.clip(sp_, lo, hi)
+        Q = a + sp_[..., None] * u
+        d = np.linalg.norm(P[:, None, :] - Q, axis=2)
+        j = np.argmin(d, axis=1)
+        r = np.arange(len(P))
+        best_t = self.cum[segs[r, j]] + sp_[r, j]
+        return best_t, Q[r, j], d[r, j]
 
     def point(self, t):
         """Axis point(s) at arc length ``t`` (extrapolated beyond the ends)."""
@@ -519,7 +525,11 @@ def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     if len(cand) < n_joints:
         return out
     t = cand[:, 0:1]
-    km = KMeans(n_clusters=n_joints, random_state=p.kmeans_seed, n_init=p.kmeans_n_init).fit(t)
+    from threadpoolctl import threadpool_limits
+
+    # a few dozen 1-D points: one thread (OpenMP start-up dominates otherwise)
+    with threadpool_limits(limits=1):
+        km = KMeans(n_clusters=n_joints, random_state=p.kmeans_seed, n_init=p.kmeans_n_init).fit(t)
     for c in range(n_joints):
         idx = np.flatnonzero(km.labels_ == c)
         sp_ = _stable_pair(cand, pos, idx)
@@ -634,41 +644,55 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     Only intersection segments within ``rmax`` of the station are kept (the loop
     around the limb, not the neighbouring limb or trunk).  Returns centres
     ``(k, 3)`` (NaN where no section), perimeters ``(k,)`` and mean radii ``(k,)``.
+    All stations are cut at once (station/face pairs from a k-d tree).
     """
+    from scipy.spatial import cKDTree
+
+    k = len(P)
+    cen = np.full((k, 3), np.nan)
+    per = np.zeros(k)
+    rad = np.zeros(k)
     Fi = F[fmask]
-    A, B, C = V[Fi[:, 0]], V[Fi[:, 1]], V[Fi[:, 2]]
-    bary = (A + B + C) / 3.0
-    cen = np.full((len(P), 3), np.nan)
-    per = np.zeros(len(P))
-    rad = np.zeros(len(P))
-    for i in range(len(P)):
-        near = np.linalg.norm(bary - P[i], axis=1) < rmax[i] + 0.02
-        a, b, c = A[near] - P[i], B[near] - P[i], C[near] - P[i]
-        da, db, dc = a @ T[i], b @ T[i], c @ T[i]
-        ids, pts = [], []
-        for (p0, p1, d0, d1) in ((a, b, da, db), (b, c, db, dc), (c, a, dc, da)):
-            x = (d0 * d1) < 0
-            u = d0[x] / (d0[x] - d1[x])
-            ids.append(np.flatnonzero(x))
-            pts.append(p0[x] + u[:, None] * (p1[x] - p0[x]))
-        idx, X = np.concatenate(ids), np.concatenate(pts)
-        if len(idx) < 6:
-            continue
-        o = np.argsort(idx, kind="stable")
-        idx, X = idx[o], X[o]
-        _, st, cnt = np.unique(idx, return_index=True, return_counts=True)
-        st = st[cnt == 2]
-        q1, q2 = X[st], X[st + 1]
-        mid = 0.5 * (q1 + q2)
-        L = np.linalg.norm(q2 - q1, axis=1)
-        keep = np.linalg.norm(mid, axis=1) < rmax[i]
-        if keep.sum() < 4:
-            continue
-        mid, L = mid[keep], L[keep]
-        c0 = (mid * L[:, None]).sum(0) / L.sum()
-        cen[i] = P[i] + c0
-        per[i] = L.sum()
-        rad[i] = float(np.mean(np.linalg.norm(mid - c0, axis=1)))
+    if len(Fi) == 0 or k == 0:
+        return cen, per, rad
+    X = V[Fi]                                   # (f, 3 corners, 3)
+    bary = X.mean(axis=1)
+    rmax = np.asarray(rmax, dtype=np.float64)
+    lists = cKDTree(bary).query_ball_point(P, rmax + 0.02)
+    cnt = np.array([len(x) for x in lists])
+    if cnt.sum() == 0:
+        return cen, per, rad
+    st = np.repeat(np.arange(k), cnt)           # station of each pair
+    fc = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])
+    Q = X[fc] - P[st][:, None, :]               # corners relative to the station
+    dist = np.einsum("mcd,md->mc", Q, T[st])    # signed distances to the plane
+    d0, d1 = dist, np.roll(dist, -1, axis=1)    # edges (0,1), (1,2), (2,0)
+    q0, q1 = Q, np.roll(Q, -1, axis=1)
+    cross = (d0 * d1) < 0
+    two = cross.sum(axis=1) == 2
+    if not two.any():
+        return cen, per, rad
+    d0, d1, q0, q1, cross, st = d0[two], d1[two], q0[two], q1[two], cross[two], st[two]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(cross, d0 / np.where(cross, d0 - d1, 1.0), 0.0)
+    pts = q0 + u[..., None] * (q1 - q0)         # (m, 3 edges, 3)
+    order = np.argsort(~cross, axis=1, kind="stable")[:, :2]
+    r_ = np.arange(len(pts))[:, None]
+    ends = pts[r_, order]                       # (m, 2, 3)
+    mid = ends.mean(axis=1)
+    L = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+    keep = np.linalg.norm(mid, axis=1) < rmax[st]
+    mid, L, st = mid[keep], L[keep], st[keep]
+    n_seg = np.bincount(st, minlength=k)
+    Ls = np.bincount(st, weights=L, minlength=k)
+    good = (n_seg >= 4) & (Ls > 0)
+    c0 = np.stack([np.bincount(st, weights=L * mid[:, j], minlength=k) for j in range(3)], 1)
+    c0[good] /= Ls[good, None]
+    dmid = np.linalg.norm(mid - c0[st], axis=1)
+    rad_all = np.bincount(st, weights=dmid, minlength=k) / np.maximum(n_seg, 1)
+    cen[good] = P[good] + c0[good]
+    per[good] = Ls[good]
+    rad[good] = rad_all[good]
     return cen, per, rad
 
 
