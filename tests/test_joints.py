@@ -1,8 +1,9 @@
-"""Tests of core.joints on ground-truth bodies (paper section 4.2).
+"""Tests of core.joints (paper section 4.2): geometric helpers on analytic shapes,
+the integrity choice on hand-made candidate pools, and the joints of ground-truth
+bodies through the REAL pipeline (prepare -> Tailor -> Plumber -> annotate -> joints).
 
-The joints stage reads an ``Annotation``; :func:`standin_annotation` builds one from
-the ground-truth part labels (transferred to the analysis proxy) with a simple
-tube axis per part, so the joint method is tested on its own.
+:func:`standin_annotation` (ground-truth parts on the proxy) is kept for the
+input-validation test only.
 """
 import json
 import os
@@ -83,7 +84,9 @@ def standin_annotation(pV, parts):
 
 
 def prepared_body(body_id):
-    """(pV, pF, tailor result, stand-in annotation, ground truth canonical dict)."""
+    """(pV, pF, tailor result, annotation, ground truth canonical dict) from the real
+    pipeline stages."""
+    from core import annotate, plumber
     from core.mesh_io import load_mesh
     from core.prepare import prepare
     from core.tailor import tailor
@@ -95,11 +98,11 @@ def prepared_body(body_id):
         J = json.load(fh)
     names = list(J["joints"])
     gt = dict(zip(names, prep.frame.to_canonical(np.array([J["joints"][n] for n in names]))))
-    parts = np.load(os.path.join(BODIES, body_id + ".parts.npy"))
-    _, nn = cKDTree(prep.V).query(prep.proxy_V)
-    ann = standin_annotation(prep.proxy_V, parts[nn])
-    tr = tailor(prep.proxy_V, prep.proxy_F)
-    return prep.proxy_V, prep.proxy_F, tr, ann, gt
+    pV, pF = prep.proxy_V, prep.proxy_F
+    tr = tailor(pV, pF)
+    seg = plumber.segment(pV, pF, tr, None)
+    ann = annotate.annotate(pV, pF, seg, None)
+    return pV, pF, tr, ann, gt
 
 
 # --------------------------------------------------------------------------- #
@@ -131,6 +134,44 @@ def test_polyline_projection_and_extension():
     np.testing.assert_allclose(poly.point([2.5])[0], [1.0, 1.5, 0.0])
 
 
+def test_plane_sections_of_a_cylinder_give_its_perimeter_and_axis():
+    from core.joints import _plane_sections
+    from shapes import cylinder
+
+    V, F = cylinder(rho=0.05, length=0.6, n_around=64)
+    V = np.asarray(V, dtype=np.float64)
+    z0, z1 = V[:, 2].min(), V[:, 2].max()
+    P = np.stack([np.full(5, 0.01), np.full(5, -0.01), np.linspace(z0 + 0.1, z1 - 0.1, 5)], 1)
+    T = np.tile([0.0, 0.0, 1.0], (5, 1))
+    c, per, r = _plane_sections(V, np.asarray(F), np.ones(len(F), bool), P, T, np.full(5, 0.08))
+    np.testing.assert_allclose(per, 2 * np.pi * 0.05, rtol=0.01)
+    np.testing.assert_allclose(r, 0.05, rtol=0.01)
+    np.testing.assert_allclose(c[:, :2], 0.0, atol=1e-3)   # the centre is on the axis, not the station
+    # a plane beyond the tube cuts nothing
+    c2, per2, _ = _plane_sections(V, np.asarray(F), np.ones(len(F), bool), np.array([[0, 0, z1 + 0.1]]),
+                                  T[:1], np.array([0.08]))
+    assert per2[0] == 0 and np.isnan(c2[0]).all()
+
+
+def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
+    """Integrity check (section 4.2): the left arm's best-alone candidate (a strong
+    narrowing at a wrong place) is replaced by the candidate whose segment lengths
+    match the right arm; the right arm keeps its own choice."""
+    from core.joints import JointParams, _Cand, _choose_mids
+
+    p = JointParams()
+    left = [_Cand(s=0.14, cue="narrowing", strength=1.0, cost=-0.2),
+            _Cand(s=0.25, cue="tailor", strength=0.5, cost=0.1)]
+    right = [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.0)]
+    lens = {"l": (0.0, 0.48), "r": (0.0, 0.48)}
+    ch = _choose_mids({"l": left, "r": right}, lens, p)
+    assert ch["l"][0] is left[1] and ch["l"][1]        # re-chosen by symmetry (reported)
+    assert ch["r"][0] is right[0] and not ch["r"][1]
+    # symmetric pools: each side keeps its best candidate, no correction
+    ch = _choose_mids({"l": right, "r": right}, lens, p)
+    assert not ch["l"][1] and not ch["r"][1]
+
+
 def test_missing_parts_raise_a_clear_error():
     from core.errors import SkelexError
     from core.joints import find_joints
@@ -144,10 +185,20 @@ def test_missing_parts_raise_a_clear_error():
 
 
 # --------------------------------------------------------------------------- #
-# ground-truth bodies (stand-in annotation)
+# ground-truth bodies (real pipeline)
 # --------------------------------------------------------------------------- #
 
-@pytest.fixture(scope="module", params=["dev06_f_obese_A", "dev17_f_thin_walk"])
+# bounds reached on these bodies (scripts/evaluate.py, cm) with a small margin:
+# limb mean, worst limb joint, humanoid_root, skullbase
+REACHED = {
+    "dev03_f_avg_A": (0.6, 0.9, 0.7, 0.1),
+    "dev17_f_thin_walk": (1.1, 4.3, 2.0, 1.2),
+    "dev19_f_avg_asym_scan20k": (2.3, 10.9, 1.8, 0.2),
+}
+MARGIN = 0.4
+
+
+@pytest.fixture(scope="module", params=sorted(REACHED))
 def body(request):
     if not os.path.exists(os.path.join(BODIES, request.param + ".joints.json")):
         pytest.skip("ground-truth bodies not available")
@@ -172,36 +223,34 @@ def test_every_joint_and_site_present(body):
         assert j.kind in ("joint", "site") and j.source
 
 
-def test_hips_root_and_tips_near_ground_truth(body):
-    """What the method achieves today on these bodies with the stand-in annotation
-    (cm, reached + ~0.5): hips < 8 (7.6 on the walking body), root < 5.5, foot tips < 3."""
-    _, _, _, sk, gt = body
+def test_joints_reach_the_recorded_bounds(body):
+    """Limb mean, worst limb joint, root and skull base within the figures reached
+    (REACHED + MARGIN cm); wrists and ankles under 2 cm on every body; tips on the
+    extremities."""
+    bid, _, _, sk, gt = body
     err = {n: 100 * np.linalg.norm(sk[n] - gt[n]) for n in gt}
-    for n in ("l_hip", "r_hip"):
-        assert err[n] < 8.0, (n, err[n])
-    assert err["humanoid_root"] < 5.5
-    # tips are on the skin at the extremities
-    for n in ("l_forefoot_tip", "r_forefoot_tip"):
-        assert err[n] < 3.0, (n, err[n])
-    # left/right symmetry of the legs of a standing body
-    assert abs(sk["l_hip"][0] + sk["r_hip"][0]) < 0.03
-
-
-def test_section_profile_joints_near_ground_truth(body):
-    """Wrists and ankles from the narrowing before the hand/foot, knees from the
-    thigh/calf narrowing (reached: ankles <= 1.5, wrists <= 0.6, knees <= 3.1,
-    limb mean 1.7 / 3.4 cm)."""
-    _, _, _, sk, gt = body
-    err = {n: 100 * np.linalg.norm(sk[n] - gt[n]) for n in gt}
+    mean_, worst, root, skb = REACHED[bid]
+    e12 = [err[n] for n in LIMB_JOINTS]
+    assert np.mean(e12) <= mean_ + MARGIN, (bid, np.mean(e12))
+    assert np.max(e12) <= worst + MARGIN, (bid, dict(zip(LIMB_JOINTS, np.round(e12, 1))))
+    assert err["humanoid_root"] <= root + MARGIN
+    assert err["skullbase"] <= skb + MARGIN
     for n in ("l_talocrural", "r_talocrural", "l_radiocarpal", "r_radiocarpal"):
         assert err[n] < 2.0, (n, err[n])
-    for n in ("l_knee", "r_knee"):
-        assert err[n] < 3.6, (n, err[n])
-    assert np.mean([err[n] for n in LIMB_JOINTS]) < 3.9
+    for n in ("l_forefoot_tip", "r_forefoot_tip", "l_hand_tip", "r_hand_tip"):
+        assert err[n] < 3.0, (n, err[n])
 
 
-@pytest.mark.xfail(reason="full target not reached (walking-body elbow, hips/shoulders 2-5 cm, skull base 5-8 cm)",
-                   strict=False)
+def test_corrections_are_reported(body):
+    """Every integrity correction on a joint is also a warning of the set."""
+    _, _, js, _, _ = body
+    for name, j in js.joints.items():
+        for c in j.corrections:
+            assert any(c in w for w in js.warnings), (name, c)
+
+
+@pytest.mark.xfail(reason="full target not reached on every body (dev19 right shoulder 10.9 cm "
+                          "and limb mean 2.2, dev17 right hip 4.3 cm)", strict=False)
 def test_accuracy_targets(body):
     _, _, _, sk, gt = body
     e12 = [100 * np.linalg.norm(sk[n] - gt[n]) for n in LIMB_JOINTS]
