@@ -249,11 +249,16 @@ def test_corrections_are_reported(body):
             assert any(c in w for w in js.warnings), (name, c)
 
 
-@pytest.mark.xfail(reason="full target not reached on every body (dev19 right shoulder 10.9 cm "
-                          "and limb mean 2.2, dev17 right hip 4.3 cm)", strict=False)
+NOT_REACHED = {"dev19_f_avg_asym_scan20k": "right shoulder 10.9 cm, limb mean 2.2 cm"}
+
+
 def test_accuracy_targets(body):
-    _, _, _, sk, gt = body
+    """The issue's targets: limb mean <= 1.5 cm, no limb joint > 5 cm, root and skull
+    base <= 2.5 cm (expected failure only on the bodies listed in NOT_REACHED)."""
+    bid, _, _, sk, gt = body
     e12 = [100 * np.linalg.norm(sk[n] - gt[n]) for n in LIMB_JOINTS]
-    assert np.mean(e12) <= 1.5 and np.max(e12) <= 5.0
-    for n in ("humanoid_root", "skullbase"):
-        assert 100 * np.linalg.norm(sk[n] - gt[n]) <= 2.5
+    ok = np.mean(e12) <= 1.5 and np.max(e12) <= 5.0 and all(
+        100 * np.linalg.norm(sk[n] - gt[n]) <= 2.5 for n in ("humanoid_root", "skullbase"))
+    if bid in NOT_REACHED and not ok:
+        pytest.xfail("target not reached: " + NOT_REACHED[bid])
+    assert ok, (bid, np.round(e12, 1))
