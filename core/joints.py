@@ -1,37 +1,59 @@
 """Knowledge-based joint location (paper section 4.2, NOTES.md sections 3 and 5).
 
-The contribution of Dellas et al.: joints are found where the multi-scale
-Tailor analysis marks *curvature variation zones* on each annotated body part,
-and anatomical knowledge turns those zones into H-ANIM joints.
+The contribution of Dellas et al.: joints are found where the multi-scale Tailor
+analysis marks *curvature variation zones* on each annotated body part, and
+anatomical knowledge turns those zones into H-ANIM joints.
 
-* **Limbs** (arms, legs): each limb chain (limb + hand/foot) is profiled from
-  its trunk junction: centre line = barycentres of the iso-lines of the geodesic
-  distance from the junction loop, then planar sections perpendicular to it
-  (centre, perimeter, radius).  Wrist = narrowest forearm section near the
-  hand boundary (+0.45 radii); ankle = narrowest shank section above where the
-  leg axis turns into the horizontal foot, then where the section has widened
-  by 25% into the heel; knee/elbow = a bend of the axis (bent poses) or the
-  narrowest section between the bulges, chosen among the narrowings by the
-  control-skeleton lower/upper ratio (integrity check) and shifted by a rule in
-  section radii (JointParams).  The paper's stable Blend/Dip centroids
-  (position invariance across scales) corroborate each joint's confidence.
-  Hips: thigh section below the crotch, raised/moved back in thigh radii;
-  shoulders: the upper-arm line (elbow -> armpit junction loop) extended into
-  the trunk.
-* **Spine**: the spine is *not* the torso centre line; the back is analysed
-  instead.  Dip features on the back give the spine's main direction, the back
-  surface points along it are resampled by a 2D Catmull-Rom spline in
-  (height, depth), and the spline's extrema, in three ranges split by the depth
-  deviation, give the shoulder height, the lumbar minimum and the basin
-  (pelvis) height.  Spine joints are placed inside the trunk below the back.
-* **Hips and shoulders**: the centre of the limb section cut at the basin and
-  shoulder heights, linked to the nearest limb joints.
-* **Tips and neck**: extremal points of the hand, foot and head caps; the skull
-  base from the neck/head junction re-projected onto the neck tube axis.
-* **Integrity**: symmetric limbs are compared and the lower/upper segment
-  ratios are checked against the control-skeleton proportions (0.95 legs,
-  0.90 arms); an implausible detection is replaced by the most plausible other
-  candidate, and the correction is recorded.
+How the limbs follow section 4.2
+--------------------------------
+1. **Tailor candidates (the paper's method, first-class).**  In each annotated arm
+   and leg (plus the first part of the hand / foot, so that the wrist / ankle zone is
+   included) the regions of uniform Blend and Dip labels are taken at every scale;
+   their centroids are the means of the triangle barycentres
+   (:func:`_limb_candidates`).  Centroids are filtered across scales by the standard
+   deviation of their positions (the track of nearest centroids at the other scales;
+   position invariance).  K-means with the known number of joints (k = 2: elbow +
+   wrist, knee + ankle; scikit-learn, seeded) splits them; in each cluster the most
+   stable pair of centroids across scales is averaged and re-projected onto the limb
+   centre line (:func:`_cluster_limb`).  The clusters of k = 3 are kept as the
+   "other clusters" the integrity step may choose from.
+2. **Added geometric cues (why: on smooth or thin limbs the Tailor zones are often
+   missing or merged with the junction, see the dev-body study in the report).**  The
+   centre line of the limb chain is the barycentre of iso-lines of the geodesic
+   distance from the trunk junction; planar sections perpendicular to it give the
+   section profile (:func:`_limb_profile`).  Candidates for the knee / elbow are the
+   perimeter narrowings between two bulges, the bend of the centre line (bent poses)
+   and, as a correction pool only, the weak bony prominence of a thin limb.  The
+   wrist is the narrowest forearm section at the hand boundary; the ankle the
+   narrowest shank section above the foot turn (the leg axis turning horizontal, or
+   turning from the shank direction for a lifted foot), moved to where the section
+   widens into the heel.
+3. **Integrity check (section 4.2).**  Every knee / elbow candidate (Tailor cluster,
+   narrowing, bend) is scored by the control-skeleton proportion of its
+   lower / upper segment (0.95 legs, 0.90 arms), by its own stability (Tailor: pair
+   displacement across scales and number of scales; narrowing: depth) and by the
+   agreement of independent cues at the same place (a Tailor cluster on a narrowing
+   is strong evidence).  Both sides are chosen together (:func:`_choose_mids`): the
+   left / right mismatch of the *segment lengths* is added (lengths match even when
+   an asymmetric pose bends one side only).  Implausible detections are corrected by
+   the most plausible candidates, and every correction (symmetry re-choice,
+   proportion outside range, fallback) is recorded on the joint and as a warning.
+   A confidence per joint comes from the ratio term, the cue strength and agreement.
+
+Roots, spine and head
+---------------------
+* **Shoulders**: one upper-arm radius under the top of the armpit junction loop
+  (where the top of the upper arm meets the shoulder), perpendicular to the
+  upper-arm line.  **Hips**: the thigh section just below the crotch, raised into
+  the pelvis and moved back in thigh radii (rules in local radii, JointParams).
+* **Spine**: the back is analysed, not the torso centre line.  Dip features on the
+  back give the spine's main direction; back points along it are resampled by a 2D
+  Catmull-Rom spline in (height, depth); its extrema in three ranges give the
+  shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk.
+* **Skull base**: on the head/neck midline profile at the chin height, in the
+  posterior part of the head depth (the atlanto-occipital joint is behind the jaw);
+  the neck/head junction on the neck axis is the fallback.  Tips: extremal points
+  of the hand, foot and head caps.
 
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
