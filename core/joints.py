@@ -274,6 +274,10 @@ class JointParams:
     """Half-height (metres) of the slab at the chin height measured for the head depth
     (wide enough to hold vertices of sparse scans)."""
 
+    upper_arm_probe: float = 0.10
+    """Before the elbow is known, the upper-arm direction is taken from the arm
+    junction to the centre line this far (metres) down the arm."""
+
     shoulder_drop: float = 1.0
     """The shoulder centre lies this many upper-arm radii below the top of the armpit
     junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
@@ -1168,7 +1172,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     roots = {}
     for s in "lr":
         roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p)
-        roots[f"{s}_arm"] = (profs[f"{s}_arm"].P[0].copy(), 0.3, "arm junction")
+        # provisional shoulder (upper-arm direction from the centre line) so that the
+        # upper segment of the proportion check starts at the joint, not at the loop
+        pa = profs[f"{s}_arm"]
+        ok = np.isfinite(pa.c).all(1)
+        k0 = int(np.flatnonzero(ok)[0]) if ok.any() else 0
+        below = pa.at(pa.s[k0] + p.upper_arm_probe)
+        roots[f"{s}_arm"] = _shoulder_from_profile(V, F, masks, f"{s}_arm", pa, below, p)
 
     # ---- limb joints: end joints, then the knee/elbow candidate pools -------------
     names_mid = {"arm": "elbow", "leg": "knee"}
