@@ -30,8 +30,9 @@ SHORT = {"l_hip": "lHip", "r_hip": "rHip", "l_knee": "lKne", "r_knee": "rKne", "
 
 
 def evaluate_body(args):
-    bodies_dir, entry = args
+    bodies_dir, entry, proxy = args
     from core import mesh_io, pipeline
+    from core.prepare import PrepareParams
     from core.errors import SkelexError
 
     out = {"id": entry["id"], "ok": False}
@@ -40,7 +41,8 @@ def evaluate_body(args):
     t = time.perf_counter()
     try:
         V, F = mesh_io.load_mesh(os.path.join(bodies_dir, entry["file"]))
-        res = pipeline.extract(V, F)
+        params = pipeline.Params(prepare=PrepareParams(proxy_vertices=proxy)) if proxy else None
+        res = pipeline.extract(V, F, params)
         pipeline.require_complete(res)
     except SkelexError as exc:
         out["error"] = str(exc)
@@ -90,10 +92,11 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", help="write all figures to this JSON file")
     ap.add_argument("--only", nargs="*", help="body ids to evaluate")
+    ap.add_argument("--proxy", type=int, default=0, help="analysis proxy size (default: the pipeline's)")
     args = ap.parse_args(argv)
     man = json.load(open(os.path.join(args.bodies, "manifest.json")))
     entries = [b for b in man["bodies"] if not args.only or b["id"] in args.only]
-    work = [(args.bodies, e) for e in entries]
+    work = [(args.bodies, e, args.proxy) for e in entries]
     if args.jobs > 1:
         with Pool(args.jobs) as pool:
             rows = list(pool.imap(evaluate_body, work))
