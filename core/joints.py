@@ -229,6 +229,14 @@ class JointParams:
     """... and this many thigh radii behind the thigh section centre (dev bodies:
     0.15-0.75: the femoral head is behind the bulk of the thigh)."""
 
+    hip_depth_fraction: float = 0.45
+    """The hip centre lies this fraction of the body depth (back to front of the trunk
+    and thigh section at the hip height, on that side) in front of the back (dev
+    bodies: 0.37-0.51; the femoral head sits slightly behind the middle)."""
+
+    hip_slab: tuple = (0.04, 0.015)
+    """Half-width across and half-height (metres) of that section's slab."""
+
     shoulder_inset: float = 0.3
     """The shoulder centre lies on the upper-arm line extended this many upper-arm
     radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
@@ -1030,7 +1038,7 @@ def _crotch_height(V, masks, x0, p):
     return float(T[:, 1].min())
 
 
-def _hip_from_profile(V, masks, prof, x0, p):
+def _hip_from_profile(V, masks, prof, x0, p, leg_mask):
     """Hip centre from the thigh section just below the crotch (section 4.2, the
     crotch junction loop; rules in the local thigh radius, see JointParams)."""
     cy = _crotch_height(V, masks, x0, p)
@@ -1041,6 +1049,14 @@ def _hip_from_profile(V, masks, prof, x0, p):
     i = idx[np.argmin(np.abs(prof.c[idx, 1] - (cy - p.hip_probe_m)))]
     c, r = prof.c[i], float(prof.r[i])
     q = np.array([c[0], cy + p.hip_rise * r, c[2] - p.hip_depth_back * r])
+    # depth: within the body section cut at the hip height on that side (section 4.2:
+    # "the centre of each area that is cut at this height"), robust to a flexed or
+    # walking thigh whose section centre leans forward
+    side = masks["trunk"] | leg_mask
+    S = V[side & (np.abs(V[:, 1] - q[1]) < p.hip_slab[1]) & (np.abs(V[:, 0] - q[0]) < p.hip_slab[0])]
+    if len(S) >= 10:
+        zb, zf = float(S[:, 2].min()), float(S[:, 2].max())
+        q[2] = zb + p.hip_depth_fraction * (zf - zb)
     conf = 0.7 if abs(prof.c[i, 1] - (cy - p.hip_probe_m)) < 0.02 else 0.35
     return q, conf, "thigh section below the crotch, raised into the pelvis"
 
@@ -1171,7 +1187,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p)
+        roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"])
         # provisional shoulder (upper-arm direction from the centre line) so that the
         # upper segment of the proportion check starts at the joint, not at the loop
         pa = profs[f"{s}_arm"]
