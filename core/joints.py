@@ -44,8 +44,11 @@ Roots, spine and head
 ---------------------
 * **Shoulders**: one upper-arm radius under the top of the armpit junction loop
   (where the top of the upper arm meets the shoulder), perpendicular to the
-  upper-arm line.  **Hips**: the thigh section just below the crotch, raised into
-  the pelvis and moved back in thigh radii (rules in local radii, JointParams).
+  upper-arm line; a provisional shoulder (upper-arm direction from the centre line)
+  starts the upper segment of the arm's proportion check.  **Hips**: across, the
+  centre of the thigh section just below the crotch; height, raised into the pelvis
+  in thigh radii; depth, within the body section cut at that height on that side
+  (paper: "the centre of each area that is cut at this height").
 * **Spine**: the back is analysed, not the torso centre line.  Dip features on the
   back give the spine's main direction; back points along it are resampled by a 2D
   Catmull-Rom spline in (height, depth); its extrema in three ranges give the
