@@ -669,10 +669,13 @@ def _iso_centres(V, F, dist, step):
 
 
 def _running_mean(X, w):
-    out = np.empty_like(X)
-    for i in range(len(X)):
-        out[i] = X[max(0, i - w):i + w + 1].mean(0)
-    return out
+    """Mean over the window ``[i - w, i + w]`` (truncated at the ends) of ``X (k, d)``."""
+    X = np.asarray(X, dtype=np.float64)
+    n = len(X)
+    c = np.vstack([np.zeros((1,) + X.shape[1:]), np.cumsum(X, axis=0)])
+    i = np.arange(n)
+    a, b = np.maximum(i - w, 0), np.minimum(i + w + 1, n)
+    return (c[b] - c[a]) / (b - a).reshape((-1,) + (1,) * (X.ndim - 1))
 
 
 def _plane_sections(V, F, fmask, P, T, rmax):
@@ -701,6 +704,12 @@ def _plane_sections(V, F, fmask, P, T, rmax):
         return cen, per, rad
     st = np.repeat(np.arange(k), cnt)           # station of each pair
     fc = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])
+    # only faces whose barycentre is within a face size of the plane can be cut
+    reach = np.linalg.norm(X - bary[:, None, :], axis=2).max(axis=1)
+    near = np.abs(np.einsum("md,md->m", bary[fc] - P[st], T[st])) <= reach[fc]
+    st, fc = st[near], fc[near]
+    if st.size == 0:
+        return cen, per, rad
     Q = X[fc] - P[st][:, None, :]               # corners relative to the station
     dist = np.einsum("mcd,md->mc", Q, T[st])    # signed distances to the plane
     d0, d1 = dist, np.roll(dist, -1, axis=1)    # edges (0,1), (1,2), (2,0)
