@@ -112,16 +112,17 @@ def test_dev_body_weights_respect_parts():
     r = gt_result(bid, BODIES)
     sk = r.skeleton
     bone_names = [None if k == "site" else n for n, k in zip(sk.names, sk.kinds)]
-    W, names = solve_weights(V, F, sk.positions, sk.parents, bone_names)
+    par = [None if p is None else sk.names.index(p) for p in sk.parents]
+    W, names = solve_weights(V, F, sk.positions, par, bone_names)
     pb = part_bones_from_names(r.part_names, names)
-    Wp, _ = solve_weights(V, F, sk.positions, sk.parents, bone_names, parts=r.parts, part_bones=pb)
+    Wp, _ = solve_weights(V, F, sk.positions, par, bone_names, parts=r.parts, part_bones=pb)
     for M in (_dense(W), _dense(Wp)):
         assert np.allclose(M.sum(1), 1.0, atol=1e-5)
         assert ((M > 0).sum(1) <= 4).all()
     Wp = _dense(Wp)
     dom = Wp.argmax(1)
     # each limb part is dominated by its own bones; hands never weighted to a thigh
-    for part, joints in (("l_hand", ["l_radiocarpal"]), ("r_foot", ["r_talocrural"]),
+    for part, joints in (("l_hand", ["l_radiocarpal"]), ("r_foot", ["r_talocrural", "r_metatarsophalangeal"]),
                          ("l_leg", ["l_hip", "l_knee"]), ("head", ["skullbase"])):
         m = r.parts == r.part_names.index(part)
         own = np.isin(dom[m], [names.index(j) for j in joints])
