@@ -2,6 +2,7 @@
 """Time each stage of the extraction (median of several runs); never gates CI.
 
     python scripts/bench.py [--runs N] [--mesh MESH ...] [--sizes 20000,100000,300000,1000000]
+    python scripts/bench.py --scale 20000,100000,300000,1000000 [--runs 3]
 
 Default: the bundled sample body and the 100K-vertex dev scan.  ``--sizes``
 adds bodies made by subdividing the sample (for the growth table).
@@ -40,13 +41,112 @@ def subdivided(V, F, target):
     return np.asarray(m.vertices), np.asarray(m.faces)
 
 
+def end_to_end(path, out_dir):
+    """Load, analyse, skeleton, core weights (solved on the proxy, carried to every
+    vertex), save: the bpy-free scan job.  Returns per-step seconds and peak RSS."""
+    import resource
+
+    import scipy.sparse as sp
+
+    from core import mesh_io, pipeline, weights
+
+    t0 = time.perf_counter()
+    steps = {}
+    t = time.perf_counter()
+    V, F = mesh_io.load_mesh(path)
+    steps["load"] = time.perf_counter() - t
+    t = time.perf_counter()
+    r = pipeline.extract(V, F)
+    pipeline.require_complete(r)
+    steps["analyse"] = time.perf_counter() - t
+    t = time.perf_counter()
+    prep = r.prepared
+    sk = r.skeleton
+    P = prep.frame.to_canonical(sk.positions)
+    names = list(sk.names)
+    par = [(-1 if p is None else names.index(p)) for p in sk.parents]
+    bones = [None if k == "site" else n for n, k in zip(names, sk.kinds)]
+    W, cols = weights.solve_weights(prep.proxy_V, prep.proxy_F, P, par, bones,
+                                    parts=np.asarray(r.annotation.parts), max_influences=4)
+    W = sp.csr_matrix(W)[prep.proxy_of_input]
+    steps["weights"] = time.perf_counter() - t
+    t = time.perf_counter()
+    os.makedirs(out_dir, exist_ok=True)
+    mesh_io.write_json(os.path.join(out_dir, "skeleton.json"), r.to_json())
+    mesh_io.write_npy(os.path.join(out_dir, "labels.npy"), r.parts.astype(np.int16))
+    sp.save_npz(os.path.join(out_dir, "weights.npz"), W.astype(np.float32))
+    steps["save"] = time.perf_counter() - t
+    steps["total"] = time.perf_counter() - t0
+    steps["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2
+    steps["joints"] = {n: [float(x) for x in p] for n, p in zip(names, sk.positions)}
+    return steps
+
+
+def scale_table(sizes, runs=1):
+    """Bodies of growing size made by subdividing the sample; each run in a fresh process."""
+    import json
+    import subprocess
+    import tempfile
+
+    from core import mesh_io
+
+    V0, F0 = mesh_io.load_mesh(_common.SAMPLE)
+    tmp = tempfile.mkdtemp(prefix="skelex-bench-")
+    rows = []
+    ref = None
+    for s in sizes:
+        import trimesh
+
+        V, F = subdivided(V0, F0, s)
+        if len(V) > 1.3 * s:  # decimate the subdivided body down to the size asked for
+            from core.prepare import decimate
+
+            V, F = decimate(V, F, s)
+        p = os.path.join(tmp, f"body_{s}.ply")
+        trimesh.Trimesh(V, F, process=False).export(p)
+        res = []
+        for _ in range(runs):
+            out = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", p,
+                                  os.path.join(tmp, f"out_{s}")], capture_output=True, text=True)
+            if out.returncode != 0:
+                print(out.stderr[-2000:], file=sys.stderr)
+                break
+            res.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        if not res:
+            continue
+        med = {k: statistics.median(r[k] for r in res) for k in res[0] if k != "joints"}
+        J = {k: np.array(v) for k, v in res[0]["joints"].items()}
+        if ref is None:
+            ref = J
+        shift = max(np.linalg.norm(J[k] - ref[k]) for k in J) * 100
+        rows.append((len(V), med, shift))
+        print(f"... {len(V)} vertices done", file=sys.stderr)
+    print(f"end to end, bpy-free (load, analyse, skeleton, weights, save), median of {runs} run(s):")
+    print(f"{'vertices':>9s} {'load':>6s} {'analyse':>8s} {'weights':>8s} {'save':>6s} {'total':>7s} "
+          f"{'s/100K':>7s} {'peak GB':>8s} {'max joint shift vs first (cm)':>30s}")
+    for n, m, shift in rows:
+        print(f"{n:9d} {m['load']:6.2f} {m['analyse']:8.2f} {m['weights']:8.2f} {m['save']:6.2f} {m['total']:7.2f} "
+              f"{100000 * m['total'] / n:7.2f} {m['peak_rss_gb']:8.2f} {shift:30.2f}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--mesh", nargs="*")
     ap.add_argument("--sizes", default="")
+    ap.add_argument("--scale", default="", help="end-to-end table for these sizes, e.g. 20000,100000,300000,1000000")
+    ap.add_argument("--worker", nargs=2, metavar=("MESH", "OUT_DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from core import mesh_io
+
+    if args.worker:
+        import json
+
+        print(json.dumps(end_to_end(*args.worker)))
+        return 0
+    if args.scale:
+        scale_table([int(x) for x in args.scale.split(",") if x], runs=max(1, min(args.runs, 3)))
+        return 0
 
     meshes = args.mesh or [_common.SAMPLE,
                            os.path.join(_common.DEFAULT_BODIES, "dev11_m_avg_armslow_scan100k.ply")]
