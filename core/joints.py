@@ -112,7 +112,7 @@ class JointParams:
     kmeans_seed: int = 0
     """K-means seed (deterministic; section 4.2 "a K-mean algorithm")."""
 
-    kmeans_n_init: int = 10
+    kmeans_n_init: int = 4
 
     leg_ratio: float = 0.95
     """Control-skeleton lower/upper leg ratio (section 4.2 integrity check; NOTES 5)."""
@@ -479,10 +479,10 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
 
     Returns ``cand (c, 4)`` rows ``(t, scale, faces, track_std)`` and positions ``(c, 3)``.
     """
+    # only the faces of the region can be uniform-label faces of the region
+    F = F[region_mask[F].all(axis=1)]
     bary = V[F].mean(axis=1)
-    face_t = np.zeros(len(F))
-    inreg = region_mask[F].any(axis=1)
-    face_t[inreg] = poly.project(bary[inreg])[0]
+    face_t = poly.project(bary)[0] if len(F) else np.zeros(0)
     rows, pos = [], []
     for k in range(tr_labels.shape[1]):
         for lab in feature_labels:
@@ -512,23 +512,21 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
     t, _, _ = poly.project(pos)
     # position invariance: the track of a centroid = its nearest centroid at every
     # other scale (within track_radius limb radii); std of the track positions.
-    std = np.full(len(pos), np.inf)
-    nsc = np.zeros(len(pos), int)
     R = p.track_radius * radius
-    for i in range(len(pos)):
-        track = [pos[i]]
-        for k in np.unique(sc):
-            if k == sc[i]:
-                continue
-            m = np.flatnonzero(sc == k)
-            d = np.linalg.norm(pos[m] - pos[i], axis=1)
-            j = np.argmin(d)
-            if d[j] <= R:
-                track.append(pos[m[j]])
-        track = np.array(track)
-        nsc[i] = len(track)
-        if len(track) >= 2:
-            std[i] = float(np.sqrt(((track - track.mean(0)) ** 2).sum(1).mean()))
+    D = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    scales = np.unique(sc)
+    W = np.zeros((len(pos), len(pos)))          # track membership (self + nearest per other scale)
+    np.fill_diagonal(W, 1.0)
+    rows_ = np.arange(len(pos))
+    for k in scales:
+        cols = np.flatnonzero(sc == k)
+        j = cols[np.argmin(D[:, cols], axis=1)]
+        ok = (sc != k) & (D[rows_, j] <= R)
+        W[rows_[ok], j[ok]] = 1.0
+    nsc = W.sum(1).astype(int)
+    mean_ = (W @ pos) / nsc[:, None]
+    sq = W @ (pos ** 2).sum(1) / nsc - (mean_ ** 2).sum(1)
+    std = np.where(nsc >= 2, np.sqrt(np.maximum(sq, 0.0)), np.inf)
     keep = (nsc >= p.min_track_scales) & (std <= p.track_std * radius)
     cand = np.stack([t, sc, sz, std], axis=1)[keep]
     return cand, pos[keep]
@@ -684,10 +682,8 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     Only intersection segments within ``rmax`` of the station are kept (the loop
     around the limb, not the neighbouring limb or trunk).  Returns centres
     ``(k, 3)`` (NaN where no section), perimeters ``(k,)`` and mean radii ``(k,)``.
-    All stations are cut at once (station/face pairs from a k-d tree).
+    All stations are cut at once (vectorised over station/face pairs).
     """
-    from scipy.spatial import cKDTree
-
     k = len(P)
     cen = np.full((k, 3), np.nan)
     per = np.zeros(k)
@@ -698,16 +694,13 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     X = V[Fi]                                   # (f, 3 corners, 3)
     bary = X.mean(axis=1)
     rmax = np.asarray(rmax, dtype=np.float64)
-    lists = cKDTree(bary).query_ball_point(P, rmax + 0.02)
-    cnt = np.array([len(x) for x in lists])
-    if cnt.sum() == 0:
-        return cen, per, rad
-    st = np.repeat(np.arange(k), cnt)           # station of each pair
-    fc = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])
-    # only faces whose barycentre is within a face size of the plane can be cut
+    # station/face pairs: the face's barycentre within rmax + 2 cm of the station and
+    # within a face size of the plane (only those faces can be cut); one (f, k) pass
     reach = np.linalg.norm(X - bary[:, None, :], axis=2).max(axis=1)
-    near = np.abs(np.einsum("md,md->m", bary[fc] - P[st], T[st])) <= reach[fc]
-    st, fc = st[near], fc[near]
+    D = bary @ T.T - np.einsum("kd,kd->k", P, T)[None, :]
+    band = np.abs(D) <= reach[:, None]
+    R2 = (bary ** 2).sum(1)[:, None] - 2.0 * bary @ P.T + (P ** 2).sum(1)[None, :]
+    fc, st = np.nonzero(band & (R2 < (rmax + 0.02)[None, :] ** 2))
     if st.size == 0:
         return cen, per, rad
     Q = X[fc] - P[st][:, None, :]               # corners relative to the station
