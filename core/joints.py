@@ -87,8 +87,9 @@ class JointParams:
     whose vertices have a uniform label of type blends or dips")."""
 
     distal_margin: float = 0.35
-    """Fraction of the hand/foot extent (along the limb) added beyond the limb tube,
-    so the wrist/ankle evidence at the junction is included (reconstructed)."""
+    """Fraction of the hand/foot extent (along the limb centre line) added to the limb
+    for the Tailor candidates, so the wrist/ankle zone is included but not the
+    fingers / toes (reconstructed)."""
 
     min_region_faces: int = 2
     """Regions of fewer faces are noise (reconstructed)."""
@@ -407,29 +408,6 @@ class _Polyline:
         return self.A[i] + (t - self.cum[i])[:, None] * self.dirs[i]
 
 
-def _face_regions(F, good):
-    """Connected regions of faces whose three corners are all ``good``.
-
-    Returns
-    -------
-    faces : (q,) int
-        Indices of the qualifying faces.
-    region : (q,) int
-        Region id per qualifying face (0..r-1).
-    """
-    fmask = good[F].all(axis=1)
-    fi = np.flatnonzero(fmask)
-    if fi.size == 0:
-        return fi, fi
-    sub = F[fi]
-    n = len(good)
-    rows = np.repeat(np.arange(fi.size), 3)
-    inc = sp.csr_matrix((np.ones(rows.size), (rows, sub.ravel())), shape=(fi.size, n))
-    adj = inc @ inc.T
-    _, region = csgraph.connected_components(adj, directed=False)
-    return fi, region
-
-
 def _catmull_rom(P, n_out):
     """Centripetal-free (uniform) Catmull-Rom spline through ``P (m, d)``, resampled
     uniformly by arc length to ``n_out`` points ``(n_out, d)``."""
@@ -466,14 +444,6 @@ class _Limb:
     joints: dict = field(default_factory=dict)   # 'mid'/'end' -> (t, confidence, source)
 
 
-def _limb_radius(ann, part, V, verts, poly):
-    secs = ann.sections.get(part) if getattr(ann, "sections", None) else None
-    if secs is not None and len(secs) and np.all(np.isfinite(secs)) and np.median(secs) > 0:
-        return float(np.median(secs) / (2 * np.pi))
-    _, _, d = poly.project(V[verts])
-    return float(np.median(d)) if d.size else 0.03
-
-
 def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius, p):
     """Centroids of uniform Blend/Dip regions on a limb, at every scale (section 4.2).
 
@@ -484,26 +454,41 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
     bary = V[F].mean(axis=1)
     face_t = poly.project(bary)[0] if len(F) else np.zeros(0)
     rows, pos = [], []
-    for k in range(tr_labels.shape[1]):
-        for lab in feature_labels:
-            good = region_mask & (tr_labels[:, k] == lab)
-            fi, region = _face_regions(F, good)
-            if fi.size == 0:
-                continue
-            nreg = region.max() + 1
+    nf = len(F)
+    combos = [(k, lab) for k in range(tr_labels.shape[1]) for lab in feature_labels]
+    if nf and combos:
+        # faces sharing a vertex (computed once), then the connected regions of
+        # uniform-label faces of every (scale, label) in one graph: node = face + nf * combo
+        rows_i = np.repeat(np.arange(nf), 3)
+        inc = sp.csr_matrix((np.ones(rows_i.size), (rows_i, F.ravel())), shape=(nf, len(V)))
+        adj = (inc @ inc.T).tocoo()
+        fa, fb = adj.row, adj.col
+        lab_f = tr_labels[F]                                    # (nf, 3 corners, scales)
+        good = np.stack([(lab_f[:, :, k] == lab).all(axis=1) for k, lab in combos], 0)   # (c, nf)
+        ci, fi_ = np.nonzero(good)
+        e_ok = good[:, fa] & good[:, fb]                          # (c, pairs)
+        ce, pe = np.nonzero(e_ok)
+        N = nf * len(combos)
+        G = sp.coo_matrix((np.ones(ce.size), (fa[pe] + nf * ce, fb[pe] + nf * ce)), shape=(N, N))
+        _, comp = csgraph.connected_components(G, directed=False)
+        node = fi_ + nf * ci
+        _, region = np.unique(comp[node], return_inverse=True)
+        nreg = int(region.max()) + 1 if region.size else 0
+        if nreg:
             cnt = np.bincount(region, minlength=nreg)
-            cen = np.stack([np.bincount(region, weights=bary[fi, j], minlength=nreg) for j in range(3)], 1)
+            cen = np.stack([np.bincount(region, weights=bary[fi_, j], minlength=nreg) for j in range(3)], 1)
             cen /= np.maximum(cnt, 1)[:, None]
             # a joint zone is localised along the limb: regions spreading along the
             # tube (small scales label whole limbs Blend) carry no position
-            tf = face_t[fi]
+            tf = face_t[fi_]
             m1 = np.bincount(region, weights=tf, minlength=nreg) / np.maximum(cnt, 1)
             m2 = np.bincount(region, weights=tf ** 2, minlength=nreg) / np.maximum(cnt, 1)
             spread = np.sqrt(np.maximum(m2 - m1 ** 2, 0.0))
-            for r in range(nreg):
-                if cnt[r] >= p.min_region_faces and spread[r] <= p.max_region_spread * radius:
-                    rows.append((k, cnt[r]))
-                    pos.append(cen[r])
+            reg_combo = np.zeros(nreg, int)
+            reg_combo[region] = ci
+            for r in np.flatnonzero((cnt >= p.min_region_faces) & (spread <= p.max_region_spread * radius)):
+                rows.append((combos[reg_combo[r]][0], cnt[r]))
+                pos.append(cen[r])
     if not rows:
         return np.zeros((0, 4)), np.zeros((0, 3))
     pos = np.array(pos)
@@ -575,12 +560,6 @@ def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
         out.append((float(tq[0]), disp, nsc, idx))
     out.sort(key=lambda o: o[0])
     return out
-
-
-def _confidence(disp, nsc, radius, n_scales):
-    if not np.isfinite(disp):
-        return 0.2
-    return float(np.clip(np.exp(-disp / max(radius, 1e-6)) * min(1.0, nsc / max(2.0, 0.5 * n_scales)), 0.05, 1.0))
 
 
 # --------------------------------------------------------------------------- #
@@ -1180,7 +1159,14 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
             poly = _Polyline(prof.P)
             axes[name] = poly
             radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
-            region = masks[name] | masks[f"{s}_{distal}"]
+            # the limb plus the first part of the hand / foot (the wrist / ankle zone)
+            dm = masks[f"{s}_{distal}"]
+            region = masks[name].copy()
+            if dm.any() and masks[name].any():
+                td = poly.project(V[dm])[0]
+                ext = float(np.max(td)) - float(np.min(td))
+                near = td <= float(np.min(td)) + p.distal_margin * ext
+                region[np.flatnonzero(dm)[near]] = True
             cand, pos = _limb_candidates(V, F, labels, p.feature_labels, region, poly, radius, p)
             limbs[name] = _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius,
                                 candidates=cand, cand_pos=pos)
