@@ -49,6 +49,7 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
+from .mesh import face_areas
 from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
@@ -127,6 +128,11 @@ class AnnotateParams:
     """Two tips belong to one limb when the geodesic path between them is shorter than
     this times the sum of their distances to the trunk (a path over the trunk would be
     longer than that sum; reconstructed)."""
+
+    limb_tip_ratio: float = 0.5
+    """A limb end nearer the trunk than another is part of that one's limb when the path
+    between them is shorter than this times its distance from the trunk (the heel of a
+    striding foot behind its toes; reconstructed)."""
 
     crown_ratio: float = 1.3
     """The head tip (farthest from the trunk along the surface) is replaced by the head
@@ -447,6 +453,7 @@ def annotate(V, F, segmentation, params=None):
         raise _not_human(f"{len(cand)} limb end(s) leave the trunk where a human has 5 (head, two "
                          "hands, two feet)")
     tips = _cluster_tips(V, cand, d_trunk, p.tip_cluster * H)
+    tips = _merge_limb_tips(graph, tips, d_trunk, p.limb_tip_ratio)
     if len(tips) < 4:
         raise _not_human(f"{len(tips)} limb(s) leave the trunk where a human has 5 (head and neck, "
                          "two arms, two legs)")
@@ -477,6 +484,19 @@ def annotate(V, F, segmentation, params=None):
             warnings.append("the head ends in no terminal segment of the shape graph (it shares a graph "
                             "piece with an arm): the segments' extremities were used as limb ends")
             tips, legs, rest, top = tips2, legs2, rest2, top2
+    if not top:
+        # (reconstructed) Plumber found no tube on the neck or the head (coarse proxies, a
+        # bent body): the head is then part of the trunk blob.  It is still a limb by the
+        # paper's knowledge -- an extremity above the trunk joined to it by a narrowing --
+        # so it is looked for on the surface and carved out of the trunk.
+        carved = _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p)
+        if carved is not None:
+            crown, tmask = carved
+            warnings.append(f"the head is not a segment of its own (no neck or head tube): it was found as "
+                            f"the extremity of the trunk at height {V[crown, 1]:.2f} m above a narrowing")
+            d_trunk = graph.dijkstra(np.flatnonzero(tmask))
+            tips = tips + [crown]
+            rest, top = rest + [crown], [crown]
     if not top:
         raise _not_human("no part rises above the trunk (no head)")
     head_tip = min(top, key=lambda v: d_trunk[v])
@@ -595,6 +615,67 @@ def annotate(V, F, segmentation, params=None):
             warnings.append(f"no vertex was labelled {nm}")
     return Annotation(parts=parts, part_names=PART_NAMES, segment_part=segment_part, axes=axes,
                       sections=sections, warnings=warnings)
+
+
+def _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
+    """The head as an extremity of the trunk blob (reconstructed; for when Plumber saw no
+    neck or head tube).
+
+    The candidate crown is the trunk point above ``y_mid`` farthest along the surface from
+    the trunk's centre, away from the other limb tips.  It is the head when the iso-lines
+    of the distance from it, coming down, narrow (the neck) and then widen by
+    ``merge_ratio`` (the shoulders); the trunk then loses what lies above that widening.
+
+    Returns
+    -------
+    (crown, trunk_mask) or None
+        The crown vertex and the trunk mask without the head and neck.
+    """
+    tv = np.flatnonzero(tmask)
+    centre = tv[np.argmin(np.linalg.norm(V[tv] - V[tv].mean(axis=0), axis=1))]
+    d_c = graph.dijkstra(centre)
+    ok = tmask & (V[:, 1] > y_mid) & np.isfinite(d_c)
+    for t in tips:
+        ok &= np.linalg.norm(V - V[t], axis=1) > p.tip_cluster * H
+    if not ok.any():
+        return None
+    crown = int(np.flatnonzero(ok)[np.argmax(d_c[ok])])
+    dist = graph.dijkstra(crown)
+    step = p.level_step * float(np.median(graph.w))
+    lev, L, _ = geodesic_profile(V, F, dist, step, min(float(d_c[crown]), float(np.max(dist[np.isfinite(dist)]))))
+    Ls = _smooth(L, p.smooth_levels)
+    i_peak = 0
+    for i in range(1, len(lev)):
+        valley = Ls[i_peak: i].min()
+        if valley >= Ls[i_peak] / p.neck_ratio:
+            if Ls[i] > Ls[i_peak]:
+                i_peak = i  # still on the head, from the crown (no narrowing below it yet)
+            continue
+        if Ls[i] > p.merge_ratio * valley:
+            head = tmask & (dist < lev[i])
+            # a head and neck are a small part of the trunk blob's surface (vertex counts would
+            # not do: a face is meshed more finely than a back)
+            A = np.zeros(V.shape[0])
+            fa = face_areas(V, F) / 3.0
+            for j in range(3):
+                np.add.at(A, F[:, j], fa)
+            if A[head].sum() > 0.5 * A[tmask].sum():
+                return None
+            return crown, tmask & ~head
+    return None
+
+
+def _merge_limb_tips(graph, tips, d_trunk, ratio):
+    """Tips of one limb (the toes and the heel of a foot in a stride, a hand's fingers and
+    its wrist bump) are one limb end: a tip whose path to a tip farther from the trunk is
+    shorter than ``ratio`` times its own distance from the trunk is dropped (the way between
+    two different limbs runs over the trunk, or at least back up one of them).  ``tips``
+    sorted farthest first; returns the kept tips in that order."""
+    kept = []
+    for v in tips:
+        if all(graph.dijkstra(k)[v] >= ratio * d_trunk[v] for k in kept):
+            kept.append(v)
+    return kept
 
 
 def _cluster_tips(V, cand, d_trunk, radius):

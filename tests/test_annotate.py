@@ -124,3 +124,53 @@ def test_iso_line_profile_of_a_sphere():
     assert np.allclose(L, 2 * np.pi * np.sqrt(1 - z ** 2), rtol=0.01)
     assert np.allclose(C[:, 2], z, atol=0.01 * np.sqrt(1 - z ** 2) + 1e-3)
     assert np.abs(C[:, :2]).max() < 0.01
+
+
+def _gt_agreement(bid, transform=None, proxy=12000, swap=False):
+    """Prepare (a variant of) a dev body, annotate it, and return the annotation with the
+    vertex agreement on the ground truth (first ``n`` vertices: degraded meshes append)."""
+    from core.prepare import PrepareParams, prepare
+    man = {b["id"]: b for b in json.load(open(os.path.join(BODIES, "manifest.json")))["bodies"]}
+    b = man[bid]
+    from core.mesh_io import load_mesh
+    V, F = load_mesh(os.path.join(BODIES, b["file"]))
+    gt = np.load(os.path.join(BODIES, b["parts"])).astype(int)
+    if transform is not None:
+        V, F = transform(V, F)
+    prep = prepare(V, F, PrepareParams(proxy_vertices=proxy))
+    A = _run(prep.proxy_V, prep.proxy_F)
+    names = list(PART_NAMES)
+    if swap:
+        names = [{"l": "r_", "r": "l_"}[n[0]] + n[2:] if n[:2] in ("l_", "r_") else n for n in names]
+    mapping = np.array([A.part_names.index(n) for n in names])
+    n = len(gt)
+    lab = A.parts[prep.proxy_of_input[:n]].astype(int)
+    lab[~prep.body_mask[:n]] = -1
+    m = gt >= 0
+    for i, nm in enumerate(A.part_names):
+        assert np.any(A.parts == i), nm
+    return A, float(np.mean(mapping[gt[m]] == lab[m]))
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_mirrored_body_swaps_sides():
+    # x -> -x with the winding reversed: the body's left becomes its right
+    _, agree = _gt_agreement("dev01_m_avg_A", lambda V, F: (V * [-1.0, 1, 1], F[:, ::-1].copy()), swap=True)
+    assert agree >= 0.90
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_degraded_striding_body():
+    # noise, holes, flipped faces, unwelded seams, debris, a floor: the heel of the rear foot
+    # is a limb end of its own, part of the foot's limb (not a fifth limb reaching the floor)
+    import degrade
+    _, agree = _gt_agreement("dev17_f_thin_walk", lambda V, F: degrade.scan_like(V, F, seed=1))
+    assert agree >= 0.90
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_head_without_neck_tube_is_carved_from_the_trunk():
+    # on a 7000-vertex proxy of the bent body Plumber sees no neck or head tube
+    A, agree = _gt_agreement("dev18_m_muscular_bent", proxy=7000)
+    assert any("not a segment of its own" in w for w in A.warnings)
+    assert agree >= 0.90
