@@ -192,8 +192,8 @@ def test_missing_parts_raise_a_clear_error():
 # limb mean, worst limb joint, humanoid_root, skullbase
 REACHED = {
     "dev03_f_avg_A": (0.6, 0.9, 0.7, 0.1),
-    "dev17_f_thin_walk": (1.1, 4.3, 2.0, 1.2),
-    "dev19_f_avg_asym_scan20k": (2.3, 10.9, 1.8, 0.2),
+    "dev17_f_thin_walk": (0.9, 2.1, 1.6, 1.2),
+    "dev19_f_avg_asym_scan20k": (1.8, 10.9, 1.4, 0.2),
 }
 MARGIN = 0.4
 
@@ -249,7 +249,7 @@ def test_corrections_are_reported(body):
             assert any(c in w for w in js.warnings), (name, c)
 
 
-NOT_REACHED = {"dev19_f_avg_asym_scan20k": "right shoulder 10.9 cm, limb mean 2.2 cm"}
+NOT_REACHED = {"dev19_f_avg_asym_scan20k": "right shoulder 10.9 cm (raised arm, junction loop too low)"}
 
 
 def test_accuracy_targets(body):
