@@ -1238,6 +1238,11 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                     src += " + " + ", ".join(sorted(cues - {c.cue}))
                 rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
                 conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
+                if c.cue == "bulge":
+                    msg = (f"{jn}: integrity: no narrowing, bend or Tailor cluster with plausible "
+                           f"proportions; the bony prominence between the narrowings was used")
+                    warnings.append(f"{name}: {msg}")
+                    corr.append(msg)
                 if by_sym:
                     other = "right" if s == "l" else "left"
                     msg = (f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
