@@ -51,6 +51,8 @@ def parse(args):
     ap.add_argument("--weights", default="auto", choices=["auto", "core"])
     ap.add_argument("--max-influences", type=int, default=4)
     ap.add_argument("--loa", default="LOA2", choices=["LOA1", "LOA2"])
+    ap.add_argument("--proxy-above", type=int, default=60_000,
+                    help="weight meshes with more vertices on the analysis proxy (0 = never)")
     ap.add_argument("--report", help="write a PNG report of parts and skeleton")
     ap.add_argument("--joints", help="rig with this skeleton instead of extracting one")
     ap.add_argument("--parts", help="part labels (.npy, one per vertex) for --joints")
@@ -118,7 +120,8 @@ def rig_one(a):
         known = _known_result(a, obj)
         rigging.EXTRACTOR = lambda V, F, progress: known
     settings = rigging.RigSettings(preset=a.preset, weights=a.weights.upper(),
-                                   max_influences=a.max_influences, loa=a.loa)
+                                   max_influences=a.max_influences, loa=a.loa,
+                                   proxy_above=a.proxy_above)
     last = [-1]
 
     def progress(frac, text):
@@ -233,7 +236,8 @@ def check_gltf(path, bone_names, preset):
 def _worker_command(mesh, out_blend, export_path, a, summary):
     script = os.path.abspath(__file__)
     rest = [mesh, "-o", out_blend, "--preset", a.preset, "--weights", a.weights,
-            "--max-influences", str(a.max_influences), "--loa", a.loa, "--summary", summary]
+            "--max-influences", str(a.max_influences), "--loa", a.loa, "--proxy-above", str(a.proxy_above),
+            "--summary", summary]
     if export_path:
         rest += ["--export", export_path]
     try:

@@ -22,7 +22,8 @@ IMPORTERS = {
 def settings_of(scene):
     s = scene.skelex
     return rigging.RigSettings(preset=s.preset, weights=s.weights, max_influences=s.max_influences,
-                               loa=s.loa, n_scales=s.n_scales)
+                               loa=s.loa, n_scales=s.n_scales,
+                               proxy_above=s.proxy_above)
 
 
 class SKELEX_OT_rig_scan(bpy.types.Operator):

@@ -31,6 +31,10 @@ class SkelexSettings(bpy.types.PropertyGroup):
         items=(("LOA1", "LOA-1", "H-Anim LOA-1 joints only (one spine joint, no clavicles)"),
                ("LOA2", "LOA-2 (spine)", "Every joint found: spine, neck and clavicles too")),
         default="LOA2")
+    proxy_above: IntProperty(
+        name="Proxy weights above", default=60_000, min=0, soft_max=1_000_000,
+        description="Meshes with more vertices are weighted on the analysis proxy (fast on large scans; "
+                    "bone heat is skipped); 0 = never")
     n_scales: IntProperty(name="Scales", default=0, min=0, max=32,
                           description="Number of analysis scales (Tailor radii); 0 = the method's default")
 

@@ -44,6 +44,10 @@ class RigSettings:
     max_influences: int = 4
     loa: str = "LOA2"
     n_scales: int = 0               # 0 = the core's default scale count
+    #: Meshes with more vertices than this are weighted on the core's analysis proxy
+    #: (solve there, barycentric transfer to every vertex): Blender's bone heat is slow on
+    #: them and fails on holes.  0 = never.
+    proxy_above: int = 60_000
 
 
 @dataclass
@@ -466,7 +470,10 @@ def rig_object(context, obj, settings=None, progress=None):
         progress(0.05 + 0.5 * float(frac), f"analysing: {stage}")
 
     result = run_core(V, F, settings, core_progress)
-    rep.timings_s["core"] = time.perf_counter() - t0
+    rep.timings_s["extract"] = time.perf_counter() - t0
+    for k, v in getattr(result, "timings_s", {}).items():
+        if k != "total":
+            rep.timings_s["extract." + k] = float(v)
     rep.warnings.extend(str(w) for w in result.warnings)
     names, parents, P, kinds, conf = rig_joints(result.skeleton, settings.loa)
     bone_names = bone_names_for(names, kinds, settings.preset)
@@ -496,16 +503,30 @@ def rig_object(context, obj, settings=None, progress=None):
         if not body.any():
             body = np.ones(len(V), bool)
 
+        prep = getattr(result, "prepared", None)
+        ann = getattr(result, "annotation", None)
+        large = bool(settings.proxy_above) and len(V) > int(settings.proxy_above) and \
+            getattr(prep, "proxy_V", None) is not None and getattr(prep, "V", None) is not None \
+            and len(prep.V) == len(V)
+
         def core_weights():
             pb = weights_mod.part_bones_from_names(result.part_names, joint_of_bone)
-            Wc, cols = weights_mod.solve_weights(V, F, P, par_idx, bone_names,
-                                                 parts=parts if result.parts is not None else None,
-                                                 part_bones=pb or None,
-                                                 max_influences=settings.max_influences)
+            if large:
+                pparts = None if ann is None else np.asarray(ann.parts, np.int64)
+                Wc, cols = weights_mod.solve_weights_on_proxy(prep, P, par_idx, bone_names, proxy_parts=pparts,
+                                                              part_bones=(pb or None) if pparts is not None else None,
+                                                              max_influences=settings.max_influences)
+            else:
+                Wc, cols = weights_mod.solve_weights(V, F, P, par_idx, bone_names,
+                                                     parts=parts if result.parts is not None else None,
+                                                     part_bones=pb or None,
+                                                     max_influences=settings.max_influences)
             Wc = Wc.toarray() if hasattr(Wc, "toarray") else np.asarray(Wc)
             return Wc[:, [cols.index(b) for b in deform]]
 
-        if settings.weights == "AUTO":
+        if settings.weights == "AUTO" and large:
+            rep.method = "core solver (proxy)"
+        elif settings.weights == "AUTO":
             W = bone_heat(context, obj, arm_obj, deform)
             why = judge_bone_heat(W, body)
             if why is None:
@@ -521,7 +542,8 @@ def rig_object(context, obj, settings=None, progress=None):
         if W is None:
             progress(0.8, "skin weights (Skelex solver)")
             W = core_weights()
-            rep.method = "core solver" if settings.weights == "CORE" else "core solver (bone heat failed)"
+            how = "core solver (proxy)" if large else "core solver"
+            rep.method = rep.method or (how if settings.weights == "CORE" else how + " (bone heat failed)")
         fill_unweighted(W, V)
         Q = quantize(W)
         rep.timings_s["weights"] = time.perf_counter() - t
@@ -554,7 +576,7 @@ def rig_object(context, obj, settings=None, progress=None):
     obj.parent = arm_obj
     obj.matrix_parent_inverse = arm_obj.matrix_world.inverted()
     obj.matrix_world = mw
-    rep.timings_s["commit"] = time.perf_counter() - t
+    rep.timings_s["write"] = time.perf_counter() - t
     rep.timings_s["total"] = time.perf_counter() - t0
     rep.armature = arm_obj
     rep.result = result

@@ -37,6 +37,7 @@ class SKELEX_PT_settings(bpy.types.Panel):
         layout.prop(s, "weights")
         layout.prop(s, "max_influences")
         layout.prop(s, "loa")
+        layout.prop(s, "proxy_above")
         layout.prop(s, "n_scales")
 
 

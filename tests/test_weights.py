@@ -4,9 +4,11 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from core.errors import SkelexError
-from core.weights import normalize_limit, part_bones_from_names, solve_weights
+from core.weights import (ProxyWeightParams, normalize_limit, part_bones_from_names, solve_weights,
+                          solve_weights_on_proxy, transfer_weights)
 
 BODIES = os.environ.get("SKELEX_BODIES", os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), "shared", "bodies"))
@@ -127,6 +129,76 @@ def test_dev_body_weights_respect_parts():
         m = r.parts == r.part_names.index(part)
         own = np.isin(dom[m], [names.index(j) for j in joints])
         assert own.mean() > 0.9, (part, own.mean())
+    hands = np.isin(r.parts, [r.part_names.index("l_hand"), r.part_names.index("r_hand")])
+    legs = [names.index(j) for j in ("l_hip", "r_hip", "l_knee", "r_knee")]
+    assert Wp[hands][:, legs].max() == 0.0
+
+
+def test_transfer_weights_interpolates_on_the_proxy_triangle():
+    # a coarse proxy of the bent capsule carries its weights to a fine mesh of the same shape
+    V, F, J = bent_capsule(h=0.05)
+    pV, pF, _ = bent_capsule(h=0.12)
+    Wp, names = solve_weights(pV, pF, J, [None, 0, 1], ["upper", "lower", None])
+    _, nearest = cKDTree(pV).query(V, k=1)
+    Wf = _dense(solve_weights(V, F, J, [None, 0, 1], ["upper", "lower", None])[0])
+    err = {}
+    for m in ("nearest", "barycentric"):
+        W = _dense(transfer_weights(Wp, pV, pF, V, nearest, method=m))
+        assert W.shape == (len(V), 2) and np.allclose(W.sum(1), 1.0, atol=1e-5) and (W >= 0).all()
+        err[m] = np.abs(W - Wf).sum(1).mean()
+    # interpolation is closer to the fine solve than the nearest proxy vertex's staircase
+    assert err["barycentric"] < err["nearest"] < 0.2
+    # a linear function on the proxy is reproduced exactly at points on its triangles
+    lin = np.c_[pV[:, 1] - pV[:, 1].min() + 0.1, np.full(len(pV), 0.5)]
+    tri = pV[pF[::7]]
+    X = tri.mean(axis=1)
+    _, nn = cKDTree(pV).query(X, k=1)
+    Wl = _dense(transfer_weights(lin, pV, pF, X, nn, max_influences=2, min_weight=0))
+    expect = np.c_[X[:, 1] - pV[:, 1].min() + 0.1, np.full(len(X), 0.5)]
+    expect /= expect.sum(1, keepdims=True)
+    corner = (pF[::7] == nn[:, None]).any(axis=1)  # the triangle is among the candidates searched
+    assert corner.mean() > 0.9
+    assert np.abs(Wl - expect)[corner].max() < 1e-5 and np.abs(Wl - expect).max() < 0.01
+
+
+def test_transfer_weights_rejects_bad_inputs():
+    pV, pF, _ = bent_capsule(h=0.15)
+    Wp = np.ones((len(pV), 2))
+    with pytest.raises(SkelexError, match="disagree"):
+        transfer_weights(Wp[:-1], pV, pF, pV, np.arange(len(pV)))
+    with pytest.raises(SkelexError, match="out of range"):
+        transfer_weights(Wp, pV, pF, pV[:2], np.array([0, len(pV)]))
+    with pytest.raises(SkelexError, match="unknown transfer"):
+        transfer_weights(Wp, pV, pF, pV, np.arange(len(pV)), method="cubic")
+
+
+@pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
+def test_proxy_weights_match_the_full_solve_on_a_dev_body():
+    from core.mesh_io import load_mesh
+    from core.prepare import PrepareParams, prepare
+    from gt_fixture import gt_result
+
+    bid = "dev12_m_muscular_A_scan20k"
+    V, F = load_mesh(os.path.join(BODIES, bid + ".ply"))
+    prep = prepare(V, F, PrepareParams(proxy_vertices=5000))
+    assert len(prep.proxy_V) < len(V) / 2
+    r = gt_result(bid, BODIES)
+    sk = r.skeleton
+    bone_names = [None if k == "site" else n for n, k in zip(sk.names, sk.kinds)]
+    par = [None if p is None else sk.names.index(p) for p in sk.parents]
+    pb = part_bones_from_names(r.part_names, [b for b in bone_names if b])
+    # proxy part labels: the label of the input vertex nearest to each proxy vertex
+    _, near_in = cKDTree(prep.V).query(prep.proxy_V, k=1)
+    proxy_parts = r.parts[near_in]
+    Wf = _dense(solve_weights(V, F, sk.positions, par, bone_names, parts=r.parts, part_bones=pb)[0])
+    Wp, names = solve_weights_on_proxy(prep, sk.positions, par, bone_names, proxy_parts=proxy_parts, part_bones=pb)
+    Wp = _dense(Wp)
+    assert Wp.shape == Wf.shape and np.allclose(Wp.sum(1), 1.0, atol=1e-5) and ((Wp > 0).sum(1) <= 4).all()
+    diff = 0.5 * np.abs(Wp - Wf).sum(1)
+    assert diff.mean() < 0.06 and (Wp.argmax(1) == Wf.argmax(1)).mean() > 0.93
+    Wn = _dense(solve_weights_on_proxy(prep, sk.positions, par, bone_names, proxy_parts=proxy_parts,
+                                       part_bones=pb, params=ProxyWeightParams(transfer="nearest"))[0])
+    assert diff.mean() < 0.5 * np.abs(Wn - Wf).sum(1).mean()
     hands = np.isin(r.parts, [r.part_names.index("l_hand"), r.part_names.index("r_hand")])
     legs = [names.index(j) for j in ("l_hip", "r_hip", "l_knee", "r_knee")]
     assert Wp[hands][:, legs].max() == 0.0
