@@ -17,8 +17,21 @@ def _import(body_id):
     return bpy.context.active_object
 
 
+def _ground_truth_joints(body_id, obj):
+    """Ground-truth joint positions (name -> world position) of a dev body under the object's transform."""
+    import json
+
+    from core.skeleton import from_ground_truth
+
+    sk = from_ground_truth(json.load(open(os.path.join(BODIES, body_id + ".joints.json"))))
+    M = np.array(obj.matrix_world)
+    P = np.asarray(sk.positions) @ M[:3, :3].T + M[:3, 3]
+    return dict(zip(sk.names, P))
+
+
 def test_rig_scan_dev_body(scene):
-    from core.skeleton import PARENT
+    """The real path: the core extraction on a dev body, through the operator."""
+    from gt_fixture import expected_parents
     from skelex_addon import rigging
 
     obj = _import("dev01_m_avg_A")
@@ -26,16 +39,27 @@ def test_rig_scan_dev_body(scene):
     obj.rotation_euler = (np.pi / 2, 0.0, 0.3)
     obj.location = (1.0, -2.0, 0.5)
     bpy.context.view_layer.update()
-    res = use_ground_truth("dev01_m_avg_A", obj)
     co0 = np.empty(len(obj.data.vertices) * 3, np.float32)
     obj.data.vertices.foreach_get("co", co0)
     n_poly = len(obj.data.polygons)
     assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
     arm = bpy.data.objects["dev01_m_avg_A_rig"]
     assert arm.type == "ARMATURE"
+    assert arm["skelex_method"] == "bone heat"
     bones = {b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}
-    expected = {n: PARENT[n] for n, k in zip(res.skeleton.names, res.skeleton.kinds) if k == "joint"}
-    assert bones == expected
+    # the H-ANIM hierarchy, every limb joint present
+    assert bones == expected_parents(list(bones))
+    for s in "lr":
+        assert {f"{s}_hip", f"{s}_knee", f"{s}_talocrural", f"{s}_shoulder", f"{s}_elbow",
+                f"{s}_radiocarpal"} <= set(bones)
+    assert {"humanoid_root", "sacroiliac", "skullbase"} <= set(bones)
+    # bone heads where the body's joints are (world space, through the object transform)
+    gt = _ground_truth_joints("dev01_m_avg_A", obj)
+    Mw = np.array(arm.matrix_world)
+    err = {b.name: np.linalg.norm(np.array(b.head_local) @ Mw[:3, :3].T + Mw[:3, 3] - gt[b.name])
+           for b in arm.data.bones if b.name in gt}
+    limbs = [e for n, e in err.items() if n[2:] in ("knee", "elbow", "hip", "shoulder", "talocrural", "radiocarpal")]
+    assert len(limbs) == 12 and np.mean(limbs) < 0.04 and max(err.values()) < 0.15, err
     # geometry untouched: same coordinates and faces; only groups, colours and a modifier added
     co1 = np.empty_like(co0)
     obj.data.vertices.foreach_get("co", co1)
@@ -44,25 +68,56 @@ def test_rig_scan_dev_body(scene):
     assert [m.type for m in obj.modifiers] == ["ARMATURE"] and obj.modifiers[0].object == arm
     assert obj.parent == arm
     W = vertex_weights(obj, list(bones))
-    assert (W.sum(1) > 0).all()
+    assert (W.sum(1) > 0).all(), "every vertex weighted"
     assert np.allclose(W.sum(1), 1.0, atol=2e-3)
     assert ((W > 0).sum(1) <= 4).all()
-    # part groups and colours follow the labels
-    for p, name in enumerate(res.part_names):
+    assert (W.max(axis=0) > 0.5).all(), "every bone drives some vertex"
+    # part groups and colours follow the core's labels
+    names = list(arm["skelex_parts"])
+    assert {"trunk", "head", "l_arm", "r_arm", "l_leg", "r_leg", "l_hand", "r_hand"} <= set(names)
+    labels = -np.ones(len(obj.data.vertices), int)
+    for p, name in enumerate(names):
         vg = obj.vertex_groups[rigging.PART_GROUP_PREFIX + name]
-        assert vg is not None
+        for v in obj.data.vertices:
+            if any(g.group == vg.index for g in v.groups):
+                labels[v.index] = p
     col = np.empty(len(obj.data.vertices) * 4, np.float32)
     obj.data.color_attributes["skelex_part"].data.foreach_get("color", col)
     col = col.reshape(-1, 4)
     from skelex_addon.palette import color_of
-    hand = res.parts == res.part_names.index("l_hand")
-    assert np.allclose(col[hand, :3], color_of("l_hand")[:3])
+    hand = labels == names.index("l_hand")
+    assert hand.sum() > 100 and np.allclose(col[hand, :3], color_of("l_hand", names.index("l_hand"))[:3])
+    # the l_hand vertices are weighted to the left forearm/hand bones
+    lh = [list(bones).index(n) for n in ("l_radiocarpal", "l_elbow")]
+    assert W[hand][:, lh].sum(1).mean() > 0.9
     # the rest pose leaves the mesh where it was
     assert np.allclose(evaluated_coords(obj), np.array(co0).reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T
                        + np.array(obj.matrix_world)[:3, 3], atol=1e-4)
-    # per-joint confidence and warnings are kept for the panel
-    assert set(arm["skelex_confidence"].keys()) == set(res.skeleton.names)
-    assert any("ground-truth" in w for w in arm["skelex_warnings"])
+    # per-joint confidence and the core's per-step timings are kept
+    assert set(bones) <= set(arm["skelex_confidence"].keys())
+
+
+def test_rig_scan_large_mesh_path_on_the_proxy(scene):
+    """Above the proxy threshold the weights are solved on the core's proxy (real extraction)."""
+    obj = _import("dev12_m_muscular_A_scan20k")
+    bpy.context.scene.skelex.proxy_above = 10_000
+    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    arm = bpy.data.objects["dev12_m_muscular_A_scan20k_rig"]
+    assert arm["skelex_method"] == "core solver (proxy)"
+    bones = [b.name for b in arm.data.bones]
+    W = vertex_weights(obj, bones)
+    assert (W.sum(1) > 0).all() and np.allclose(W.sum(1), 1.0, atol=2e-3) and ((W > 0).sum(1) <= 4).all()
+    assert (W.max(axis=0) > 0).all(), "no empty bone group"
+    # the shin follows the knee bone: vertices between knee and ankle are mostly l_knee
+    gt = _ground_truth_joints("dev12_m_muscular_A_scan20k", obj)
+    V = np.array([v.co for v in obj.data.vertices])
+    knee, ankle = gt["l_knee"], gt["l_talocrural"]
+    axis = (ankle - knee) / np.linalg.norm(ankle - knee)
+    t = (V - knee) @ axis
+    radial = np.linalg.norm(V - knee - t[:, None] * axis, axis=1)
+    shin = (t > 0.1) & (t < np.linalg.norm(ankle - knee) - 0.08) & (radial < 0.08)
+    assert shin.sum() > 50
+    assert np.median(W[shin, bones.index("l_knee")]) > 0.9
 
 
 def _bend(arm, bone, angle):
