@@ -142,6 +142,7 @@ def rig_one(a):
     summary = {"mesh": a.mesh, "status": "ok", "time_s": round(time.perf_counter() - t0, 2),
                "method": rep.method, "bones": rep.n_bones, "vertices": rep.n_vertices,
                "warnings": list(rep.warnings),
+               "timings_s": {k: round(float(v), 3) for k, v in rep.timings_s.items()},
                "min_confidence": round(min((float(conf[k]) for k in conf.keys()), default=float("nan")), 3),
                "bone_names": [b.name for b in rep.armature.data.bones]}
     if a.check:

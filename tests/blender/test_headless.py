@@ -19,16 +19,35 @@ def _run(args, timeout=240):
                           cwd=ROOT)
 
 
-@needs_bodies
-def test_rig_script_writes_blend_and_glb_and_the_glb_bends(tmp_path):
-    b = os.path.join(BODIES, "dev01_m_avg_A")
-    out, glb = tmp_path / "body.blend", tmp_path / "body.glb"
+def test_rig_script_real_extraction_writes_blend_glb_and_report(tmp_path):
+    """The real path headlessly: extraction, rig, glTF export that bends, the core report image."""
+    sample = os.path.join(ROOT, "samples", "sample_body.ply")
+    out, glb, png, js = tmp_path / "body.blend", tmp_path / "body.glb", tmp_path / "body.png", tmp_path / "s.json"
     # the Blender form (arguments after "--") is what `blender -b --python` passes
-    p = _run(["--", b + ".ply", "-o", str(out), "--export", str(glb), "--preset", "mixamo",
-              "--joints", b + ".joints.json", "--parts", b + ".parts.npy", "--check"])
+    p = _run(["--", sample, "-o", str(out), "--export", str(glb), "--preset", "mixamo", "--check",
+              "--report", str(png), "--summary", str(js)])
     assert p.returncode == 0, p.stderr[-2000:]
     assert out.stat().st_size > 100_000 and glb.stat().st_size > 100_000
     assert "glTF check" in p.stdout and "mixamorig" not in p.stderr
+    assert "report not written" not in p.stdout, p.stdout[-2000:]
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
+    import json
+
+    summary = json.load(open(js))
+    assert summary["status"] == "ok" and summary["bones"] == 24 and summary["method"] == "bone heat"
+    assert "mixamorig:LeftLeg" in summary["bone_names"]
+    assert {"extract", "armature", "weights", "write"} <= set(summary["timings_s"])
+
+
+@needs_bodies
+def test_rig_script_with_a_known_skeleton(tmp_path):
+    b = os.path.join(BODIES, "dev01_m_avg_A")
+    out = tmp_path / "body.blend"
+    p = _run([b + ".ply", "-o", str(out), "--joints", b + ".joints.json", "--parts", b + ".parts.npy",
+              "--export-format", "none", "--weights", "core"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "24 bones, core solver" in p.stdout and out.stat().st_size > 100_000
 
 
 def test_rig_script_reports_a_bad_scan(tmp_path):
