@@ -17,6 +17,12 @@ from .prepare import PrepareParams, PreparedMesh, prepare
 
 SCHEMA = "skelex.skeleton/1"
 
+#: Tailor's ``sample_spacing`` in the pipeline when ``Params.tailor`` is None:
+#: the proxy is analysed on a Poisson-disc subset (every vertex within half the
+#: finest radius of an analysed one; the others copy its labels), about a third
+#: of the vertices (paper section 3 analyses all: ``TailorParams()`` does).
+TAILOR_SAMPLE_SPACING = 0.5
+
 
 @dataclass(frozen=True)
 class Params:
@@ -24,6 +30,7 @@ class Params:
 
     prepare: PrepareParams = field(default_factory=PrepareParams)
     tailor: object = None
+    """core.tailor.TailorParams; None = ``TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING)``."""
     plumber: object = None
     annotate: object = None
     joints: object = None
@@ -126,8 +133,9 @@ def extract(V, F, params=None, progress=None):
     if _tailor is None or not hasattr(_tailor, "tailor"):
         result.missing.append("tailor")
     else:
-        kw = {} if params.tailor is None else {"params": params.tailor}
-        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pV, pF, **kw), progress, 0.1)
+        tp = params.tailor if params.tailor is not None else _tailor.TailorParams(
+            sample_spacing=TAILOR_SAMPLE_SPACING)
+        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pV, pF, params=tp), progress, 0.1)
 
     for name in ("plumber", "annotate", "joints", "skeleton"):
         try:

@@ -118,6 +118,17 @@ class TailorParams:
     r_max: float | None = None
     """Explicit largest radius (mesh units); overrides ``r_max_fraction``."""
 
+    sample_spacing: float | None = None
+    """Analyse a well-spread subset of the vertices: a greedy Poisson-disc set
+    in which every vertex lies within ``sample_spacing * radii[0]`` (Euclidean,
+    through the mesh) of an analysed one; every other vertex gets the
+    descriptors and labels of its nearest analysed vertex.  ``None`` (default)
+    analyses every vertex, as the paper does (section 3).  Below the smallest
+    radius the spheres of neighbouring vertices overlap almost wholly, so
+    their per-scale labels agree (the pipeline uses 0.5: about a third of the
+    vertices, the labels of the others shift by at most half the finest scale;
+    reconstructed)."""
+
 
 @dataclass(frozen=True)
 class TailorResult:
@@ -492,6 +503,57 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnr
                     lev[order[i]] = K
 
 
+@nb.njit(cache=True)
+def _spread_subset(V, adj_ptr, adj_idx, spacing):
+    """Greedy Poisson-disc subset over the mesh graph, in vertex order.
+
+    A vertex is taken when no taken vertex reaches it; a taken vertex ``v``
+    reaches the vertices of its graph component of ``{u : |u - v| < spacing}``
+    (searched through the mesh, so that thin parts lying side by side, like
+    fingers, do not share samples).  Returns the taken vertices (increasing)
+    and, per vertex, the nearest taken vertex that reaches it (itself if taken;
+    ties go to the earlier one).
+    """
+    n = V.shape[0]
+    s2 = spacing * spacing
+    owner = np.full(n, -1, np.int32)
+    best = np.full(n, np.inf)
+    mark = np.full(n, -1, np.int32)
+    stack = np.empty(n, np.int32)
+    taken = np.empty(n, np.int32)
+    nt = 0
+    for v in range(n):
+        if owner[v] >= 0:
+            continue
+        taken[nt] = v
+        nt += 1
+        owner[v] = v
+        best[v] = 0.0
+        mark[v] = v
+        stack[0] = v
+        top = 1
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for jj in range(adj_ptr[u], adj_ptr[u + 1]):
+                w = adj_idx[jj]
+                if mark[w] == v:
+                    continue
+                dx = V[w, 0] - V[v, 0]
+                dy = V[w, 1] - V[v, 1]
+                dz = V[w, 2] - V[v, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 >= s2:
+                    continue
+                mark[w] = v
+                if d2 < best[w]:
+                    best[w] = d2
+                    owner[w] = v
+                stack[top] = w
+                top += 1
+    return taken[:nt].copy(), owner
+
+
 # --------------------------------------------------------------------------- #
 # Python API
 # --------------------------------------------------------------------------- #
@@ -654,12 +716,14 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     params : TailorParams
     vertices : (p,) int, optional
         Analyse only these vertices (rows of the result follow this order);
-        default all ``n`` vertices.
+        default all ``n`` vertices.  With ``params.sample_spacing`` the rows of
+        vertices outside the analysed subset are copies of the nearest analysed
+        vertex's rows.
 
     Returns
     -------
     TailorResult
-        Arrays with one row per analysed vertex (``n``, or ``p`` with ``vertices``).
+        Arrays with one row per requested vertex (``n``, or ``p`` with ``vertices``).
     """
     V, F = _validate(V, F)
     if radii is None:
@@ -680,7 +744,6 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
                 verts.size and (verts.min() < 0 or verts.max() >= n)):
             raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
         verts = verts.astype(np.int32)
-    p = verts.size
 
     edges, FE, efc = edge_topology(F, n)
     A = vertex_adjacency(F, n)
@@ -689,6 +752,15 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     A.sort_indices()
     adj_ptr = A.indptr.astype(np.int64)
     adj_idx = A.indices.astype(np.int32)
+    rows_of = None  # requested row -> analysed row, when a subset is analysed
+    if params.sample_spacing is not None:
+        if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
+            raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
+        taken, owner = _spread_subset(V, adj_ptr, adj_idx, float(params.sample_spacing * radii[0]))
+        want = owner[verts]
+        uniq, rows_of = np.unique(want, return_inverse=True)
+        verts = uniq.astype(np.int32)
+    p = verts.size
     vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
     # area-weighted normal and area carried by each vertex (a third of each face)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
@@ -712,6 +784,9 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
                        efc == 1, vnraw, varea, vn, radii, float(params.min_loop_ratio), m,
                        min(_n_chunks(), p), _BLOCK, out_nloops, out_len, out_cen, out_conv,
                        out_open, out_size)
+    if rows_of is not None:
+        out_nloops, out_len, out_cen = out_nloops[rows_of], out_len[rows_of], out_cen[rows_of]
+        out_conv, out_open, out_size = out_conv[rows_of], out_open[rows_of], out_size[rows_of]
     labels = classify(out_nloops, out_len, out_conv, radii, params)
     return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
                         loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,

@@ -268,3 +268,28 @@ def test_kernel_matches_slow_reference(make, radii):
     np.testing.assert_array_equal(R.n_loops, nl)
     np.testing.assert_array_equal(R.open_loops, opn)
     np.testing.assert_allclose(R.loop_lengths, lens, rtol=1e-5, atol=1e-6)
+
+
+def test_sample_spacing_subset_covers_and_copies_nearest():
+    # Poisson-disc subset: every vertex within spacing * r0 of an analysed one,
+    # analysed ones at least that far apart; copied rows = the owner's full rows
+    V, F = shapes.cylinder(1.0, length=6.0, n_around=48)
+    radii = np.array([1.0, 2.2])
+    full = T.tailor(V, F, radii=radii)
+    R = T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=0.5))
+    A = T.vertex_adjacency(F, len(V))
+    A.setdiag(0)
+    A.eliminate_zeros()
+    A.sort_indices()
+    taken, owner = T._spread_subset(V, A.indptr.astype(np.int64), A.indices.astype(np.int32), 0.5)
+    assert 0.05 * len(V) < len(taken) < 0.5 * len(V)
+    assert np.all(np.linalg.norm(V - V[owner], axis=1) < 0.5)
+    d = np.linalg.norm(V[taken][:, None] - V[taken][None], axis=2)
+    assert d[np.triu_indices(len(taken), 1)].min() >= 0.5 - 1e-9
+    np.testing.assert_array_equal(R.labels, full.labels[owner])
+    np.testing.assert_array_equal(R.loop_lengths, full.loop_lengths[owner])
+    # a cylinder is a Limb at r > 2 rho everywhere away from its rims, subset or not
+    mid = np.abs(V[:, 2] - V[:, 2].mean()) < 0.5
+    assert np.all(R.labels[mid, 1] == T.LIMB)
+    with pytest.raises(SkelexError):
+        T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=-1.0))
