@@ -1,8 +1,10 @@
-"""Subprocess body of test_install: install a zip into a throw-away user folder, enable it."""
+"""Subprocess body of test_install: install a zip into a throw-away user folder, enable it,
+and rig a body scan with the INSTALLED extension's operator."""
 import os
 import sys
 
 zip_path, user = sys.argv[1], sys.argv[2]
+mesh = sys.argv[3] if len(sys.argv) > 3 else None
 os.environ["BLENDER_USER_RESOURCES"] = user
 import bpy  # noqa: E402
 
@@ -19,5 +21,26 @@ print("CORE", core.__file__ if core else None)
 import scipy  # noqa: E402
 
 print("SCIPY", scipy.__file__)
+if mesh and mods:
+    import time
+
+    rigging = importlib.import_module(mods[0] + ".skelex_addon.rigging")
+    print("RIGGING", rigging.__file__)
+    bpy.ops.wm.ply_import(filepath=mesh)
+    obj = bpy.context.active_object
+    t = time.perf_counter()
+    print("RIG", bpy.ops.skelex.rig_scan(), f"{time.perf_counter() - t:.1f}s")
+    arm = rigging.find_rig(obj)
+    print("BONES", sorted(f"{b.name}<{b.parent.name if b.parent else ''}" for b in arm.data.bones))
+    print("METHOD", arm["skelex_method"])
+    bones = {b.name for b in arm.data.bones}
+    index = {vg.index for vg in obj.vertex_groups if vg.name in bones}
+    total = [0.0] * len(obj.data.vertices)
+    for v in obj.data.vertices:
+        total[v.index] = sum(g.weight for g in v.groups if g.group in index)
+    print("UNWEIGHTED", sum(w <= 0 for w in total), "MAXDEV", max(abs(w - 1) for w in total))
+    print("EMPTY_GROUPS", sum(1 for vg in obj.vertex_groups if vg.name in bones
+                             and not any(vg.index == g.group for v in obj.data.vertices for g in v.groups)))
+    print("COLOURS", [a.name for a in obj.data.color_attributes])
 sys.stdout.flush()
 os._exit(0)
