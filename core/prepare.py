@@ -253,6 +253,33 @@ def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf):
     return float(np.median(dist))
 
 
+def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf):
+    """:func:`_mirror_error` for many plane normals ``N (k, 3)`` at once: ``(k,)`` errors.
+
+    The mirror images of ``P`` across all planes go to the tree in one query.
+    """
+    k, p = len(N), len(P)
+    d0 = (P - c) @ N.T  # (p, k)
+    offset = np.zeros(k)
+    med = np.full(k, float(bound))
+    alive = np.ones(k, bool)
+    for _ in range(iterations + 1):
+        d = d0 - offset[None, :]
+        Q = P[None, :, :] - 2.0 * d.T[:, :, None] * N[:, None, :]  # (k, p, 3)
+        dist, idx = tree.query(Q.reshape(-1, 3), k=1, distance_upper_bound=bound, workers=-1)
+        dist, idx = dist.reshape(k, p), idx.reshape(k, p)
+        hit = idx < tree.n
+        alive &= hit.any(axis=1)
+        ii = np.where(hit, idx, 0)
+        proj = np.einsum("kpj,kj->kp", tree.data[ii] - Q, N)
+        proj = np.where(hit, proj, np.nan)
+        with np.errstate(all="ignore"):
+            shift = np.nanmedian(proj, axis=1) if hit.any() else np.zeros(k)
+        offset += 0.5 * np.where(alive, np.nan_to_num(shift), 0.0)
+    med[alive] = np.median(np.minimum(dist[alive], bound), axis=1)
+    return med
+
+
 def _surface_samples(V, F, k, seed=0):
     """Area-uniform surface samples: ``(k, 3)`` face centroids drawn by area (seeded)."""
     area = face_areas(V, F)
@@ -316,8 +343,12 @@ def detect_frame(V, F=None, params=PrepareParams()):
     phi = np.pi * (1 + 5 ** 0.5) * i
     rc = np.sqrt(1 - zc ** 2)
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
-    coarse = np.array([_mirror_error(S0, tree, c, n, iterations=1, bound=bound) for n in dirs])
-    cands = dirs[np.argsort(coarse)[:2]]
+    coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound)
+    # the best direction, and the best of another basin (> 20 deg away) when it
+    # is competitive; the runner-up next to the best would refine to the same plane
+    rank = np.argsort(coarse, kind="stable")
+    far = rank[np.abs(dirs[rank] @ dirs[rank[0]]) < np.cos(np.radians(20.0))]
+    cands = dirs[[rank[0]] + ([far[0]] if far.size and coarse[far[0]] < 1.5 * coarse[rank[0]] else [])]
     best = (np.inf, None)
     for n0 in cands:
         cur = (_mirror_error(S, tree, c, n0, bound=bound), n0)
@@ -401,6 +432,32 @@ def detect_frame(V, F=None, params=PrepareParams()):
                      origin=origin, stature_m=stature)
 
 
+def _group_rows(key):
+    """Group equal rows of an integer array, in order of first occurrence.
+
+    Returns ``first`` (index of the first row of each group, increasing) and
+    ``inv`` (group of every row), exactly as a row-wise ``np.unique`` would group
+    them.  Rows are hashed to one int64 (a single 1-D sort instead of a
+    lexicographic one); a hash collision is detected and falls back to the
+    row-wise sort.
+    """
+    key = np.ascontiguousarray(key, dtype=np.int64)
+    h = np.zeros(len(key), np.int64)
+    with np.errstate(over="ignore"):
+        for j, mult in enumerate((np.int64(-7046029254386353131), np.int64(-4658895280553007687),
+                                  np.int64(1442695040888963407))[: key.shape[1]]):
+            h = (h ^ key[:, j]) * mult
+    _, first, inv = np.unique(h, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    if not np.array_equal(key[first][inv], key):  # a collision: group exactly
+        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty(len(first), np.int64)
+    rank[order] = np.arange(len(first))
+    return first[order], rank[inv]
+
+
 def weld(V, F, tol):
     """Merge vertices that coincide within ``tol`` (unwelded seams, duplicates).
 
@@ -413,21 +470,26 @@ def weld(V, F, tol):
     Returns
     -------
     Vw : (k, 3) float
-        One vertex per cluster (the first of each).
+        One vertex per cluster (the first of each), in input order; ``Vw is V``
+        when nothing merges.
     Fw : (m', 3) int64
         Faces on ``Vw``, less faces that became degenerate or repeated.
     inv : (n,) int64
         Welded vertex of every input vertex.
     """
-    key = np.round(np.asarray(V) / tol).astype(np.int64)
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    Vw = np.asarray(V)[first]
-    Fw = inv[F]
-    ok = (Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 0] != Fw[:, 2])
-    Fw = Fw[ok]
-    _, keep = np.unique(np.sort(Fw, axis=1), axis=0, return_index=True)
-    Fw = Fw[np.sort(keep)]
+    V = np.asarray(V)
+    F = np.asarray(F, dtype=np.int64)
+    first, inv = _group_rows(np.round(V / tol).astype(np.int64))
+    if len(first) == len(V):  # already welded (the common case): no remapping
+        Vw, Fw = V, F
+    else:
+        Vw = V[first]
+        Fw = inv[F]
+        ok = (Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 0] != Fw[:, 2])
+        Fw = Fw[ok]
+    keep, _ = _group_rows(np.sort(Fw, axis=1))
+    if len(keep) < len(Fw):
+        Fw = Fw[keep]
     return Vw, Fw, inv
 
 
@@ -472,6 +534,8 @@ def orient_faces(V, F):
     parity = (a[s1] == a[s2]).astype(np.int8)  # same direction: one of them must flip
     G = sp.coo_matrix((parity.astype(np.float64) + 1.0, (f1, f2)), shape=(m, m)).tocsr()
     n_comp, comp = csgraph.connected_components(G, directed=False)
+    if not parity.any():  # consistently wound already (the common case): only the outward test
+        return _outward(V, F.copy(), comp, n_comp, np.zeros(m, bool))
     T = csgraph.minimum_spanning_tree(G + G.T)
     T = (T + T.T).tocsr()
     flip = np.zeros(m, np.int8)
@@ -494,7 +558,12 @@ def orient_faces(V, F):
     flip = x.astype(bool)
     F2 = F.copy()
     F2[flip] = F2[flip][:, ::-1]
-    # outward per shell (vertex components)
+    return _outward(V, F2, comp, n_comp, flip)
+
+
+def _outward(V, F2, comp, n_comp, flip):
+    """Turn each face component of ``F2`` (in place) outward by its enclosed volume."""
+    m = len(F2)
     Vd = np.asarray(V, dtype=np.float64)
     vol = np.einsum("ij,ij->i", Vd[F2[:, 0]], np.cross(Vd[F2[:, 1]], Vd[F2[:, 2]]))
     shell_vol = np.bincount(comp, weights=vol, minlength=n_comp)
@@ -556,10 +625,17 @@ def prepare(V, F, params=PrepareParams()):
     pF, n_flipped = orient_faces(pV, pF)
     if n_flipped:
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
-    if len(pV) > params.proxy_margin * params.proxy_vertices:
+    decimated = len(pV) > params.proxy_margin * params.proxy_vertices
+    if decimated:
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
-    _, proxy_of_input = cKDTree(pV).query(Vc, k=1)
+    if decimated:
+        _, proxy_of_input = cKDTree(pV).query(Vc, k=1, workers=-1)
+    else:  # the proxy is the welded body shell: its own copy, nearest for debris
+        proxy_of_input = remap[inv]
+        off = proxy_of_input < 0
+        if off.any():
+            _, proxy_of_input[off] = cKDTree(pV).query(Vc[off], k=1)
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
                         warnings=warnings)
