@@ -295,6 +295,15 @@ class JointParams:
     junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
     humeral head is about one arm radius under the deltoid surface)."""
 
+    skull_cap_fraction: float = 0.4
+    """Top part of the head's height fitted by a sphere (the skull dome) when the crown
+    is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
+
+    skull_hole_gap: float = 0.005
+    """The crown is taken on the fitted dome, not on the mesh, when the dome rises more
+    than this above the highest head vertex (m): scans often miss the top of the head
+    (bodies README); dev scans with a hole: 1-3 cm."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -1434,6 +1443,37 @@ def _skullbase(V, masks, jb, p):
     return np.array([x, yc, zb + p.skullbase_depth * (zf[ic] - zb)])
 
 
+def _sphere_fit(P):
+    """Least-squares sphere through ``P`` (m, 3): returns ``(centre (3,), radius)``."""
+    A = np.c_[2.0 * P, np.ones(len(P))]
+    x = np.linalg.lstsq(A, (P ** 2).sum(1), rcond=None)[0]
+    c = x[:3]
+    return c, float(np.sqrt(max(x[3] + c @ c, 0.0)))
+
+
+def _skull_tip(H, p):
+    """The crown: the highest point of the head cap (the body stands upright in the
+    canonical frame, so the scalp vertex farthest along the head bone is the top one;
+    dev bodies: the head bone leans 0-8 degrees from the vertical).
+
+    When the top of the head is missing (scans), the crown is the top of a sphere
+    fitted to the upper ``skull_cap_fraction`` of the head, if that dome rises more
+    than ``skull_hole_gap`` above the highest vertex (the rim of the hole).
+    ``H`` (m, 3) head vertices. Returns ``(tip (3,), "mesh" | "dome")``.
+    """
+    up = np.array([0.0, 1.0, 0.0])
+    top = H[np.argmax(H[:, 1])]
+    y0, y1 = float(H[:, 1].min()), float(top[1])
+    cap = H[H[:, 1] > y1 - p.skull_cap_fraction * (y1 - y0)]
+    if len(cap) < 10:
+        return top, "mesh"
+    c, R = _sphere_fit(cap)
+    dome = c + R * up
+    if np.isfinite(dome).all() and dome[1] > y1 + p.skull_hole_gap and R < (y1 - y0):
+        return dome, "dome"
+    return top, "mesh"
+
+
 def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
@@ -1466,8 +1506,10 @@ def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
     # head
     neck = axes["neck"]
     Hd = V[masks["head"]]
-    d = _unit(Hd.mean(0) - neck.A[0])
-    joints["skull_tip"] = Joint(Hd[np.argmax(Hd @ d)], 0.8, "site", "head cap: extremal point")
+    tip, how = _skull_tip(Hd, p)
+    joints["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
+    if how == "dome":
+        warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
     sb = _skullbase(V, masks, jb, p)
     if sb is None:
