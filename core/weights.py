@@ -408,6 +408,45 @@ class ProxyWeightParams:
     weights: WeightParams = WeightParams()
 
 
+@nb.njit(cache=True)
+def _blend_prune(tri, bary, Wd, k, min_weight):
+    """``sum_c bary[:, c] * Wd[tri[:, c]]`` per row, pruned like :func:`_prune` (``(n, b) float32``)."""
+    n, b = tri.shape[0], Wd.shape[1]
+    out = np.zeros((n, b), np.float32)
+    acc = np.empty(b)
+    keep = np.empty(b, np.bool_)
+    for i in range(n):
+        acc[:] = 0.0
+        for c in range(3):
+            w = bary[i, c]
+            if w != 0.0:
+                for j in range(b):
+                    acc[j] += w * Wd[tri[i, c], j]
+        keep[:] = False
+        for _ in range(min(k, b)):
+            m = -1
+            for j in range(b):
+                if not keep[j] and acc[j] > 0.0 and (m < 0 or acc[j] > acc[m]):
+                    m = j
+            if m < 0:
+                break
+            keep[m] = True
+        s = 0.0
+        for j in range(b):
+            if keep[j]:
+                s += acc[j]
+        if s <= 0.0:
+            continue
+        s2 = 0.0
+        for j in range(b):
+            if keep[j] and acc[j] / s >= min_weight:
+                s2 += acc[j]
+        for j in range(b):
+            if keep[j] and acc[j] / s >= min_weight:
+                out[i, j] = acc[j] / s2
+    return out
+
+
 def _vertex_faces(F, n, width):
     """Incident faces of every vertex, ``(n, width) int64`` padded with -1 (capped at ``width``)."""
     f = np.repeat(np.arange(len(F)), 3)
@@ -547,15 +586,15 @@ def transfer_weights(W_proxy, proxy_V, proxy_F, X, nearest, max_influences=4, me
     width = int(min(max(valence.max(), 1), 32))
     VF = _vertex_faces(pF, p, width)
     k = min(int(max_influences), b)
-    Wd = Wp.toarray()
+    Wd = Wp.toarray().astype(np.float64)
     has = Wd.sum(axis=1) > 0
     out_rows, out_cols, out_vals = [], [], []
     for s in range(0, n, chunk):
         near = nearest[s:s + chunk]
         t, bw = _closest_triangles(X[s:s + chunk], pV, pF, VF, near)
-        Wc = np.einsum("ck,ckb->cb", bw.astype(np.float32), Wd[t])
-        Wc = _prune(Wc, Wd[near].argmax(axis=1), k, min_weight)
-        Wc[~has[near]] = 0.0
+        Wc = _blend_prune(t, bw, Wd, k, float(min_weight))
+        empty = (Wc.max(axis=1) <= 0) & has[near]           # cannot happen with rows summing to 1
+        Wc[empty] = _prune(Wd[near[empty]], Wd[near[empty]].argmax(axis=1), k, min_weight)
         rr, cc = np.nonzero(Wc)
         out_rows.append(rr + s)
         out_cols.append(cc)

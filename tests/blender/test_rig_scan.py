@@ -169,3 +169,28 @@ def test_rig_twice_replaces_the_rig(scene):
     assert len(obj.modifiers) == 1
     assert len(obj.data.color_attributes) == 1
     assert set(first["objects"]) == set(scene_state()["objects"])
+
+
+def test_quantize_and_bulk_group_write_round_trip(scene):
+    """Weights reach the vertex groups exactly on the 1/1024 grid, rows summing to one."""
+    from skelex_addon import rigging
+
+    n, b = 60_000, 12
+    rng = np.random.default_rng(3)
+    V = rng.random((n, 3))
+    obj = new_mesh_object("pts", V, np.array([[0, 1, 2]]))
+    W = np.zeros((n, b))
+    cols = (np.arange(n)[:, None] // 5000 + np.arange(4)[None]) % b
+    W[np.arange(n)[:, None], cols] = rng.random((n, 4)) ** 3
+    rows = np.arange(0, n, 7)
+    W[rows, cols[rows, 0]] += 5.0               # some rows dominated by one bone
+    Q = rigging.quantize(W)
+    assert (Q.sum(1) == rigging.WEIGHT_STEPS).all() and (Q >= 0).all()
+    # largest remainder: every quantized weight within one step of the exact one
+    exact = W / W.sum(1, keepdims=True) * rigging.WEIGHT_STEPS
+    assert np.abs(Q - exact).max() < 1.0 and ((Q > 0) <= (W > 0)).all()
+    names = [f"b{j}" for j in range(b)]
+    rigging.write_groups(obj, names, Q)
+    got = vertex_weights(obj, names)
+    assert np.array_equal(got * rigging.WEIGHT_STEPS, Q.astype(float))
+    assert max(len(v.groups) for v in obj.data.vertices) <= 4
