@@ -344,11 +344,7 @@ def detect_frame(V, F=None, params=PrepareParams()):
     rc = np.sqrt(1 - zc ** 2)
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
     coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound)
-    # the best direction, and the best of another basin (> 20 deg away) when it
-    # is competitive; the runner-up next to the best would refine to the same plane
-    rank = np.argsort(coarse, kind="stable")
-    far = rank[np.abs(dirs[rank] @ dirs[rank[0]]) < np.cos(np.radians(20.0))]
-    cands = dirs[[rank[0]] + ([far[0]] if far.size and coarse[far[0]] < 1.5 * coarse[rank[0]] else [])]
+    cands = dirs[np.argsort(coarse)[:2]]
     best = (np.inf, None)
     for n0 in cands:
         cur = (_mirror_error(S, tree, c, n0, bound=bound), n0)
