@@ -266,6 +266,11 @@ def batch(a):
         else:
             todo.append(f)
     print(f"batch: {len(scans)} scans, {len(scans) - len(todo)} already done, {len(todo)} to rig")
+    # the machine's cores shared between the workers (no oversubscription by BLAS / numba threads)
+    threads = str(max(1, (os.cpu_count() or 1) // max(1, a.jobs)))
+    env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
+               NUMBA_NUM_THREADS=threads)
+    t_batch = time.perf_counter()
     done = [0]
 
     def run(f):
@@ -276,7 +281,7 @@ def batch(a):
                               js + ".part")
         t = time.perf_counter()
         try:
-            p = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=3600, env=env)
             if p.returncode == 0 and os.path.isfile(js + ".part"):
                 os.replace(js + ".part", js)
                 row = json.load(open(js))
@@ -285,6 +290,8 @@ def batch(a):
                 row = {"mesh": f, "status": "error", "message": err[:300]}
         except subprocess.TimeoutExpired:
             row = {"mesh": f, "status": "error", "message": "timed out"}
+        except Exception as exc:  # one bad scan (or worker) never stops the batch
+            row = {"mesh": f, "status": "error", "message": f"{type(exc).__name__}: {exc}"[:300]}
         row.setdefault("time_s", round(time.perf_counter() - t, 2))
         done[0] += 1
         n = max(len(todo), 1)
@@ -297,13 +304,19 @@ def batch(a):
     path = os.path.join(out_dir, "summary.csv")
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["mesh", "status", "time_s", "method", "min_confidence", "n_warnings", "warnings", "message"])
-        for r in rows:
-            w.writerow([os.path.basename(r.get("mesh", "")), r.get("status"), r.get("time_s"), r.get("method", ""),
+        w.writerow(["mesh", "status", "resumed", "time_s", "vertices", "bones", "method", "extract_s", "weights_s",
+                    "min_confidence", "n_warnings", "warnings", "message"])
+        for r in sorted(rows, key=lambda r: os.path.basename(r.get("mesh", ""))):
+            ts = r.get("timings_s", {})
+            w.writerow([os.path.basename(r.get("mesh", "")), r.get("status"), int(bool(r.get("resumed"))),
+                        r.get("time_s"), r.get("vertices", ""), r.get("bones", ""), r.get("method", ""),
+                        round(ts["extract"], 2) if "extract" in ts else "",
+                        round(ts["weights"], 2) if "weights" in ts else "",
                         r.get("min_confidence", ""), len(r.get("warnings", [])), " | ".join(r.get("warnings", [])),
                         r.get("message", "")])
     bad = sum(r.get("status") != "ok" for r in rows)
-    print(f"batch: {len(rows) - bad} ok, {bad} failed; summary: {path}")
+    print(f"batch: {len(rows) - bad} ok, {bad} failed in {time.perf_counter() - t_batch:.1f} s "
+          f"({max(1, a.jobs)} job(s)); summary: {path}")
     return 0
 
 

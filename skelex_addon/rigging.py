@@ -25,6 +25,9 @@ MODIFIER_NAME = "Skelex"
 PART_ATTRIBUTE = "skelex_part"
 PART_GROUP_PREFIX = "skelex_part."
 WEIGHT_STEPS = 1024             # vertex-group weights are written on a 1/1024 grid
+#: When bone heat fails, the weights are solved on the analysis proxy if it has fewer than this
+#: fraction of the mesh's vertices (a decimated proxy: the full-resolution solve would be slow).
+PROXY_FALLBACK_FRACTION = 0.5
 
 #: H-ANIM LOA-1 joints and sites (NOTES.md section 4); LOA-2 keeps everything the core found.
 LOA1 = {"humanoid_root", "sacroiliac", "vl5", "skullbase", "skull_tip"} | {
@@ -46,7 +49,7 @@ class RigSettings:
     n_scales: int = 0               # 0 = the core's default scale count
     #: Meshes with more vertices than this are weighted on the core's analysis proxy
     #: (solve there, barycentric transfer to every vertex): Blender's bone heat is slow on
-    #: them and fails on holes.  0 = never.
+    #: them and fails on holes.  0 = never (full resolution, also after a bone-heat failure).
     proxy_above: int = 60_000
 
 
@@ -523,13 +526,15 @@ def rig_object(context, obj, settings=None, progress=None):
 
         prep = getattr(result, "prepared", None)
         ann = getattr(result, "annotation", None)
-        large = bool(settings.proxy_above) and len(V) > int(settings.proxy_above) and \
-            getattr(prep, "proxy_V", None) is not None and getattr(prep, "V", None) is not None \
-            and len(prep.V) == len(V)
+        has_proxy = bool(settings.proxy_above) and getattr(prep, "proxy_V", None) is not None \
+            and getattr(prep, "V", None) is not None and len(prep.V) == len(V)
+        large = has_proxy and len(V) > int(settings.proxy_above)
+        # after a failed bone heat a decimated proxy (less than half the vertices) is the cheap solve
+        fallback_on_proxy = has_proxy and len(prep.proxy_V) < PROXY_FALLBACK_FRACTION * len(V)
 
-        def core_weights():
+        def core_weights(on_proxy):
             pb = weights_mod.part_bones_from_names(result.part_names, joint_of_bone)
-            if large:
+            if on_proxy:
                 pparts = None if ann is None else np.asarray(ann.parts, np.int64)
                 Wc, cols = weights_mod.solve_weights_on_proxy(prep, P, par_idx, bone_names, proxy_parts=pparts,
                                                               part_bones=(pb or None) if pparts is not None else None,
@@ -559,8 +564,9 @@ def rig_object(context, obj, settings=None, progress=None):
                 W = None
         if W is None:
             progress(0.8, "skin weights (Skelex solver)")
-            W = core_weights()
-            how = "core solver (proxy)" if large else "core solver"
+            on_proxy = large or (settings.weights == "AUTO" and fallback_on_proxy)
+            W = core_weights(on_proxy)
+            how = "core solver (proxy)" if on_proxy else "core solver"
             rep.method = rep.method or (how if settings.weights == "CORE" else how + " (bone heat failed)")
         fill_unweighted(W, V)
         Q = quantize(W)

@@ -131,3 +131,28 @@ def test_undo(scene):
         print("undo restored the scene")
     else:
         pytest.skip("ed.undo does not restore the scene in background mode (bpy module)")
+
+
+@needs_bodies
+def test_bone_heat_failure_on_a_large_scan_falls_back_to_the_proxy_solve(scene, monkeypatch):
+    """Real extraction on the 95K-vertex scan; bone heat forced on (threshold raised) and failing."""
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev11_m_avg_armslow_scan100k.ply"))
+    obj = bpy.context.active_object
+    bpy.context.scene.skelex.proxy_above = 1_000_000
+    calls = []
+
+    def failing(context, o, arm, bones):  # what "failed to find solution" leaves: nothing weighted
+        calls.append(len(o.data.vertices))
+        return np.zeros((len(o.data.vertices), len(bones)), np.float32)
+    monkeypatch.setattr(rigging, "bone_heat", failing)
+    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    arm = rigging.find_rig(obj)
+    assert calls == [len(obj.data.vertices)]
+    assert arm["skelex_method"] == "core solver (proxy) (bone heat failed)"
+    assert any("bone group(s) empty" in w for w in arm["skelex_warnings"])
+    names = [b.name for b in arm.data.bones]
+    W = vertex_weights(obj, names)
+    assert (W.sum(1) > 0).all() and np.allclose(W.sum(1), 1.0, atol=2e-3) and ((W > 0).sum(1) <= 4).all()
+    assert (W.max(axis=0) > 0).all()
