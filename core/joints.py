@@ -153,7 +153,20 @@ class JointParams:
     spine_depth: float = 0.30
     """Spine joints lie this fraction of the trunk depth in front of the back surface
     (the control spine runs inside the torso, a few cm in front of the vertebrae;
-    bodies README)."""
+    bodies README); used where no level-specific depth below applies."""
+
+    sacroiliac_depth: float = 0.47
+    """Sacroiliac depth as a fraction of the trunk section depth from the back surface:
+    the pelvis centre lies deep behind the flat sacrum (dev bodies, measured at the
+    true height: 0.39-0.54)."""
+
+    lumbar_depth: float = 0.19
+    """vl5 and vl1 depth fraction from the back surface (dev bodies: 0.11-0.27; the
+    belly makes the lumbar section deep in front of the spine)."""
+
+    thoracic_depth: float = 0.25
+    """vt10 depth fraction from the back surface (dev bodies: 0.09-0.39, lower on
+    male chests)."""
 
     profile_step: float = 0.005
     """Spacing (metres) of the cross-sections cut along each limb's centre line
@@ -1355,9 +1368,9 @@ def _slice(V, mask, y, half=0.01):
     return V[m]
 
 
-def _spine_point(V, masks, spine, y, p):
-    """A spine joint at height ``y``: below the back surface by ``spine_depth`` of the
-    trunk depth at that height (section 4.2; bodies README)."""
+def _spine_point(V, masks, spine, y, p, depth=None):
+    """A spine joint at height ``y``: in front of the back surface by ``depth`` (default
+    ``spine_depth``) of the trunk depth at that height (section 4.2; bodies README)."""
     body = masks["trunk"] | masks["neck"] | masks["l_leg"] | masks["r_leg"]
     S = _slice(V, body, y, 0.012)
     x0 = spine["x0"]
@@ -1367,7 +1380,8 @@ def _spine_point(V, masks, spine, y, p):
         zf = float(mid[:, 2].max()) if len(mid) else float(S[:, 2].max())
     else:
         zf = zb + 0.2
-    return np.array([x0, y, zb + p.spine_depth * (zf - zb)])
+    f = p.spine_depth if depth is None else depth
+    return np.array([x0, y, zb + f * (zf - zb)])
 
 
 def _spine_joints(V, masks, spine, joints, p, warnings):
@@ -1377,15 +1391,15 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
                                     "joint", "midpoint of the hips")
     vt1 = joints["vt1"].position
     yb, yl, yd = spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
-    sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p)
+    sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
     joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
     # vl5 between the basin and the lumbar minimum, vl1 at the lumbar minimum,
     # vt10 at the dorsal maximum (section 4.2: the spine's curvature extrema)
     yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
-    joints["vl5"] = Joint(_spine_point(V, masks, spine, yl, p), c, "joint", "spine: lumbar minimum")
-    joints["vl1"] = Joint(_spine_point(V, masks, spine, 0.5 * (yl + yd), p), c, "joint",
+    joints["vl5"] = Joint(_spine_point(V, masks, spine, yl, p, p.lumbar_depth), c, "joint", "spine: lumbar minimum")
+    joints["vl1"] = Joint(_spine_point(V, masks, spine, 0.5 * (yl + yd), p, p.lumbar_depth), c, "joint",
                           "spine: between the lumbar minimum and the dorsal maximum")
-    joints["vt10"] = Joint(_spine_point(V, masks, spine, yd, p), c, "joint", "spine: dorsal maximum")
+    joints["vt10"] = Joint(_spine_point(V, masks, spine, yd, p, p.thoracic_depth), c, "joint", "spine: dorsal maximum")
 
 
 # --------------------------------------------------------------------------- #
