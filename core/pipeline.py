@@ -22,6 +22,9 @@ SCHEMA = "skelex.skeleton/1"
 #: finest radius of an analysed one; the others copy its labels), about a third
 #: of the vertices (paper section 3 analyses all: ``TailorParams()`` does).
 TAILOR_SAMPLE_SPACING = 0.5
+#: Tailor's ``sample_tiers`` in the pipeline: 1 (2 tiers cut Tailor's CPU by half but moved
+#: the dev evaluation: limb mean +0.09 cm, or one body's parts to 80%).
+TAILOR_SAMPLE_TIERS = 1
 
 
 @dataclass(frozen=True)
@@ -134,7 +137,7 @@ def extract(V, F, params=None, progress=None):
         result.missing.append("tailor")
     else:
         tp = params.tailor if params.tailor is not None else _tailor.TailorParams(
-            sample_spacing=TAILOR_SAMPLE_SPACING)
+            sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS)
         result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pV, pF, params=tp), progress, 0.1)
 
     for name in ("plumber", "annotate", "joints", "skeleton"):

@@ -129,6 +129,13 @@ class TailorParams:
     vertices, the labels of the others shift by at most half the finest scale;
     reconstructed)."""
 
+    sample_tiers: int = 1
+    """With ``sample_spacing``: the radii are split into this many tiers of
+    consecutive radii, each analysed on its own subset, with the spacing
+    ``sample_spacing * sqrt(radii[0] * r_t)`` (``r_t`` the tier's smallest
+    radius): coarse scales need sparser samples, and their searches are the
+    costly ones.  1 = one subset for all radii."""
+
 
 @dataclass(frozen=True)
 class TailorResult:
@@ -752,15 +759,14 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     A.sort_indices()
     adj_ptr = A.indptr.astype(np.int64)
     adj_idx = A.indices.astype(np.int32)
-    rows_of = None  # requested row -> analysed row, when a subset is analysed
     if params.sample_spacing is not None:
         if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
             raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
-        taken, owner = _spread_subset(V, adj_ptr, adj_idx, float(params.sample_spacing * radii[0]))
-        want = owner[verts]
-        uniq, rows_of = np.unique(want, return_inverse=True)
-        verts = uniq.astype(np.int32)
-    p = verts.size
+        if int(params.sample_tiers) < 1:
+            raise SkelexError(f"tailor: sample_tiers must be >= 1, got {params.sample_tiers}")
+        groups = np.array_split(np.arange(K), min(int(params.sample_tiers), K))
+    else:
+        groups = [np.arange(K)]
     vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
     # area-weighted normal and area carried by each vertex (a third of each face)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
@@ -771,22 +777,43 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     vnraw = np.stack([np.bincount(corner, fn3[:, d], minlength=n) for d in range(3)], axis=1)
     varea = np.bincount(corner, np.tile(farea, 3), minlength=n)
     vn = vertex_normals(V, F)
+    F32 = F.astype(np.int32)
+    inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1
 
+    p = verts.size
     out_nloops = np.zeros((p, K), np.int16)
     out_len = np.zeros((p, K, MAX_LOOPS), np.float32)
     out_cen = np.zeros((p, K, MAX_LOOPS, 3), np.float32)
     out_conv = np.zeros((p, K), np.float32)
     out_open = np.zeros((p, K), np.bool_)
     out_size = np.zeros((p, K), np.int32)
-    if p:
-        F32 = F.astype(np.int32)
-        _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, F32[vf_idx], FE.astype(np.int32)[vf_idx],
-                       efc == 1, vnraw, varea, vn, radii, float(params.min_loop_ratio), m,
-                       min(_n_chunks(), p), _BLOCK, out_nloops, out_len, out_cen, out_conv,
-                       out_open, out_size)
-    if rows_of is not None:
-        out_nloops, out_len, out_cen = out_nloops[rows_of], out_len[rows_of], out_cen[rows_of]
-        out_conv, out_open, out_size = out_conv[rows_of], out_open[rows_of], out_size[rows_of]
+    for g in groups:
+        # the radii of one tier; their results per vertex do not depend on the
+        # other radii (each region is its own connected component)
+        rows, rows_of = verts, None
+        if params.sample_spacing is not None:
+            spacing = params.sample_spacing * np.sqrt(radii[0] * radii[g[0]])
+            _, owner = _spread_subset(V, adj_ptr, adj_idx, float(spacing))
+            uniq, rows_of = np.unique(owner[verts], return_inverse=True)
+            rows = uniq.astype(np.int32)
+        q, kg = rows.size, g.size
+        o_nl = np.zeros((q, kg), np.int16)
+        o_len = np.zeros((q, kg, MAX_LOOPS), np.float32)
+        o_cen = np.zeros((q, kg, MAX_LOOPS, 3), np.float32)
+        o_conv = np.zeros((q, kg), np.float32)
+        o_open = np.zeros((q, kg), np.bool_)
+        o_size = np.zeros((q, kg), np.int32)
+        if q:
+            _tailor_kernel(V, rows, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn,
+                           np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
+                           min(_n_chunks(), q), _BLOCK, o_nl, o_len, o_cen, o_conv, o_open, o_size)
+        sel = slice(None) if rows_of is None else rows_of
+        out_nloops[:, g] = o_nl[sel]
+        out_len[:, g] = o_len[sel]
+        out_cen[:, g] = o_cen[sel]
+        out_conv[:, g] = o_conv[sel]
+        out_open[:, g] = o_open[sel]
+        out_size[:, g] = o_size[sel]
     labels = classify(out_nloops, out_len, out_conv, radii, params)
     return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
                         loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,

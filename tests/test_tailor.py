@@ -293,3 +293,21 @@ def test_sample_spacing_subset_covers_and_copies_nearest():
     assert np.all(R.labels[mid, 1] == T.LIMB)
     with pytest.raises(SkelexError):
         T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=-1.0))
+
+
+def test_sample_tiers_each_tier_is_its_own_subset_and_exact():
+    # a region depends only on its own radius: a tier of radii analysed apart
+    # gives the full analysis' rows of that tier's owners
+    V, F = shapes.cylinder(1.0, length=6.0, n_around=48)
+    radii = np.array([0.5, 1.0, 1.6, 2.2])
+    full = T.tailor(V, F, radii=radii)
+    R = T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=0.5, sample_tiers=2))
+    A = T.vertex_adjacency(F, len(V))
+    A.setdiag(0)
+    A.eliminate_zeros()
+    A.sort_indices()
+    ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    for cols in ([0, 1], [2, 3]):
+        _, owner = T._spread_subset(V, ptr, idx, 0.5 * np.sqrt(radii[0] * radii[cols[0]]))
+        np.testing.assert_array_equal(R.loop_lengths[:, cols], full.loop_lengths[owner][:, cols])
+        np.testing.assert_array_equal(R.n_loops[:, cols], full.n_loops[owner][:, cols])
