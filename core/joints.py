@@ -317,6 +317,14 @@ class JointParams:
     than this above the highest head vertex (m): scans often miss the top of the head
     (bodies README); dev scans with a hole: 1-3 cm."""
 
+    vl1_fraction: float = 0.3
+    """vl1 height between the lumbar minimum and the dorsal maximum of the back profile
+    (section 4.2 curvature extrema; dev bodies: 0.19-0.48)."""
+
+    vt10_fraction: float = 0.89
+    """vt10 height between the lumbar minimum and the dorsal maximum: just below the
+    dorsal maximum (dev bodies: 0.82-1.0)."""
+
     vc4_fraction: float = 0.5
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
     of the seven cervical vertebrae (anatomy)."""
@@ -1393,13 +1401,16 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     yb, yl, yd = spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
     sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
     joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
-    # vl5 between the basin and the lumbar minimum, vl1 at the lumbar minimum,
-    # vt10 at the dorsal maximum (section 4.2: the spine's curvature extrema)
+    # vl5 at the lumbar minimum, vl1 and vt10 between the lumbar minimum and the
+    # dorsal maximum (section 4.2: the spine's curvature extrema)
     yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
     joints["vl5"] = Joint(_spine_point(V, masks, spine, yl, p, p.lumbar_depth), c, "joint", "spine: lumbar minimum")
-    joints["vl1"] = Joint(_spine_point(V, masks, spine, 0.5 * (yl + yd), p, p.lumbar_depth), c, "joint",
+    y1 = yl + p.vl1_fraction * (yd - yl)
+    joints["vl1"] = Joint(_spine_point(V, masks, spine, y1, p, p.lumbar_depth), c, "joint",
                           "spine: between the lumbar minimum and the dorsal maximum")
-    joints["vt10"] = Joint(_spine_point(V, masks, spine, yd, p, p.thoracic_depth), c, "joint", "spine: dorsal maximum")
+    y10 = yl + p.vt10_fraction * (yd - yl)
+    joints["vt10"] = Joint(_spine_point(V, masks, spine, y10, p, p.thoracic_depth), c, "joint",
+                           "spine: just below the dorsal maximum")
 
 
 # --------------------------------------------------------------------------- #
