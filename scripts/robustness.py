@@ -51,8 +51,17 @@ def run(body_id, bodies=_common.DEFAULT_BODIES):
     gt = json.load(open(os.path.join(bodies, b["joints"])))
     s = _common.UNIT_M[gt["units"]]
     V, F = load_mesh(os.path.join(bodies, b["file"]))
-    V = V * s
-    G = {k: np.asarray(v) * s for k, v in gt["joints"].items()}
+    # to the canonical frame of the generator (metres, +Y up, facing +Z), where the
+    # degradations (holes at the crown and soles, a floor) are defined
+    M = np.asarray(gt["recipe"]["canonical_to_file_matrix"], float)
+    Minv = np.linalg.inv(M)
+
+    def canon(P):
+        P = np.asarray(P, float)
+        return P @ Minv[:3, :3].T + Minv[:3, 3]
+
+    V = canon(V)
+    G = {k: canon(np.asarray(v)[None])[0] for k, v in gt["joints"].items()}
     out = {"id": body_id}
     try:
         Jc = joints_of(V, F)
