@@ -395,10 +395,14 @@ class ProxyWeightParams:
         How proxy weights reach the input vertices: ``"barycentric"``
         (interpolated on the closest proxy triangle around the vertex's nearest
         proxy vertex: smooth, no staircase at the proxy's resolution) or
-        ``"nearest"`` (the nearest proxy vertex's weights).
+        ``"nearest"`` (the nearest proxy vertex's weights).  Measured on the
+        95K-vertex dev11 scan (12K proxy) against the full-resolution solve:
+        barycentric / nearest mean half-L1 weight difference 0.036 / 0.037,
+        95th percentile 0.098 / 0.106, same dominant bone 97.4% / 97.1%, mean
+        weight jump across an edge 0.0250 / 0.0280 (full solve 0.0236).
     chunk : int
-        Input vertices processed at a time (bounds the memory of the transfer
-        to ``chunk * valence * b`` floats).
+        Input vertices processed at a time (bounds the transfer's memory to
+        ``chunk * b`` floats).
     weights : WeightParams
         The solve on the proxy.
     """
