@@ -31,6 +31,13 @@ class PrepareParams:
         when the body shell is larger than ``proxy_margin`` times it (labels
         are transferred back); a mesh barely larger is analysed as it is.
     proxy_margin : float
+    uniform_factor : float
+        A body shell larger than this many times ``proxy_vertices`` is first
+        clustered to a uniform mesh of about that many times ``proxy_vertices``
+        (:func:`cluster_decimate`), then decimated to the proxy: quadric
+        decimation alone keeps the vertices where the input is detailed, so the
+        proxy of a finely remeshed body would depend on the remeshing (the legs
+        of a 1M-vertex body got 100 proxy vertices, against 650 from 20K).
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -41,6 +48,7 @@ class PrepareParams:
     max_stature_m: float = 2.5
     proxy_vertices: int = 12000
     proxy_margin: float = 1.25
+    uniform_factor: float = 4.0
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
 
@@ -623,6 +631,8 @@ def prepare(V, F, params=PrepareParams()):
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     decimated = len(pV) > params.proxy_margin * params.proxy_vertices
     if decimated:
+        if len(pV) > params.uniform_factor * params.proxy_vertices:
+            pV, pF = cluster_decimate(pV, pF, int(params.uniform_factor * params.proxy_vertices))
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
     if decimated:
@@ -668,3 +678,65 @@ def decimate(V, F, target_vertices):
         remap[used] = np.arange(used.sum())
         V2, F2 = V2[used], remap[F2]
     return V2, F2
+
+
+def _cluster_once(V, F, h):
+    """Cluster ids ``(n,)`` and their count for cells of size ``h`` (see :func:`cluster_decimate`)."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    cell = np.floor((V - V.min(axis=0)) / h).astype(np.int64)
+    dims = cell.max(axis=0) + 1
+    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    a = F.reshape(-1)
+    b = np.roll(F, -1, axis=1).reshape(-1)
+    same = key[a] == key[b]
+    n = len(V)
+    G = sp.coo_matrix((np.ones(int(same.sum()), np.int8), (a[same], b[same])), shape=(n, n)).tocsr()
+    n_cl, cid = csgraph.connected_components(G, directed=False)
+    return cid.astype(np.int64), int(n_cl)
+
+
+def cluster_decimate(V, F, target_vertices):
+    """Uniform decimation by vertex clustering, to about ``target_vertices``.
+
+    Space is cut into cubic cells whose size follows from the surface area and
+    the target; the vertices of one cell that are connected through edges
+    inside the cell become one vertex at their mean (two sheets crossing one
+    cell, like an arm against the trunk or two fingers, stay apart).  The
+    result has about the same vertex density everywhere, whatever the density
+    of the input.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    target_vertices : int
+
+    Returns
+    -------
+    V2 : (p, 3) float64
+    F2 : (q, 3) int64
+        Faces of three distinct clusters, duplicates removed, winding kept.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if len(V) <= target_vertices:
+        return V, F
+    area = float(face_areas(V, F).sum())
+    h = np.sqrt(area / float(target_vertices))
+    cid, n_cl = _cluster_once(V, F, h)
+    h *= np.sqrt(n_cl / float(target_vertices))  # clusters per area scale as 1 / h^2
+    cid, n_cl = _cluster_once(V, F, h)
+    cnt = np.bincount(cid, minlength=n_cl).astype(np.float64)
+    V2 = np.stack([np.bincount(cid, V[:, d], minlength=n_cl) for d in range(3)], axis=1) / cnt[:, None]
+    F2 = cid[F]
+    ok = (F2[:, 0] != F2[:, 1]) & (F2[:, 1] != F2[:, 2]) & (F2[:, 0] != F2[:, 2])
+    F2 = F2[ok]
+    keep, _ = _group_rows(np.sort(F2, axis=1))
+    F2 = F2[keep]
+    used = np.zeros(n_cl, bool)
+    used[F2.ravel()] = True
+    remap = -np.ones(n_cl, np.int64)
+    remap[used] = np.arange(int(used.sum()))
+    return V2[used], remap[F2]

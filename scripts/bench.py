@@ -18,6 +18,11 @@ import numpy as np
 import _common
 
 
+#: The 12 limb joints (the evaluation's limb mean).
+LIMB_JOINTS = ("l_hip", "r_hip", "l_knee", "r_knee", "l_talocrural", "r_talocrural", "l_shoulder",
+               "r_shoulder", "l_elbow", "r_elbow", "l_radiocarpal", "r_radiocarpal")
+
+
 def _time_extract(V, F, runs):
     from core import pipeline
 
@@ -55,10 +60,11 @@ def end_to_end(path, out_dir):
     t = time.perf_counter()
     V, F = mesh_io.load_mesh(path)
     steps["load"] = time.perf_counter() - t
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     r = pipeline.extract(V, F)
     pipeline.require_complete(r)
     steps["analyse"] = time.perf_counter() - t
+    steps["analyse_cpu"] = time.process_time() - c
     t = time.perf_counter()
     prep = r.prepared
     sk = r.skeleton
@@ -98,10 +104,10 @@ def scale_table(sizes, runs=1):
         import trimesh
 
         V, F = subdivided(V0, F0, s)
-        if len(V) > 1.3 * s:  # decimate the subdivided body down to the size asked for
-            from core.prepare import decimate
+        if len(V) > 1.3 * s:  # down to the size asked for, keeping the density uniform like a scan's
+            from core.prepare import cluster_decimate  # (quadric decimation would make it adaptive)
 
-            V, F = decimate(V, F, s)
+            V, F = cluster_decimate(V, F, s)
         p = os.path.join(tmp, f"body_{s}.ply")
         trimesh.Trimesh(V, F, process=False).export(p)
         res = []
@@ -118,15 +124,18 @@ def scale_table(sizes, runs=1):
         J = {k: np.array(v) for k, v in res[0]["joints"].items()}
         if ref is None:
             ref = J
-        shift = max(np.linalg.norm(J[k] - ref[k]) for k in J) * 100
-        rows.append((len(V), med, shift))
+        d = {k: float(np.linalg.norm(J[k] - ref[k]) * 100) for k in J}
+        worst = max(d, key=d.get)
+        limb = max(d[k] for k in LIMB_JOINTS if k in d)
+        rows.append((len(V), med, (limb, d[worst], worst)))
         print(f"... {len(V)} vertices done", file=sys.stderr)
     print(f"end to end, bpy-free (load, analyse, skeleton, weights, save), median of {runs} run(s):")
     print(f"{'vertices':>9s} {'load':>6s} {'analyse':>8s} {'weights':>8s} {'save':>6s} {'total':>7s} "
-          f"{'s/100K':>7s} {'peak GB':>8s} {'max joint shift vs first (cm)':>30s}")
-    for n, m, shift in rows:
+          f"{'s/100K':>7s} {'peak GB':>8s} {'an. CPU':>8s}  shift vs first (cm): limb max, all max (joint)")
+    for n, m, (limb, worst, name) in rows:
         print(f"{n:9d} {m['load']:6.2f} {m['analyse']:8.2f} {m['weights']:8.2f} {m['save']:6.2f} {m['total']:7.2f} "
-              f"{100000 * m['total'] / n:7.2f} {m['peak_rss_gb']:8.2f} {shift:30.2f}")
+              f"{100000 * m['total'] / n:7.2f} {m['peak_rss_gb']:8.2f} {m['analyse_cpu']:8.2f}  "
+              f"{limb:6.2f} {worst:6.2f} ({name})")
 
 
 def main(argv=None):

@@ -109,3 +109,32 @@ def test_implausible_size_is_rejected():
     V, F, J, _ = load_body("dev01_m_avg_A")
     with pytest.raises(SkelexError, match="standing person"):
         prepare(V * 400.0, F)  # 755 units: no unit makes it a person
+
+
+def test_cluster_decimate_uniform_density_and_sheets_kept_apart():
+    import trimesh
+
+    from core.mesh import connected_components
+    from core.prepare import cluster_decimate
+
+    # a sphere whose upper half is 16x denser than its lower half
+    m = trimesh.creation.icosphere(subdivisions=4)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    up = V[F].mean(axis=1)[:, 2] > 0
+    for _ in range(2):
+        V, F2 = trimesh.remesh.subdivide(V, F, face_index=np.flatnonzero(up))
+        up = V[F2].mean(axis=1)[:, 2] > 0
+        F = F2
+    V2, Fc = cluster_decimate(V, F, 1500)
+    assert 1000 < len(V2) < 2200
+    hi, lo = (V2[:, 2] > 0.1).sum(), (V2[:, 2] < -0.1).sum()
+    assert 0.7 < hi / lo < 1.4                       # was 16:1 before
+    np.testing.assert_allclose(np.linalg.norm(V2, axis=1), 1.0, atol=0.02)
+    # two parallel sheets closer than a cell stay two shells
+    P, T = [], []
+    for z in (0.0, 0.01):
+        g = trimesh.creation.box(extents=[1, 1, 0.001]).subdivide().subdivide().subdivide().subdivide()
+        T.append(np.asarray(g.faces) + sum(len(p) for p in P))
+        P.append(np.asarray(g.vertices) + [0, 0, z])
+    V3, F3 = cluster_decimate(np.concatenate(P), np.concatenate(T), 400)
+    assert connected_components(F3, len(V3))[0] == 2
