@@ -69,11 +69,21 @@ def test_batch_is_resumable_and_survives_a_bad_scan(tmp_path):
     (src / "cube.obj").write_text("\n".join(["v %d %d %d" % tuple(c) for c in np.ndindex(2, 2, 2)]
                                             + ["f 1 2 4", "f 1 4 3", "f 5 6 8", "f 5 8 7"]))
     dst = tmp_path / "out"
+    # a scan rigged by an earlier run (its outputs exist): skipped, its row kept
+    (src / "done.ply").write_bytes(b"not read again")
+    dst.mkdir()
+    (dst / "done.blend").write_bytes(b"x")
+    (dst / "done.summary.json").write_text('{"mesh": "done.ply", "status": "ok", "time_s": 3.0, "bones": 24}')
     p = _run(["--batch", str(src), str(dst), "--jobs", "2", "--export-format", "none"])
     assert p.returncode == 0, p.stderr[-2000:]
-    rows = list(csv.DictReader(open(dst / "summary.csv")))
-    assert sorted(r["mesh"] for r in rows) == ["cube.obj", "garbage.ply"]
-    assert all(r["status"] == "error" and r["message"] for r in rows)
+    assert "1 already done, 2 to rig" in p.stdout
+    rows = {r["mesh"]: r for r in csv.DictReader(open(dst / "summary.csv"))}
+    assert sorted(rows) == ["cube.obj", "done.ply", "garbage.ply"]
+    assert rows["done.ply"]["status"] == "ok" and rows["done.ply"]["resumed"] == "1"
+    assert all(rows[m]["status"] == "error" and rows[m]["message"] for m in ("cube.obj", "garbage.ply"))
+    # failed scans are retried by the next run, done ones are not
+    p = _run(["--batch", str(src), str(dst), "--jobs", "1", "--export-format", "none"])
+    assert "1 already done, 2 to rig" in p.stdout
 
 
 def test_run_in_blender_runs_pytest(tmp_path):
