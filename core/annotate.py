@@ -622,9 +622,11 @@ def _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
     neck or head tube).
 
     The candidate crown is the trunk point above ``y_mid`` farthest along the surface from
-    the trunk's centre, away from the other limb tips.  It is the head when the iso-lines
-    of the distance from it, coming down, narrow (the neck) and then widen by
-    ``merge_ratio`` (the shoulders); the trunk then loses what lies above that widening.
+    the trunk's centre, away from the other limb tips.  It is the head when its sections,
+    coming down, narrow (the neck) and then widen by ``merge_ratio`` (the shoulders); the
+    trunk then loses what lies above that widening.  The sections are plane slices
+    perpendicular to the direction from the trunk's area-weighted centre to the crown,
+    or, when those show no neck, the iso-lines of the surface distance from the crown.
 
     Returns
     -------
@@ -642,26 +644,61 @@ def _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
     crown = int(np.flatnonzero(ok)[np.argmax(d_c[ok])])
     dist = graph.dijkstra(crown)
     step = p.level_step * float(np.median(graph.w))
-    lev, L, _ = geodesic_profile(V, F, dist, step, min(float(d_c[crown]), float(np.max(dist[np.isfinite(dist)]))))
-    Ls = _smooth(L, p.smooth_levels)
+    reach = min(float(d_c[crown]), float(np.max(dist[np.isfinite(dist)])))
+    A = np.zeros(V.shape[0])
+    fa = face_areas(V, F) / 3.0
+    for j in range(3):
+        np.add.at(A, F[:, j], fa)
+    # the neck is looked for on plane slices perpendicular to the head's direction (the
+    # trunk's area-weighted centre -> the crown; vertex counts would be dominated by a finely
+    # meshed face): the iso-lines of the surface distance from the crown run obliquely over
+    # a scan's finely meshed, noisy face (the graph distance grows faster there than on the
+    # back of the head) and widen under the chin, above the neck.  They are the fallback when
+    # the slices show no neck (reconstructed).
+    head = None
+    u = V[crown] - (A[tv, None] * V[tv]).sum(axis=0) / max(A[tv].sum(), 1e-300)
+    hu = float(np.linalg.norm(u))
+    if hu > 0.0:
+        lev, L, _, h = planar_profile(V, F, tmask, V[crown], -u / hu, 0.0, hu, step)
+        i = _narrowing_then_widening(_smooth(L, p.smooth_levels), p)
+        if i is not None:
+            # the head: the piece above the widening that holds the crown
+            cut = tmask & (h < lev[i])
+            _, lab = csgraph.connected_components(_vertex_graph(graph, cut), directed=False)
+            head = cut & (lab == lab[crown])
+    if head is None:
+        lev, L, _ = geodesic_profile(V, F, dist, step, reach)
+        i = _narrowing_then_widening(_smooth(L, p.smooth_levels), p)
+        if i is None:
+            return None
+        head = tmask & (dist < lev[i])
+    # a head and neck are a small part of the trunk blob's surface (vertex counts would
+    # not do: a face is meshed more finely than a back)
+    if A[head].sum() > 0.5 * A[tmask].sum():
+        return None
+    return crown, tmask & ~head
+
+
+def _vertex_graph(graph, mask):
+    """The mesh edges between vertices of ``mask`` as a sparse adjacency (n, n)."""
+    E = graph.E[mask[graph.E].all(1)]
+    n = mask.shape[0]
+    return sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
+
+
+def _narrowing_then_widening(Ls, p):
+    """Index of the first level, coming down from a crown, where the section has narrowed
+    by ``neck_ratio`` below its peak (the neck) and then widened by ``merge_ratio`` over
+    that valley (the shoulders); None when the profile shows no such neck."""
     i_peak = 0
-    for i in range(1, len(lev)):
+    for i in range(1, len(Ls)):
         valley = Ls[i_peak: i].min()
         if valley >= Ls[i_peak] / p.neck_ratio:
             if Ls[i] > Ls[i_peak]:
                 i_peak = i  # still on the head, from the crown (no narrowing below it yet)
             continue
         if Ls[i] > p.merge_ratio * valley:
-            head = tmask & (dist < lev[i])
-            # a head and neck are a small part of the trunk blob's surface (vertex counts would
-            # not do: a face is meshed more finely than a back)
-            A = np.zeros(V.shape[0])
-            fa = face_areas(V, F) / 3.0
-            for j in range(3):
-                np.add.at(A, F[:, j], fa)
-            if A[head].sum() > 0.5 * A[tmask].sum():
-                return None
-            return crown, tmask & ~head
+            return i
     return None
 
 
@@ -732,19 +769,29 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
     # limb end.  Limbs: the first level beyond mid-limb where the section grows faster than
     # ``junction_slope`` per unit of distance, measured over one limb radius (the iso-line
     # runs from the limb onto the trunk: armpit, crotch); a bent elbow or a muscle widens
-    # the section slowly.  The neck: the section jumps above its own minimum so far (the
-    # trapezius slope widens it slowly into the shoulders); its boundaries are refined by
-    # planar slices later.
+    # the section slowly.  The neck: below a narrowing, the section widens by
+    # ``merge_ratio`` at or beyond the trunk (the trapezius slope widens it slowly into the
+    # shoulders); its boundaries are refined by planar slices later.
     win = max(int(p.merge_window * H / step), 2)
     i_end = len(lev) - 1
     found = False
-    for i in range(i_mid, len(lev)):
-        if limb == "neck":
-            ref = Ls[i_mid:i].min() if i > i_mid else Ls[i]
-            if Ls[i] > p.merge_ratio * ref:
-                i_end, found = i - 1, True
+    if limb == "neck":
+        # the neck ends where the section, having narrowed below the head (the neck),
+        # widens again into the shoulders, on the trunk; a widening nearer the crown than
+        # the trunk (the face of a noisy scan, a hole's rim, the chin) is not the neck's
+        # end.  Without one the neck runs to the trunk.
+        i_a = min(max(int(np.searchsorted(lev, at_d)), i_mid), len(lev) - 1)
+        i_end, found, i0 = i_a, True, i_mid
+        while i0 < len(lev):
+            i_w = _narrowing_then_widening(Ls[i0:], p)
+            if i_w is None:
                 break
-        else:
+            if i0 + i_w >= i_a:
+                i_end = i0 + i_w - 1
+                break
+            i0 += i_w
+    else:
+        for i in range(i_mid, len(lev)):
             w = max(int(round(Ls[i] / (2 * np.pi) / step)), 2)
             if i - w < i_mid:
                 continue

@@ -174,3 +174,35 @@ def test_head_without_neck_tube_is_carved_from_the_trunk():
     A, agree = _gt_agreement("dev18_m_muscular_bent", proxy=7000)
     assert any("not a segment of its own" in w for w in A.warnings)
     assert agree >= 0.90
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_scan_with_crown_hole_and_noisy_face_finds_the_head():
+    # noise on a finely meshed face, a hole at the crown, seams, debris, a floor: Plumber sees
+    # no neck or head tube, and the surface-distance iso-lines from the crown run obliquely
+    # over the face (they widen under the chin, above the neck).  The head must still be
+    # carved from the trunk with its neck, on the right sides, as in the ground truth.
+    import degrade
+    from core import pipeline
+    from core.mesh_io import load_mesh
+    bid = "dev16_m_muscular_armslow_cm_yaw"
+    J = json.load(open(os.path.join(BODIES, bid + ".joints.json")))
+    Mi = np.linalg.inv(np.asarray(J["recipe"]["canonical_to_file_matrix"], float))
+    V, F = load_mesh(os.path.join(BODIES, bid + ".ply"))
+    V, F = degrade.scan_like(V @ Mi[:3, :3].T + Mi[:3, 3], F, seed=7)
+    r = pipeline.extract(V, F)
+    pipeline.require_complete(r)
+    gt = np.load(os.path.join(BODIES, bid + ".parts.npy")).astype(int)
+    lab = np.asarray(r.parts[:len(gt)])
+    m = gt >= 0
+    assert list(r.part_names[:11]) == list(PART_NAMES)
+    for i, nm in enumerate(PART_NAMES):
+        assert np.any(lab == i), nm
+    for i, nm in enumerate(PART_NAMES):
+        if nm[:2] in ("l_", "r_"):
+            other = PART_NAMES.index({"l_": "r_", "r_": "l_"}[nm[:2]] + nm[2:])
+            assert np.mean(lab[gt == i] == i) > 0.7 and np.mean(lab[gt == i] == other) < 0.05, nm
+    # the head and the neck found where the ground truth has them
+    # (before: the head cut on the face, head 31 %, neck 1 %)
+    assert np.mean(lab[gt == 1] == 1) > 0.85 and np.mean(lab[gt == 2] == 2) > 0.3
+    assert np.mean(lab[m] == gt[m]) >= 0.90
