@@ -308,6 +308,21 @@ class JointParams:
     junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
     humeral head is about one arm radius under the deltoid surface)."""
 
+    shoulder_chest_offset: float = 0.04
+    """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
+    far (metres) lateral of the chest wall below the armpit (the humeral head sits on
+    the glenoid, lateral of the ribcage; dev bodies 2.5-5.5 cm, pose invariant: the
+    same body in A and T pose gives the same offset)."""
+
+    shoulder_chest_band: tuple = (0.06, 0.10)
+    """Height band (metres below the armpit) where the chest wall is measured."""
+
+    shoulder_elevation: tuple = (55.0, 85.0)
+    """Arm elevation (degrees from hanging) over which the shoulder moves from the
+    armpit-loop rule (lowered / A pose: the loop top is the acromion) to the chest-wall
+    rule (T pose, raised arm: the arm tube ends lateral of the joint and the loop top
+    slides along the trapezius).  Blended in between (smoothstep)."""
+
     skull_cap_fraction: float = 0.4
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
     is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
@@ -1076,16 +1091,21 @@ def _hip_from_profile(V, masks, prof, x0, p, leg_mask):
 
 
 def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
-    """Shoulder centre from the armpit junction loop (section 4.2: the junction of the
-    arm with the trunk).
+    """Shoulder centre from the armpit junction of the arm with the trunk (section 4.2).
 
-    The loop of arm vertices on an edge with the trunk runs from the armpit up over
-    the shoulder; its top (farthest along the upward direction perpendicular to the
-    upper-arm line elbow -> loop centre) is where the top of the upper arm meets the
-    shoulder.  The gleno-humeral joint lies under it, ``shoulder_drop`` upper-arm
-    radii down (perpendicular to the upper-arm line; dev bodies 0.7-1.2), which holds
-    for lowered, A and T poses (the loop's centre does not: it slides into the armpit
-    when the arm is raised).
+    Two geometric rules, blended by the arm elevation (``shoulder_elevation``):
+
+    * **Armpit loop** (lowered and A poses).  The loop of arm vertices on an edge with
+      the trunk runs from the armpit up over the shoulder; its top (farthest along the
+      upward direction perpendicular to the upper-arm line elbow -> loop centre) is
+      where the top of the upper arm meets the shoulder.  The gleno-humeral joint lies
+      ``shoulder_drop`` upper-arm radii under it.
+    * **Chest wall** (T pose, raised arm).  With the arm elevated the arm tube ends
+      lateral of the joint and the loop top slides onto the trapezius; the joint is the
+      point of the upper-arm centre line (a line fitted to the upper-arm sections)
+      ``shoulder_chest_offset`` lateral of the chest wall measured below the armpit.
+
+    Returns ``(position (3,), confidence, source)``.
     """
     ok = np.isfinite(prof.c).all(1)
     k = min(int(np.flatnonzero(ok)[0]) if ok.any() else 0, len(prof.s) - 1)
@@ -1101,13 +1121,51 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     loop = np.unique(E[A[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
     up = np.array([0.0, 1.0, 0.0])
     up = up - (up @ u) * u
-    if loop.size < 3 or np.linalg.norm(up) < 0.2:
-        # no loop, or the arm raised vertically: the upper-arm line into the junction
+    if loop.size < 3:
         return j0 + p.shoulder_inset * r * u, 0.4, "upper-arm line extended into the armpit junction"
-    up /= np.linalg.norm(up)
-    top = V[loop[np.argmax((V[loop] - j0) @ up)]]
-    q = top - p.shoulder_drop * r * up
-    return q, 0.6, "under the top of the armpit junction loop"
+    if np.linalg.norm(up) >= 0.2:
+        up /= np.linalg.norm(up)
+        top = V[loop[np.argmax((V[loop] - j0) @ up)]]
+        q_loop = top - p.shoulder_drop * r * up
+    else:
+        q_loop = j0 + p.shoulder_inset * r * u
+    # arm elevation: 0 hanging, 90 horizontal, > 90 raised
+    elev = float(np.degrees(np.arccos(np.clip(u[1], -1.0, 1.0))))
+    e0, e1 = p.shoulder_elevation
+    t = float(np.clip((elev - e0) / max(e1 - e0, 1e-6), 0.0, 1.0))
+    w = t * t * (3.0 - 2.0 * t)
+    q_chest = _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p) if w > 0 else None
+    if q_chest is None:
+        return q_loop, 0.6, "under the top of the armpit junction loop"
+    q = (1.0 - w) * q_loop + w * q_chest
+    src = "upper-arm line lateral of the chest wall" if w > 0.5 else "under the top of the armpit junction loop"
+    return q, 0.6, src + (f" (blend {w:.2f}, arm elevation {elev:.0f} deg)" if 0 < w < 1 else "")
+
+
+def _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p):
+    """Point of the upper-arm centre line ``shoulder_chest_offset`` lateral of the chest
+    wall below the armpit, or None where the line or the wall is not measurable."""
+    sg = 1.0 if arm.startswith("l") else -1.0
+    s_el = prof.s[int(np.argmin(np.linalg.norm(prof.P - elbow, axis=1)))]
+    ok = np.isfinite(prof.c).all(1) & (prof.s >= prof.s[k]) & (prof.s <= s_el)
+    C = prof.c[ok]
+    C = C[: max(3, int(0.6 * len(C)))]
+    if len(C) < 3:
+        return None
+    m = C.mean(0)
+    d = np.linalg.svd(C - m)[2][0]
+    if d[0] * sg < 0:
+        d = -d
+    if abs(d[0]) < 0.2:
+        return None
+    yb = float(V[loop, 1].min())
+    a, b = p.shoulder_chest_band
+    T = V[masks["trunk"]]
+    band = T[(T[:, 1] < yb - a) & (T[:, 1] > yb - b) & (sg * T[:, 0] > 0)]
+    if len(band) < 5:
+        return None
+    x = sg * (float((sg * band[:, 0]).max()) + p.shoulder_chest_offset)
+    return m + ((x - m[0]) / d[0]) * d
 
 
 # --------------------------------------------------------------------------- #
