@@ -287,6 +287,18 @@ class JointParams:
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
     not necessarily symmetric")."""
 
+    mirror_cost: float = 1.0
+    """Cost (ratio-tolerance units) of placing a knee/elbow by mirroring the other
+    side's segment proportion, for a limb none of whose own candidates is plausible
+    (integrity check, section 4.2: the bones of both sides have the same lengths,
+    whatever the pose)."""
+
+    mirror_min_ratio_term: float = 2.0
+    """Mirroring is considered only when every narrowing, bend and Tailor candidate of
+    the side is this many ratio tolerances off the control-skeleton proportion (the
+    real lower/upper ratios of the dev bodies span 0.88-1.08 arms, 1.00-1.18 legs, so
+    a candidate one tolerance off may well be right)."""
+
     skullbase_depth: float = 0.37
     """The skull base lies this fraction of the head depth (back of the head to the
     chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
@@ -1011,15 +1023,27 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     return [c for c in pool if np.isfinite(c.cost)], tend
 
 
+def _mirror(c, own, other):
+    """The candidate ``c`` of the other side carried over by its segment proportion:
+    ``own`` and ``other`` are the (root_s, end_s) of this and the other limb."""
+    (r0, e0), (r1, e1) = own, other
+    f = (c.s - r1) / max(e1 - r1, 1e-6)
+    return _Cand(s=float(r0 + f * (e0 - r0)), cue="mirror", strength=0.0, agree=0.0,
+                 cost=float(c.ratio_term), ratio_term=float(c.ratio_term))
+
+
 def _choose_mids(pools, lens, p):
     """Integrity check of the knee/elbow choice (section 4.2) over both sides at once:
     each side's cost plus the left/right mismatch of the segment lengths (upper and
-    lower; lengths match even when a pose is asymmetric).  ``pools``: side -> list of
-    candidates; ``lens``: side -> (root_s, s_end).  Returns side -> (candidate,
-    chosen-by-symmetry flag)."""
+    lower; lengths match even when a pose is asymmetric).  A side may instead take the
+    other side's candidate mirrored by its segment proportion (``mirror_cost`` added)
+    when all its own narrowing, bend and Tailor candidates are clearly implausible
+    (``mirror_min_ratio_term``).  ``pools``: side ->
+    list of candidates; ``lens``: side -> (root_s, s_end).  Returns side ->
+    (candidate, chosen-by-symmetry flag)."""
     L, R = pools["l"], pools["r"]
-    if not L or not R:
-        return {sd: (min(pools[sd], key=lambda c: c.cost) if pools[sd] else None, False) for sd in "lr"}
+    if not L and not R:
+        return {"l": (None, False), "r": (None, False)}
     best = None
     (rl, el), (rr, er) = lens["l"], lens["r"]
     for a in L:
@@ -1029,8 +1053,24 @@ def _choose_mids(pools, lens, p):
             c = a.cost + b.cost + p.symmetry_weight * mis / p.symmetry_tolerance
             if best is None or c < best[0]:
                 best = (c, a, b)
+    def needs_mirror(pool):
+        # only a side all of whose own primary cues (narrowing, bend, Tailor) are clearly
+        # implausible: a borderline candidate of its own is kept (real ratios vary)
+        return not any(c.cue != "bulge" and c.ratio_term <= p.mirror_min_ratio_term for c in pool)
+
+    for a in (L if needs_mirror(R) else []):
+        m = _mirror(a, lens["r"], lens["l"])
+        c = a.cost + m.cost + p.mirror_cost
+        if best is None or c < best[0]:
+            best = (c, a, m)
+    for b in (R if needs_mirror(L) else []):
+        m = _mirror(b, lens["l"], lens["r"])
+        c = m.cost + b.cost + p.mirror_cost
+        if best is None or c < best[0]:
+            best = (c, m, b)
     _, a, b = best
-    la, lb = min(L, key=lambda c: c.cost), min(R, key=lambda c: c.cost)
+    la = min(L, key=lambda c: c.cost) if L else None
+    lb = min(R, key=lambda c: c.cost) if R else None
     return {"l": (a, a is not la), "r": (b, b is not lb)}
 
 
@@ -1321,7 +1361,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                                   and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
                 src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
                        "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)",
-                       "bulge": "bony prominence between the narrowings"}[c.cue]
+                       "bulge": "bony prominence between the narrowings",
+                       "mirror": "the other side's segment proportion (symmetry)"}[c.cue]
                 if len(cues) > 1:
                     src += " + " + ", ".join(sorted(cues - {c.cue}))
                 rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
@@ -1331,8 +1372,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                            f"proportions; the bony prominence between the narrowings was used")
                     warnings.append(f"{name}: {msg}")
                     corr.append(msg)
-                if by_sym:
-                    other = "right" if s == "l" else "left"
+                other = "right" if s == "l" else "left"
+                if c.cue == "mirror":
+                    msg = (f"{jn}: integrity (symmetry): no candidate of this side has plausible proportions; "
+                           f"placed by the segment proportion of the {other} side")
+                    warnings.append(f"{name}: {msg}")
+                    corr.append(msg)
+                elif by_sym:
                     msg = (f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
                            f"the {c.cue} candidate whose segment lengths match the {other} side")
                     warnings.append(f"{name}: {msg}")
