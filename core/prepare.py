@@ -42,6 +42,10 @@ class PrepareParams:
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
         Points used for the left/right mirror-symmetry test of the frame.
+    canonical_decimals : int
+        Canonical coordinates (metres) are rounded to this many decimals (6: one
+        micrometre), so that a body given in other units, up axis or yaw gives
+        bit-identical analysis input.
     """
 
     min_stature_m: float = 0.9
@@ -51,6 +55,7 @@ class PrepareParams:
     uniform_factor: float = 4.0
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
+    canonical_decimals: int = 6
 
 
 @dataclass(frozen=True)
@@ -620,12 +625,15 @@ def prepare(V, F, params=PrepareParams()):
         )
     bf = Fw[body_w[Fw[:, 0]]]
     frame = detect_frame(Vw, bf, params=params)
-    Vc = frame.to_canonical(V)
+    # canonical coordinates quantised to a micrometre: the same body given in other
+    # units, axes or yaw then yields bit-identical analysis input (rounding noise of
+    # the frame change would otherwise flip discrete choices downstream)
+    Vc = np.round(frame.to_canonical(V), params.canonical_decimals)
     # body shell as its own mesh
     idx = np.flatnonzero(body_w)
     remap = -np.ones(len(Vw), np.int64)
     remap[idx] = np.arange(len(idx))
-    pV, pF = frame.to_canonical(Vw[idx]), remap[bf]
+    pV, pF = np.round(frame.to_canonical(Vw[idx]), params.canonical_decimals), remap[bf]
     pF, n_flipped = orient_faces(pV, pF)
     if n_flipped:
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
