@@ -1122,7 +1122,11 @@ def _hip_from_profile(V, masks, prof, x0, p, leg_mask):
     # "the centre of each area that is cut at this height"), robust to a flexed or
     # walking thigh whose section centre leans forward
     side = masks["trunk"] | leg_mask
-    S = V[side & (np.abs(V[:, 1] - q[1]) < p.hip_slab[1]) & (np.abs(V[:, 0] - q[0]) < p.hip_slab[0])]
+    for grow in (1.0, 1.5, 2.0):  # a coarse mesh has few vertices in the slab: widen it
+        S = V[side & (np.abs(V[:, 1] - q[1]) < grow * p.hip_slab[1])
+              & (np.abs(V[:, 0] - q[0]) < grow * p.hip_slab[0])]
+        if len(S) >= 10:
+            break
     if len(S) >= 10:
         zb, zf = float(S[:, 2].min()), float(S[:, 2].max())
         q[2] = zb + p.hip_depth_fraction * (zf - zb)

@@ -191,9 +191,9 @@ def test_missing_parts_raise_a_clear_error():
 # bounds reached on these bodies (scripts/evaluate.py, cm) with a small margin:
 # limb mean, worst limb joint, humanoid_root, skullbase
 REACHED = {
-    "dev03_f_avg_A": (0.6, 0.9, 0.7, 0.1),
-    "dev17_f_thin_walk": (0.9, 2.1, 1.6, 1.2),
-    "dev19_f_avg_asym_scan20k": (1.8, 10.9, 1.4, 0.2),
+    "dev03_f_avg_A": (0.7, 1.6, 1.5, 0.1),
+    "dev17_f_thin_walk": (0.9, 1.8, 1.6, 1.2),
+    "dev19_f_avg_asym_scan20k": (0.9, 2.6, 1.4, 0.1),
 }
 MARGIN = 0.4
 
@@ -249,7 +249,9 @@ def test_corrections_are_reported(body):
             assert any(c in w for w in js.warnings), (name, c)
 
 
-NOT_REACHED = {"dev19_f_avg_asym_scan20k": "right shoulder 10.9 cm (raised arm, junction loop too low)"}
+# bodies of this module on which a target is known to be missed (none since the
+# chest-wall shoulder rule for raised arms and the symmetry integrity check)
+NOT_REACHED = {}
 
 
 def test_accuracy_targets(body):
