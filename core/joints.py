@@ -1058,16 +1058,14 @@ def _choose_mids(pools, lens, p):
         # implausible: a borderline candidate of its own is kept (real ratios vary)
         return not any(c.cue != "bulge" and c.ratio_term <= p.mirror_min_ratio_term for c in pool)
 
-    for a in (L if needs_mirror(R) else []):
-        m = _mirror(a, lens["r"], lens["l"])
-        c = a.cost + m.cost + p.mirror_cost
-        if best is None or c < best[0]:
-            best = (c, a, m)
-    for b in (R if needs_mirror(L) else []):
-        m = _mirror(b, lens["l"], lens["r"])
-        c = m.cost + b.cost + p.mirror_cost
-        if best is None or c < best[0]:
-            best = (c, m, b)
+    for src, dst in (("l", "r"), ("r", "l")):  # dst takes src's candidate by proportion
+        if not needs_mirror(pools[dst]):
+            continue
+        for a in pools[src]:
+            m = _mirror(a, lens[dst], lens[src])
+            c = a.cost + m.cost + p.mirror_cost
+            if best is None or c < best[0]:
+                best = (c, a, m) if src == "l" else (c, m, a)
     _, a, b = best
     la = min(L, key=lambda c: c.cost) if L else None
     lb = min(R, key=lambda c: c.cost) if R else None

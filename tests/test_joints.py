@@ -264,3 +264,27 @@ def test_accuracy_targets(body):
     if bid in NOT_REACHED and not ok:
         pytest.xfail("target not reached: " + NOT_REACHED[bid])
     assert ok, (bid, np.round(e12, 1))
+
+
+def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion():
+    """Integrity by symmetry: the left elbow's only cue is far off the control proportion,
+    the right one is plausible; the left takes the right's segment proportion (scaled to
+    its own length) and is flagged; with a plausible left cue nothing is mirrored."""
+    from core.joints import JointParams, _Cand, _choose_mids
+
+    p = JointParams()
+    lens = {"l": (0.0, 0.50), "r": (0.0, 0.55)}
+
+    def cand(s, side, cue="narrowing"):
+        r0, e0 = lens[side]
+        rt = abs(np.log(((e0 - s) / (s - r0)) / p.arm_ratio)) / p.ratio_tolerance
+        return _Cand(s=s, cue=cue, strength=0.5, cost=rt - 0.25, ratio_term=rt)
+
+    right = cand(0.29, "r")
+    chosen = _choose_mids({"l": [cand(0.08, "l")], "r": [right]}, lens, p)
+    (cl, flag_l), (cr, flag_r) = chosen["l"], chosen["r"]
+    assert cr is right and not flag_r
+    assert cl.cue == "mirror" and flag_l
+    assert cl.s == pytest.approx(0.29 / 0.55 * 0.50)
+    chosen = _choose_mids({"l": [cand(0.08, "l"), cand(0.26, "l")], "r": [right]}, lens, p)
+    assert chosen["l"][0].cue == "narrowing" and chosen["l"][0].s == 0.26
