@@ -232,15 +232,24 @@ class JointParams:
     confidence (the paper's cue, used as corroboration)."""
 
     crotch_band: float = 0.02
-    """Half-width (metres) of the mid-plane strip whose lowest trunk vertex is the crotch."""
+    """Half-width (metres) of the mid-plane strip whose lowest trunk vertex starts the
+    crotch search."""
+
+    crotch_window: tuple = (0.08, 0.03)
+    """How far below and above that vertex (metres) the mid-plane cut is searched for
+    the crotch (dev bodies: the crotch is 0.3-6 cm below it, 6 cm with a crotch hole)."""
 
     hip_probe_m: float = 0.03
     """The thigh section measured for the hip is cut this far (metres) below the
     crotch: the first section of the thigh as a tube of its own."""
 
-    hip_rise: float = 0.62
+    hip_rise: float = 0.95
     """The hip centre lies this many thigh radii above the crotch (dev bodies:
-    0.32-0.89; the femoral head sits in the pelvis above the thigh junction)."""
+    0.75-1.24; the femoral head sits in the pelvis above the thigh junction)."""
+
+    hip_rise_fold: float = 0.62
+    """The same above the lowest trunk vertex, where the crotch cannot be cut on the
+    mid-plane (thighs touching there)."""
 
     hip_depth_back: float = 0.35
     """... and this many thigh radii behind the thigh section centre (dev bodies:
@@ -253,6 +262,10 @@ class JointParams:
 
     hip_slab: tuple = (0.04, 0.015)
     """Half-width across and half-height (metres) of that section's slab."""
+
+    hip_cut_offsets: tuple = (-0.02, -0.01, 0.0, 0.01, 0.02)
+    """Heights (metres, relative to the probe height) of the horizontal thigh cuts whose
+    median centre gives the hip's across position."""
 
     shoulder_inset: float = 0.3
     """The shoulder centre lies on the upper-arm line extended this many upper-arm
@@ -1095,27 +1108,84 @@ def _neck_axis(V, masks, annotation, warnings):
     return _Polyline(np.stack([a, b]))
 
 
-def _crotch_height(V, masks, x0, p):
-    """Height of the crotch: the lowest trunk vertex near the body's mid-plane."""
+def _crotch_height(V, F, masks, x0, p):
+    """Height of the crotch and how it was found.
+
+    The crotch is the lowest point of the body surface between the legs on the
+    mid-plane ``x = x0``: the mid-plane cut of every face, searched in a window around
+    the lowest trunk vertex near the mid-plane (which is on the gluteal fold or the
+    rim of a crotch hole, not the crotch itself: the trunk label stops above it).
+    The cut is exact to below the vertex spacing and does not depend on where the
+    trunk/leg boundary was drawn.  Where the cut runs down to the window's floor
+    (thighs touching on the mid-plane) the lowest trunk vertex is returned instead.
+
+    Returns
+    -------
+    y : float
+    how : str
+        'midplane' or 'fold'.
+    """
     T = V[masks["trunk"]]
+    y0 = None
     for w in (p.crotch_band, 2 * p.crotch_band, 4 * p.crotch_band):
         m = np.abs(T[:, 0] - x0) < w
         if m.sum() >= 3:
-            return float(T[m, 1].min())
-    return float(T[:, 1].min())
+            y0 = float(T[m, 1].min())
+            break
+    if y0 is None:
+        return float(T[:, 1].min()), "fold"
+    X = V[F]                                         # (m, 3, 3)
+    d = X[:, :, 0] - x0
+    d1 = np.roll(d, -1, axis=1)
+    cross = d * d1 < 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(cross, d / np.where(cross, d - d1, 1.0), 0.0)
+    Q = (X + u[..., None] * (np.roll(X, -1, axis=1) - X))[cross]   # mid-plane cut points
+    lo, hi = y0 - p.crotch_window[0], y0 + p.crotch_window[1]
+    y = Q[(Q[:, 1] > lo) & (Q[:, 1] < hi), 1]
+    if y.size < 3 or y.min() < lo + 0.1 * p.crotch_window[0]:
+        return y0, "fold"
+    return float(y.min()), "midplane"
 
 
-def _hip_from_profile(V, masks, prof, x0, p, leg_mask):
+def _horizontal_centres(V, F, vmask, P, ys, x0, rmax):
+    """Centres ``(k, 3)`` of the loops that the horizontal planes at heights ``ys (k,)``
+    cut from the faces of ``vmask`` on the side of the mid-plane ``x = x0`` where ``P``
+    lies, within ``rmax`` of ``P`` (moved to each height); planes that cut no loop
+    are left out."""
+    side = np.sign(P[0] - x0)
+    fm = vmask[F].all(1) & ((V[F, 0] - x0) * side > 0).all(1)
+    ys = np.asarray(ys, dtype=np.float64)
+    st = np.column_stack([np.full(len(ys), P[0]), ys, np.full(len(ys), P[2])])
+    T = np.tile([0.0, 1.0, 0.0], (len(ys), 1))
+    cen, per, _ = _plane_sections(V, F, fm, st, T, np.full(len(ys), rmax))
+    return cen[(per > 0) & np.isfinite(cen).all(1)]
+
+
+def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask):
     """Hip centre from the thigh section just below the crotch (section 4.2, the
     crotch junction loop; rules in the local thigh radius, see JointParams)."""
-    cy = _crotch_height(V, masks, x0, p)
+    cy, how = _crotch_height(V, F, masks, x0, p)
     ok = np.isfinite(prof.c).all(1)
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return prof.P[0].copy(), 0.2, "start of the leg centre line"
     i = idx[np.argmin(np.abs(prof.c[idx, 1] - (cy - p.hip_probe_m)))]
-    c, r = prof.c[i], float(prof.r[i])
-    q = np.array([c[0], cy + p.hip_rise * r, c[2] - p.hip_depth_back * r])
+    c, r = prof.c[i].copy(), float(prof.r[i])
+    # across: the centre of the area the horizontal plane cuts from this thigh at the
+    # probe height (section 4.2: "the centre of each area that is cut at this height").
+    # A cut normal to the local centre-line tangent tilts with the tangent, which is
+    # noisy this close to the crotch junction (the centre moved 1.5 cm between two
+    # triangulations of one body); the centre of an oblique cut of a tube still lies
+    # on its axis, so a flexed or walking thigh is handled too.
+    # The median over a few cuts 1 cm apart (one cut so close to the junction may
+    # catch a sliver of the other side or of the perineum).
+    hcs = _horizontal_centres(V, F, masks["trunk"] | leg_mask, prof.P[i],
+                              cy - p.hip_probe_m + np.asarray(p.hip_cut_offsets), x0, 1.6 * r)
+    if len(hcs):
+        c[0], c[2] = np.median(hcs[:, 0]), np.median(hcs[:, 2])
+    rise = p.hip_rise if how == "midplane" else p.hip_rise_fold
+    q = np.array([c[0], cy + rise * r, c[2] - p.hip_depth_back * r])
     # depth: within the body section cut at the hip height on that side (section 4.2:
     # "the centre of each area that is cut at this height"), robust to a flexed or
     # walking thigh whose section centre leans forward
@@ -1308,7 +1378,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"])
+        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"])
         # provisional shoulder (upper-arm direction from the centre line) so that the
         # upper segment of the proportion check starts at the joint, not at the loop
         pa = profs[f"{s}_arm"]

@@ -191,9 +191,9 @@ def test_missing_parts_raise_a_clear_error():
 # bounds reached on these bodies (scripts/evaluate.py, cm) with a small margin:
 # limb mean, worst limb joint, humanoid_root, skullbase
 REACHED = {
-    "dev03_f_avg_A": (0.7, 1.6, 1.5, 0.1),
-    "dev17_f_thin_walk": (0.9, 1.8, 1.6, 1.2),
-    "dev19_f_avg_asym_scan20k": (0.9, 2.6, 1.4, 0.1),
+    "dev03_f_avg_A": (0.7, 1.5, 1.4, 0.1),
+    "dev17_f_thin_walk": (0.9, 2.2, 1.8, 1.2),
+    "dev19_f_avg_asym_scan20k": (0.9, 2.6, 1.3, 0.1),
 }
 MARGIN = 0.4
 
