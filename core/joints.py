@@ -295,6 +295,13 @@ class JointParams:
     agree_weight: float = 0.5
     """Weight of the agreement between independent cues."""
 
+    cue_merge_radius: float = 0.02
+    """Knee/elbow candidates of one limb within this distance (metres, along the limb)
+    of the chosen one are averaged with it, weighted by ``exp(-cost / temperature)``."""
+
+    cue_merge_temperature: float = 0.2
+    """Temperature of that weighting (cost units)."""
+
     symmetry_weight: float = 1.0
     """Weight of the left/right segment-length mismatch (in ``symmetry_tolerance``
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
@@ -1429,6 +1436,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                 conf, src = 0.2, "control-skeleton proportion (no cue)"
             else:
                 s_mid = c.s
+                if c.cue != "mirror":
+                    # cues that agree to within cue_merge_radius are one observation of
+                    # the joint: their cost-weighted mean (a choice between two agreeing
+                    # cues a centimetre or two apart flipped with the scan noise)
+                    near = [q for q in pools[s] if abs(q.s - c.s) <= p.cue_merge_radius]
+                    wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
+                    s_mid = float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
                 cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
                                   and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
                 src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
