@@ -272,6 +272,10 @@ class JointParams:
     radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
     truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
 
+    narrowing_prominence: float = 0.002
+    """A perimeter minimum is a narrowing when it is at least this fraction of the
+    median perimeter below the lower of its two neighbouring maxima."""
+
     bulge_half_width: float = 0.6
     """A weak local maximum of the section perimeter over +-this many radii (the bony
     elbow/knee between the two narrowings of a thin limb) is a candidate too."""
@@ -354,6 +358,13 @@ class JointParams:
     armpit-loop rule (lowered / A pose: the loop top is the acromion) to the chest-wall
     rule (T pose, raised arm: the arm tube ends lateral of the joint and the loop top
     slides along the trapezius).  Blended in between (smoothstep)."""
+
+    foot_ball_range: tuple = (0.45, 0.9)
+    """Part of the ankle-to-tip length searched for the ball of the foot (the widest
+    section: the metatarsophalangeal joints)."""
+
+    foot_ball_stations: int = 19
+    """Number of cuts across the foot over that range."""
 
     skull_cap_fraction: float = 0.4
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
@@ -967,6 +978,24 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
     return mids, ends
 
 
+def _narrowings(per, lo, hi, half, p):
+    """Indices in ``[lo, hi)`` of the narrowings of the perimeter profile ``per (k,)``:
+    its minima whose prominence within ``3 * half`` stations on each side is at least
+    ``narrowing_prominence`` of the median perimeter (scipy.signal.find_peaks).  A
+    narrowing on a tapering limb (the forearm below the elbow is thinner than the
+    elbow) is not the minimum of its whole window, but it is prominent."""
+    from scipy.signal import find_peaks
+
+    x = np.asarray(per, dtype=np.float64)
+    ok = x > 0
+    if ok.sum() < 3:
+        return []
+    med = float(np.median(x[ok]))
+    y = np.where(ok, x, x[ok].max())
+    pk, _ = find_peaks(-y, prominence=p.narrowing_prominence * med, wlen=6 * half + 1, distance=2)
+    return [int(i) for i in pk if lo <= i < hi]
+
+
 def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
     """Knee/elbow candidates from the section profile: perimeter narrowings between
     the two bulges (joint centre shifted by a rule in section radii) and the bend of
@@ -979,7 +1008,7 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
     lo_m = prof.index(root_s + p.mid_margin * r_typ)
     hi_m = prof.index(s_end - p.mid_margin * r_typ)
     out = []
-    for i in _local_minima(per, lo_m, hi_m, half):
+    for i in _narrowings(per, lo_m, hi_m, half, p):
         a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
         prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
         out.append((i, "narrowing", float(min(prom, 0.5) / 0.5)))
@@ -1481,7 +1510,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
-    _tips_and_neck(V, masks, axes, joints, limbs, p, warnings)
+    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings)
 
     # ---- spine joints -----------------------------------------------------------
     _spine_joints(V, masks, spine, joints, p, warnings)
@@ -1689,7 +1718,51 @@ def _skull_tip(H, p):
     return top, "mesh"
 
 
-def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
+def _ball_of_foot(V, F, foot, an, d, L, p):
+    """Centre ``(3,)`` of the widest section of the foot across its length, between
+    ``foot_ball_range`` of the ankle-to-tip length ``L`` along the horizontal foot
+    direction ``d (3,)``: vertical cuts normal to ``d`` (exact, not vertex slabs, so the
+    place moves continuously with the shape), the width peak refined by a parabola.
+    None where the foot cannot be cut."""
+    fm = foot[F].all(1)
+    if not fm.any():
+        return None
+    X = V[F[fm]] - an                                # (f, 3, 3) corners from the ankle
+    side = _unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
+    t = X @ d                                        # (f, 3) along the foot
+    w = X @ side                                     # (f, 3) across
+    st = np.linspace(p.foot_ball_range[0], p.foot_ball_range[1], p.foot_ball_stations) * L
+    lo, hi = np.full(len(st), np.inf), np.full(len(st), -np.inf)
+    csum, cnt = np.zeros((len(st), 3)), np.zeros(len(st))
+    for a, b in ((0, 1), (1, 2), (2, 0)):            # edges crossing each station's plane
+        ta, tb = t[:, a:a + 1], t[:, b:b + 1]
+        cr = (ta - st[None]) * (tb - st[None]) < 0   # (f, k)
+        fi, ki = np.nonzero(cr)
+        u = (st[ki] - ta[fi, 0]) / (tb[fi, 0] - ta[fi, 0])
+        wq = w[fi, a] + u * (w[fi, b] - w[fi, a])
+        np.minimum.at(lo, ki, wq)
+        np.maximum.at(hi, ki, wq)
+        q = X[fi, a] + u[:, None] * (X[fi, b] - X[fi, a])
+        np.add.at(csum, ki, q)
+        np.add.at(cnt, ki, 1.0)
+    ok = cnt >= 6
+    if ok.sum() < 3:
+        return None
+    width = np.where(ok, hi - lo, -np.inf)
+    i = int(np.argmax(width))
+    j = float(i)
+    if 0 < i < len(st) - 1 and ok[i - 1] and ok[i + 1]:
+        y0, y1, y2 = width[i - 1], width[i], width[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            j = i + float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5))
+    c = csum[ok] / cnt[ok, None]                     # section centres, interpolated at j
+    k = np.flatnonzero(ok)
+    cen = np.stack([np.interp(j, k, c[:, m]) for m in range(3)])
+    return an + cen
+
+
+def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings):
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
@@ -1705,18 +1778,9 @@ def _tips_and_neck(V, masks, axes, joints, limbs, p, warnings):
         tip = Ft[np.argmax((Ft - an) @ d)]
         joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: extremal point")
         # ball of the foot: the widest foot section between the ankle and the tip
-        tv = (Ft - an) @ d
-        L = float(tv.max())
-        side = _unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
-        best = None
-        for f in np.linspace(0.45, 0.9, 10) * L:
-            m = np.abs(tv - f) < 0.01
-            if m.sum() < 4:
-                continue
-            w = np.ptp(Ft[m] @ side)
-            if best is None or w > best[0]:
-                best = (w, Ft[m].mean(0))
-        mtp = best[1] if best is not None else an + 0.7 * (tip - an)
+        mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
+        if mtp is None:
+            mtp = an + 0.7 * (tip - an)
         joints[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
     # head
     neck = axes["neck"]

@@ -128,6 +128,10 @@ def extract(V, F, params=None, progress=None):
     result.prepared = prep
     result.warnings.extend(prep.warnings)
     pV, pF = prep.proxy_V, prep.proxy_F
+    # Tailor's sphere curves, Plumber's tubes and the joints' sections are measured on
+    # the denoised proxy (scanner noise lengthens the curves and wrinkles the
+    # sections); the part annotation keeps the proxy's own positions (same vertices)
+    pS = prep.proxy_V_smooth
 
     try:
         from . import tailor as _tailor
@@ -138,7 +142,7 @@ def extract(V, F, params=None, progress=None):
     else:
         tp = params.tailor if params.tailor is not None else _tailor.TailorParams(
             sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS)
-        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pV, pF, params=tp), progress, 0.1)
+        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pS, pF, params=tp), progress, 0.1)
 
     for name in ("plumber", "annotate", "joints", "skeleton"):
         try:
@@ -153,12 +157,12 @@ def extract(V, F, params=None, progress=None):
     from . import plumber as _plumber
     from . import skeleton as _skeleton
 
-    seg = _stage(result, "plumber", lambda: _plumber.segment(pV, pF, result.tailor, params.plumber), progress, 0.4)
+    seg = _stage(result, "plumber", lambda: _plumber.segment(pS, pF, result.tailor, params.plumber), progress, 0.4)
     result.segmentation = seg
     ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
     result.annotation = ann
     result.warnings.extend(getattr(ann, "warnings", []))
-    js = _stage(result, "joints", lambda: _joints.find_joints(pV, pF, result.tailor, seg, ann, params.joints),
+    js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints),
                 progress, 0.7)
     result.joints = js
     result.warnings.extend(getattr(js, "warnings", []))

@@ -8,6 +8,7 @@ back to the input's own coordinates and units.
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from .errors import SkelexError
@@ -46,6 +47,13 @@ class PrepareParams:
         Canonical coordinates (metres) are rounded to this many decimals (6: one
         micrometre), so that a body given in other units, up axis or yaw gives
         bit-identical analysis input.
+    smooth_iterations : int
+        Taubin smoothing passes (:func:`taubin_smooth`) giving the denoised copy of
+        the proxy (``PreparedMesh.proxy_V_smooth``) that Tailor, Plumber and the
+        joints measure: scanner noise of a few millimetres along the normals
+        lengthens the sphere intersection curves and wrinkles the limb sections;
+        Taubin's two-step filter removes it without shrinking the body (3 mm noise:
+        worst limb-joint shift 1.2 -> 0.6 cm on the dev bodies).  0 = off.
     """
 
     min_stature_m: float = 0.9
@@ -56,6 +64,7 @@ class PrepareParams:
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
     canonical_decimals: int = 6
+    smooth_iterations: int = 5
 
 
 @dataclass(frozen=True)
@@ -133,6 +142,10 @@ class PreparedMesh:
     proxy_F : (q, 3) int
     proxy_of_input : (n,) int
         Nearest proxy vertex of every input vertex (for label transfer).
+    proxy_V_smooth : (p, 3) float
+        The proxy's vertices after Taubin smoothing (same faces ``proxy_F``; the
+        proxy itself when smoothing is off): the denoised surface the shape
+        analysis measures.
     warnings : list of str
     """
 
@@ -145,6 +158,7 @@ class PreparedMesh:
     proxy_V: np.ndarray
     proxy_F: np.ndarray
     proxy_of_input: np.ndarray
+    proxy_V_smooth: np.ndarray = None
     warnings: list = field(default_factory=list)
 
 
@@ -643,6 +657,7 @@ def prepare(V, F, params=PrepareParams()):
             pV, pF = cluster_decimate(pV, pF, int(params.uniform_factor * params.proxy_vertices))
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
+    pS = taubin_smooth(pV, pF, params.smooth_iterations) if params.smooth_iterations > 0 else pV
     if decimated:
         _, proxy_of_input = cKDTree(pV).query(Vc, k=1, workers=-1)
     else:  # the proxy is the welded body shell: its own copy, nearest for debris
@@ -652,7 +667,40 @@ def prepare(V, F, params=PrepareParams()):
             _, proxy_of_input[off] = cKDTree(pV).query(Vc[off], k=1)
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
+                        proxy_V_smooth=pS,
                         warnings=warnings)
+
+
+def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):
+    """Taubin lambda/mu smoothing (uniform umbrella weights): removes high-frequency
+    noise while keeping the volume (Taubin 1995).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    iterations : int
+        Number of lambda/mu pass pairs.
+    lam, mu : float
+        Shrinking and inflating factors (``0 < lam < -mu``).
+
+    Returns
+    -------
+    (n, 3) float
+        Smoothed copy of ``V`` (isolated vertices unchanged).
+    """
+    n = len(V)
+    E = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    A = ((A + A.T) > 0).astype(np.float64)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
+    has = (deg > 0)[:, None]
+    X = np.asarray(V, dtype=np.float64).copy()
+    for _ in range(int(iterations)):
+        for f in (lam, mu):
+            X = np.where(has, X + f * (W @ X - X), X)
+    return X
 
 
 def decimate(V, F, target_vertices):

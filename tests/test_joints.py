@@ -85,23 +85,20 @@ def standin_annotation(pV, parts):
 
 def prepared_body(body_id):
     """(pV, pF, tailor result, annotation, ground truth canonical dict) from the real
-    pipeline stages."""
-    from core import annotate, plumber
+    pipeline stages: ``pV`` is the surface the joints stage measures (the denoised proxy)."""
+    from core import pipeline
     from core.mesh_io import load_mesh
-    from core.prepare import prepare
-    from core.tailor import tailor
 
     mesh = [f for f in os.listdir(BODIES) if f.startswith(body_id + ".") and f.endswith((".ply", ".obj"))]
     V, F = load_mesh(os.path.join(BODIES, mesh[0]))
-    prep = prepare(V, F)
+    r = pipeline.extract(V, F)
+    prep = r.prepared
     with open(os.path.join(BODIES, body_id + ".joints.json")) as fh:
         J = json.load(fh)
     names = list(J["joints"])
     gt = dict(zip(names, prep.frame.to_canonical(np.array([J["joints"][n] for n in names]))))
-    pV, pF = prep.proxy_V, prep.proxy_F
-    tr = tailor(pV, pF)
-    seg = plumber.segment(pV, pF, tr, None)
-    ann = annotate.annotate(pV, pF, seg, None)
+    pV, pF = prep.proxy_V_smooth, prep.proxy_F
+    tr, ann = r.tailor, r.annotation
     return pV, pF, tr, ann, gt
 
 
@@ -191,9 +188,9 @@ def test_missing_parts_raise_a_clear_error():
 # bounds reached on these bodies (scripts/evaluate.py, cm) with a small margin:
 # limb mean, worst limb joint, humanoid_root, skullbase
 REACHED = {
-    "dev03_f_avg_A": (0.7, 1.5, 1.4, 0.1),
-    "dev17_f_thin_walk": (0.9, 2.2, 1.8, 1.2),
-    "dev19_f_avg_asym_scan20k": (0.9, 2.6, 1.3, 0.1),
+    "dev03_f_avg_A": (0.7, 1.5, 1.4, 0.4),
+    "dev17_f_thin_walk": (0.9, 2.2, 1.8, 1.4),
+    "dev19_f_avg_asym_scan20k": (0.9, 2.4, 1.2, 0.8),
 }
 MARGIN = 0.4
 
@@ -288,3 +285,37 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     assert cl.s == pytest.approx(0.29 / 0.55 * 0.50)
     chosen = _choose_mids({"l": [cand(0.08, "l"), cand(0.26, "l")], "r": [right]}, lens, p)
     assert chosen["l"][0].cue == "narrowing" and chosen["l"][0].s == 0.26
+
+
+def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
+    """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
+    though the profile goes lower further on; the plain taper has none."""
+    from core.joints import JointParams, _narrowings
+
+    s = np.linspace(0.0, 0.4, 81)
+    taper = 0.30 - 0.2 * s
+    dip = taper - 0.012 * np.exp(-((s - 0.2) / 0.02) ** 2)
+    found = _narrowings(dip, 5, 76, 6, JointParams())
+    assert len(found) == 1 and abs(s[found[0]] - 0.2) <= 0.01
+    assert _narrowings(taper, 5, 76, 6, JointParams()) == []
+
+
+def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
+    """Two capsule legs under a capsule trunk, the trunk label stopping 3 cm above the
+    fork: the crotch is found on the mid-plane cut at the fork, not at the label."""
+    from plumber_shapes import _union
+    from shapes import capsule_sdf, sdf_mesh
+
+    from core.joints import JointParams, _crotch_height
+
+    sdf = _union(capsule_sdf((0, 0.95, 0), (0, 1.4, 0), 0.16),
+                 capsule_sdf((0.09, 0.95, 0), (0.09, 0.3, 0), 0.07),
+                 capsule_sdf((-0.09, 0.95, 0), (-0.09, 0.3, 0), 0.07))
+    V, F = sdf_mesh(sdf, (-0.3, 0.15, -0.25), (0.3, 1.65, 0.25), 0.012)
+    # the fork of two capsules of radius 0.07 at x = +-0.09 under the trunk
+    fork = V[(np.abs(V[:, 0]) < 0.01) & (np.abs(V[:, 2]) < 0.02)]
+    fork_y = fork[:, 1][fork[:, 1] < 1.0].min() if len(fork) else None
+    masks = {"trunk": V[:, 1] > (fork_y if fork_y is not None else 0.9) + 0.03}
+    y, how = _crotch_height(V, F, masks, 0.0, JointParams())
+    assert how == "midplane"
+    assert fork_y is not None and abs(y - fork_y) < 0.006

@@ -138,3 +138,30 @@ def test_cluster_decimate_uniform_density_and_sheets_kept_apart():
         P.append(np.asarray(g.vertices) + [0, 0, z])
     V3, F3 = cluster_decimate(np.concatenate(P), np.concatenate(T), 400)
     assert connected_components(F3, len(V3))[0] == 2
+
+
+def test_taubin_smoothing_removes_normal_noise_without_shrinking():
+    """A noisy sphere (2% of the radius along the normals) comes back round and the
+    same size: the radial spread drops by more than half, the mean radius stays
+    within 0.5%."""
+    from shapes import icosphere
+
+    from core.prepare import taubin_smooth
+
+    V, F = icosphere(subdiv=4, rho=1.0)
+    rng = np.random.default_rng(3)
+    Vn = V * (1.0 + 0.02 * rng.standard_normal(len(V)))[:, None]
+    Vs = taubin_smooth(Vn, F, 5)
+    r0, r1 = np.linalg.norm(Vn, axis=1), np.linalg.norm(Vs, axis=1)
+    assert np.std(r1) < 0.5 * np.std(r0)
+    assert abs(np.mean(r1) - 1.0) < 0.005
+    assert np.array_equal(taubin_smooth(Vn, F, 0), Vn)
+
+
+def test_the_shape_analysis_surface_is_a_denoised_copy_of_the_proxy():
+    V, F, _, _ = load_body("dev03_f_avg_A")
+    prep = prepare(V, F)
+    S = prep.proxy_V_smooth
+    assert S.shape == prep.proxy_V.shape
+    d = np.linalg.norm(S - prep.proxy_V, axis=1)
+    assert 0 < np.median(d) < 0.002  # moves by under 2 mm on a clean body
