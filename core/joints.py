@@ -366,6 +366,10 @@ class JointParams:
     foot_ball_stations: int = 19
     """Number of cuts across the foot over that range."""
 
+    foot_tip_halfwidth: float = 0.015
+    """The forefoot tip is sought among the foot vertices within this distance
+    (metres) of the foot's long axis (ankle -> ball of the foot)."""
+
     skull_cap_fraction: float = 0.4
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
     is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
@@ -1775,10 +1779,23 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings):
         d = Ft.mean(0) - an
         d[1] = 0.0
         d = _unit(d)
-        tip = Ft[np.argmax((Ft - an) @ d)]
-        joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: extremal point")
         # ball of the foot: the widest foot section between the ankle and the tip
         mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
+        if mtp is not None:
+            # the foot's long axis runs from the ankle through the ball of the foot
+            # (the second ray); the tip is the toe that ends farthest along it, among
+            # those near it (the big toe and the second toe end a few mm apart)
+            a = mtp - an
+            a[1] = 0.0
+            if np.linalg.norm(a) > 1e-6:
+                d = _unit(a)
+            side = _unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
+            near = np.abs((Ft - mtp) @ side) < p.foot_tip_halfwidth
+            cand = Ft[near] if near.sum() >= 3 else Ft
+        else:
+            cand = Ft
+        tip = cand[np.argmax((cand - an) @ d)]
+        joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: extremal point along the foot axis")
         if mtp is None:
             mtp = an + 0.7 * (tip - an)
         joints[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
