@@ -150,6 +150,15 @@ class JointParams:
     spine_samples: int = 120
     """Catmull-Rom resampling density of the back profile (section 4.2)."""
 
+    spine_extremum_tol: float = 0.005
+    """Back-profile samples within this depth (metres) of an extremum share it (see
+    :func:`_soft_extremum`)."""
+
+    spine_windows: tuple = ((-0.15, 0.25), 0.6, 0.1)
+    """Anatomical ranges of the back-profile extrema, in fractions of the hips-to-neck
+    span: the basin's range, the lordosis' upper bound, the kyphosis' least height
+    above the lordosis (see :func:`_spine_extrema`)."""
+
     spine_depth: float = 0.30
     """Spine joints lie this fraction of the trunk depth in front of the back surface
     (the control spine runs inside the torso, a few cm in front of the vertebrae;
@@ -1615,13 +1624,65 @@ def _spine_point(V, masks, spine, y, p, depth=None):
     return np.array([x0, y, zb + f * (zf - zb)])
 
 
+def _spine_extrema(spine, yh, yt, p):
+    """Basin, lumbar and dorsal heights of the back profile between the hips (height
+    ``yh``) and the neck junction (``yt``; section 4.2's three ranges), each searched
+    in its anatomical range of that span ``L = yt - yh`` (``spine_windows``): the
+    basin (buttocks) from 15% below to 25% above the hips, the lordosis (most
+    anterior) between the basin and 60% of the span, the kyphosis (most posterior)
+    from 10% above the lordosis up to the neck.  The depth deviation is taken from the
+    line fitted over that span only: the neck leaning forward, or the buttocks of a
+    bent pose, tilted a fit over the whole back and the extrema with it (a bent body
+    had its basin at 44% of the span).  Falls back to the unconstrained extrema of
+    :func:`_spine` when the span is not measurable."""
+    y, z = spine["y"], spine["z"]
+    L = yt - yh
+    (b0, b1), l1, gap = p.spine_windows
+    span = (y >= yh + b0 * L) & (y <= yt)
+    if L <= 0.05 or span.sum() < 10:
+        return spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
+    dev = z - np.polyval(np.polyfit(y[span], z[span], 1), y)
+    idx = np.arange(len(y))
+
+    def pick(mask, sign):
+        if not mask.any():
+            return None
+        return int(idx[mask][np.argmax(sign * dev[mask])])
+
+    ib = pick(span & (y <= yh + b1 * L), -1)
+    il = pick(span & (idx > ib) & (y <= yh + l1 * L), 1) if ib is not None else None
+    idr = pick(span & (y >= y[il] + gap * L), -1) if il is not None else None
+    if idr is None:
+        return spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
+    tol = p.spine_extremum_tol
+    return (_soft_extremum(y, dev, ib, -1, tol), _soft_extremum(y, dev, il, 1, tol),
+            _soft_extremum(y, dev, idr, -1, tol))
+
+
+def _soft_extremum(y, dev, i, sign, tol):
+    """Height of the extremum at sample ``i`` of the depth deviation ``dev`` (``sign``
+    -1 for a minimum, +1 for a maximum): the mean height of the run of samples
+    around ``i`` within ``tol`` (metres) of the extreme value, weighted by their
+    closeness to it.  The buttocks and the upper back are broad, flat curves whose
+    single extreme sample jumped along the plateau with the triangulation."""
+    v = sign * np.asarray(dev)
+    ok = v >= v[i] - tol
+    a, b = i, i
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    while b < len(v) - 1 and ok[b + 1]:
+        b += 1
+    w = v[a:b + 1] - (v[i] - tol)
+    return float(np.sum(w * y[a:b + 1]) / max(float(np.sum(w)), 1e-12))
+
+
 def _spine_joints(V, masks, spine, joints, p, warnings):
     c = spine["confidence"]
     hip_mid = 0.5 * (joints["l_hip"].position + joints["r_hip"].position)
     joints["humanoid_root"] = Joint(hip_mid, min(joints["l_hip"].confidence, joints["r_hip"].confidence),
                                     "joint", "midpoint of the hips")
     vt1 = joints["vt1"].position
-    yb, yl, yd = spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
+    yb, yl, yd = _spine_extrema(spine, float(hip_mid[1]), float(vt1[1]), p)
     sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
     joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
     # vl5 at the lumbar minimum, vl1 and vt10 between the lumbar minimum and the
