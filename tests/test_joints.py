@@ -319,3 +319,23 @@ def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     y, how = _crotch_height(V, F, masks, 0.0, JointParams())
     assert how == "midplane"
     assert fork_y is not None and abs(y - fork_y) < 0.006
+
+
+def test_spine_extrema_are_found_in_their_anatomical_ranges():
+    """A synthetic back profile (hips at 1.0 m, neck at 1.5 m): buttocks bulge at
+    0.95, lordosis at 1.12, a flat kyphosis plateau 1.30-1.40 and a neck leaning far
+    forward above it.  The extrema come out where they are built; the plateau's
+    height is its middle."""
+    from core.joints import JointParams, _spine_extrema
+
+    y = np.linspace(0.85, 1.6, 301)
+    z = (-0.02 * np.exp(-((y - 0.95) / 0.04) ** 2)          # buttocks (posterior)
+         + 0.015 * np.exp(-((y - 1.12) / 0.05) ** 2)        # lordosis (anterior)
+         - 0.02 * ((y > 1.30) & (y < 1.40))                 # flat upper back
+         - 0.02 * np.clip(1 - np.minimum(np.abs(y - 1.30), np.abs(y - 1.40)) / 0.03, 0, 1) * ((y <= 1.30) | (y >= 1.40))
+         + 0.3 * np.clip(y - 1.45, 0, None))                # neck leaning forward
+    spine = {"y": y, "z": z, "basin_y": 0.0, "lumbar_y": 0.0, "dorsal_y": 0.0}
+    yb, yl, yd = _spine_extrema(spine, 1.0, 1.5, JointParams())
+    assert abs(yb - 0.95) < 0.01
+    assert abs(yl - 1.12) < 0.01
+    assert abs(yd - 1.35) < 0.015
