@@ -126,16 +126,17 @@ def scale_table(sizes, runs=1):
             ref = J
         d = {k: float(np.linalg.norm(J[k] - ref[k]) * 100) for k in J}
         worst = max(d, key=d.get)
-        limb = max(d[k] for k in LIMB_JOINTS if k in d)
-        rows.append((len(V), med, (limb, d[worst], worst)))
+        limb = [d[k] for k in LIMB_JOINTS if k in d]
+        rows.append((len(V), med, (float(np.mean(limb)), max(limb), float(np.mean(list(d.values()))), d[worst], worst)))
         print(f"... {len(V)} vertices done", file=sys.stderr)
     print(f"end to end, bpy-free (load, analyse, skeleton, weights, save), median of {runs} run(s):")
     print(f"{'vertices':>9s} {'load':>6s} {'analyse':>8s} {'weights':>8s} {'save':>6s} {'total':>7s} "
-          f"{'s/100K':>7s} {'peak GB':>8s} {'an. CPU':>8s}  shift vs first (cm): limb max, all max (joint)")
-    for n, m, (limb, worst, name) in rows:
+          f"{'s/100K':>7s} {'peak GB':>8s} {'an. CPU':>8s}  shift vs first (cm): limb mean, limb max, "
+          f"all mean, all max (joint)")
+    for n, m, (limb_mean, limb, all_mean, worst, name) in rows:
         print(f"{n:9d} {m['load']:6.2f} {m['analyse']:8.2f} {m['weights']:8.2f} {m['save']:6.2f} {m['total']:7.2f} "
               f"{100000 * m['total'] / n:7.2f} {m['peak_rss_gb']:8.2f} {m['analyse_cpu']:8.2f}  "
-              f"{limb:6.2f} {worst:6.2f} ({name})")
+              f"{limb_mean:6.2f} {limb:6.2f} {all_mean:6.2f} {worst:6.2f} ({name})")
 
 
 def main(argv=None):
