@@ -1,13 +1,16 @@
 #!/usr/bin/env python
 """Robustness figures: degraded bodies against their clean version, and frame invariance.
 
-    python scripts/robustness.py [--only ID ...]
+    python scripts/robustness.py [--only ID ...] [--seeds 7 1 2 3] [--noise MM] [--remesh] [--jobs N]
 
 For each clean dev body: (1) a scan-like degradation (normal noise, holes at the
 head top and soles, flipped faces, unwelded seams, debris, a floor fragment;
 fixed seeds) and (2) the same body in mm, Z-up, yawed and off-origin.  Prints
 the limb-joint error against ground truth for clean and degraded, and the
-largest joint displacement caused by the change of frame.
+largest joint displacement caused by the change of frame.  ``--seeds`` adds a
+degraded column per seed, ``--noise`` a column with only normal noise of that
+many millimetres, ``--remesh`` a column for the body subdivided and uniformly
+re-clustered to 20K vertices (another triangulation of the same surface).
 """
 import argparse
 import json
@@ -41,7 +44,7 @@ def limb_error(J, gt, s=1.0):
     return float(np.mean([np.linalg.norm(J[k] * s - np.asarray(gt[k]) * s) * 100 for k in LIMB]))
 
 
-def run(body_id, bodies=_common.DEFAULT_BODIES):
+def run(body_id, bodies=_common.DEFAULT_BODIES, seeds=(7,), noise_mm=0.0, remesh=False):
     import degrade
     from core.errors import SkelexError
     from core.mesh_io import load_mesh
@@ -49,7 +52,6 @@ def run(body_id, bodies=_common.DEFAULT_BODIES):
     man = {b["id"]: b for b in json.load(open(os.path.join(bodies, "manifest.json")))["bodies"]}
     b = man[body_id]
     gt = json.load(open(os.path.join(bodies, b["joints"])))
-    s = _common.UNIT_M[gt["units"]]
     V, F = load_mesh(os.path.join(bodies, b["file"]))
     # to the canonical frame of the generator (metres, +Y up, facing +Z), where the
     # degradations (holes at the crown and soles, a floor) are defined
@@ -66,9 +68,23 @@ def run(body_id, bodies=_common.DEFAULT_BODIES):
     try:
         Jc = joints_of(V, F)
         out["clean_cm"] = limb_error(Jc, G)
-        Vd, Fd = degrade.scan_like(V, F, seed=7)
-        Jd = joints_of(Vd, Fd)
-        out["degraded_cm"] = limb_error(Jd, G)
+        for k, seed in enumerate(seeds):
+            Vd, Fd = degrade.scan_like(V, F, seed=seed)
+            e = limb_error(joints_of(Vd, Fd), G)
+            if k == 0:
+                out["degraded_cm"] = e
+            out[f"seed{seed}_cm"] = e
+        if noise_mm > 0:
+            Vn, Fn = degrade.normal_noise(V, F, noise_mm / 1000.0, 11)
+            out["noise_cm"] = limb_error(joints_of(Vn, Fn), G)
+        if remesh:
+            import trimesh
+
+            from core.prepare import cluster_decimate
+
+            v, f = trimesh.remesh.subdivide(V, F)
+            v, f = cluster_decimate(v, f, 20000)
+            out["remesh_cm"] = limb_error(joints_of(v, f), G)
         M = Z_UP @ _yaw(211.0)
         t = np.array([0.3, -1.2, 2.0])
         Jf = joints_of((V @ M.T + t) * 1000.0, F)
@@ -79,21 +95,49 @@ def run(body_id, bodies=_common.DEFAULT_BODIES):
     return out
 
 
+def _run_star(args):
+    return run(*args)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", nargs="*")
     ap.add_argument("--bodies", default=_common.DEFAULT_BODIES)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[7])
+    ap.add_argument("--noise", type=float, default=0.0, help="normal noise (mm) of an extra column")
+    ap.add_argument("--remesh", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args(argv)
     man = json.load(open(os.path.join(args.bodies, "manifest.json")))
     ids = [b["id"] for b in man["bodies"] if not b["degradations"] and (not args.only or b["id"] in args.only)]
-    print(f"{'body':34s} {'clean':>6s} {'degr.':>6s} {'diff':>6s} {'frame':>6s}  (cm; limb-joint mean; frame = max joint shift)")
-    for i in ids:
-        r = run(i, args.bodies)
+    tasks = [(i, args.bodies, tuple(args.seeds), args.noise, args.remesh) for i in ids]
+    if args.jobs > 1:
+        from multiprocessing import Pool
+
+        with Pool(args.jobs) as pool:
+            res = pool.map(_run_star, tasks)
+    else:
+        res = [_run_star(t) for t in tasks]
+    extra = [f"seed{s}_cm" for s in args.seeds[1:]] + (["noise_cm"] if args.noise > 0 else []) + \
+        (["remesh_cm"] if args.remesh else [])
+    names = {"noise_cm": f"n{args.noise:g}mm", "remesh_cm": "remesh"}
+    print(f"{'body':34s} {'clean':>6s} {'degr.':>6s} {'diff':>6s} {'frame':>6s} "
+          + " ".join(f"{names.get(k, k[:-3]):>8s}" for k in extra)
+          + "  (cm; limb-joint mean; frame = max joint shift; extra columns: difference to clean)")
+    worst = {}
+    for r in res:
         if "error" in r:
-            print(f"{i:34s} FAILED: {r['error'][:120]}")
+            print(f"{r['id']:34s} FAILED: {r['error'][:120]}")
             continue
-        print(f"{i:34s} {r['clean_cm']:6.2f} {r['degraded_cm']:6.2f} {r['degraded_cm'] - r['clean_cm']:6.2f} "
-              f"{r['frame_shift_cm']:6.2f}")
+        d = r["degraded_cm"] - r["clean_cm"]
+        cols = [r[k] - r["clean_cm"] for k in extra]
+        for k, v in zip(["degraded"] + extra, [d] + cols):
+            worst[k] = max(worst.get(k, -np.inf), v)
+        print(f"{r['id']:34s} {r['clean_cm']:6.2f} {r['degraded_cm']:6.2f} {d:6.2f} {r['frame_shift_cm']:6.2f} "
+              + " ".join(f"{v:+8.2f}" for v in cols))
+    if worst:
+        print("largest increase over clean: " + ", ".join(f"{names.get(k, k.replace('_cm', ''))} {v:+.2f}"
+                                                       for k, v in worst.items()))
     return 0
 
 
