@@ -109,11 +109,8 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from core.annotate import annotate
     from core.mesh_io import load_mesh
-    from core.plumber import segment
-    from core.prepare import prepare
-    from core.tailor import tailor
+    from core.pipeline import extract
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("bodies", nargs="+")
@@ -125,11 +122,9 @@ def main(argv=None):
     for body in a.bodies:
         bid, path, parts_path = _resolve(body)
         V, F = load_mesh(path)
-        prep = prepare(V, F)
+        r = extract(V, F)  # the pipeline's own stages (denoised proxy for Tailor/Plumber)
+        prep, seg, ann = r.prepared, r.segmentation, r.annotation
         pV, pF = prep.proxy_V, prep.proxy_F
-        tr = tailor(pV, pF)
-        seg = segment(pV, pF, tr)
-        ann = annotate(pV, pF, seg)
         rows = [("found", part_face_colours(pF, ann.parts, ann.part_names))]
         if a.segments:
             rows.append(("segments", segment_face_colours(pF, seg)))

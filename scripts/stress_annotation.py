@@ -114,9 +114,14 @@ def prepared_and_tailored(entry, kind, bodies_dir):
         with open(path, "rb") as fh:
             return pickle.load(fh)
     V, F, parts, names, proxy, note = make_variant(entry, kind, bodies_dir)
+    from core.pipeline import TAILOR_SAMPLE_SPACING, TAILOR_SAMPLE_TIERS
+    from core.tailor import TailorParams
+
     P = prepare(V, F, PrepareParams(proxy_vertices=proxy))
-    T = tailor(P.proxy_V, P.proxy_F)
-    out = {"pV": P.proxy_V, "pF": P.proxy_F, "poi": P.proxy_of_input, "body": P.body_mask,
+    # as the pipeline: Tailor and Plumber on the denoised proxy, the annotation on the proxy
+    T = tailor(P.proxy_V_smooth, P.proxy_F,
+               params=TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS))
+    out = {"pV": P.proxy_V, "pS": P.proxy_V_smooth, "pF": P.proxy_F, "poi": P.proxy_of_input, "body": P.body_mask,
            "tailor": T, "gt": parts, "names": names, "note": note}
     tmp = path + f".{os.getpid()}.tmp"
     with open(tmp, "wb") as fh:
@@ -141,7 +146,7 @@ def run_variant(args):
     row["proxy"] = int(len(d["pV"]))
     t = time.perf_counter()
     try:
-        seg = segment(d["pV"], d["pF"], d["tailor"])
+        seg = segment(d["pS"], d["pF"], d["tailor"])
         ann = annotate(d["pV"], d["pF"], seg)
     except SkelexError as exc:
         row["error"] = str(exc)
