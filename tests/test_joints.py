@@ -339,3 +339,29 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
     assert abs(yb - 0.95) < 0.01
     assert abs(yl - 1.12) < 0.01
     assert abs(yd - 1.35) < 0.015
+
+
+def test_horizontal_cut_of_a_tilted_tube_is_centred_on_its_axis():
+    """A thigh-like cylinder tilted 25 degrees (a walking leg): the horizontal cut's
+    centre lies on the cylinder axis at that height, to a few millimetres, and the
+    faces on the other side of the mid-plane are left out."""
+    from shapes import cylinder
+
+    from core.joints import _horizontal_centres
+
+    V, F = cylinder(rho=0.08, length=0.6, n_around=48)
+    V = V - V.mean(0)
+    t = np.radians(25.0)
+    R = np.array([[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
+    V = (V[:, [0, 2, 1]]) @ R.T + np.array([0.12, 0.6, 0.0])   # axis along y, tilted in y-z
+    axis_dir = R @ np.array([0.0, 1.0, 0.0])
+    mirror = V * np.array([-1.0, 1.0, 1.0])                     # the other leg
+    VV = np.vstack([V, mirror])
+    FF = np.vstack([F, F[:, ::-1] + len(V)])
+    ys = np.array([0.55, 0.6, 0.65])
+    C = _horizontal_centres(VV, FF, np.ones(len(VV), bool), np.array([0.12, 0.6, 0.0]), ys, 0.0, 0.2)
+    assert len(C) == 3
+    for c, y in zip(C, ys):
+        s = (y - 0.6) / axis_dir[1]
+        on_axis = np.array([0.12, 0.6, 0.0]) + s * axis_dir
+        assert np.linalg.norm(c - on_axis) < 0.004
