@@ -353,6 +353,10 @@ class JointParams:
     junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
     humeral head is about one arm radius under the deltoid surface)."""
 
+    shoulder_top_band: float = 0.005
+    """Armpit-loop vertices within this distance (metres, along the search direction)
+    of the loop's highest vertex share the top, weighted by their height."""
+
     shoulder_chest_offset: float = 0.04
     """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
     far (metres) lateral of the chest wall below the armpit (the humeral head sits on
@@ -1286,7 +1290,13 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
         return j0 + p.shoulder_inset * r * u, 0.4, "upper-arm line extended into the armpit junction"
     if np.linalg.norm(up) >= 0.2:
         up /= np.linalg.norm(up)
-        top = V[loop[np.argmax((V[loop] - j0) @ up)]]
+        # the top of the loop: its vertices within shoulder_top_band of the highest,
+        # weighted by their height (the loop is flat over the shoulder: its single
+        # highest vertex jumped 3 cm front to back between triangulations)
+        h = (V[loop] - j0) @ up
+        w = np.clip(h - (h.max() - p.shoulder_top_band), 0.0, None)
+        top = (w[:, None] * V[loop]).sum(0) / max(float(w.sum()), 1e-12)
+        top = top + (h.max() - (top - j0) @ up) * up
         q_loop = top - p.shoulder_drop * r * up
     else:
         q_loop = j0 + p.shoulder_inset * r * u
