@@ -1533,7 +1533,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
-    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings)
+    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"])
 
     # ---- spine joints -----------------------------------------------------------
     _spine_joints(V, masks, spine, joints, p, warnings)
@@ -1837,7 +1837,7 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     return an + cen
 
 
-def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings):
+def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0=None):
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
@@ -1888,10 +1888,16 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings):
         joints["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
     jt = _boundary_centroid(V, masks, "neck", "trunk")
     _, q1, _ = neck.project(jt[None])
-    joints["vt1"] = Joint(q1[0], 0.7, "joint", "neck/trunk junction on the neck axis")
-    tq = neck.project(np.stack([q1[0], q[0]]))[0]
-    joints["vc4"] = Joint(neck.point(tq[0] + p.vc4_fraction * (tq[1] - tq[0]))[0], 0.6, "joint",
-                          "cervical middle on the neck axis")
+    # the spine lies in the body's mid-plane: vt1 at the neck/trunk junction height on
+    # the neck axis, across at the mid-plane of the back (a neck label spilling over
+    # one shoulder moved the neck axis 4-10 cm sideways on the raised-arm body)
+    if x0 is not None:
+        q1 = q1.copy()
+        q1[0, 0] = x0
+    joints["vt1"] = Joint(q1[0], 0.7, "joint", "neck/trunk junction on the neck axis, in the mid-plane")
+    # vc4: on the cervical spine from vt1 to the skull base
+    joints["vc4"] = Joint(q1[0] + p.vc4_fraction * (q[0] - q1[0]), 0.6, "joint",
+                          "cervical middle between vt1 and the skull base")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position
