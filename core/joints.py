@@ -177,6 +177,10 @@ class JointParams:
     """vt10 depth fraction from the back surface (dev bodies: 0.09-0.39, lower on
     male chests)."""
 
+    cervical_depth: float = 0.35
+    """vt1 depth fraction from the back surface at the neck base (dev bodies:
+    0.28-0.41)."""
+
     profile_step: float = 0.005
     """Spacing (metres) of the cross-sections cut along each limb's centre line
     (reconstructed: well below the size of the narrowings, about a vertex spacing)."""
@@ -1705,6 +1709,16 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     y10 = yl + p.vt10_fraction * (yd - yl)
     joints["vt10"] = Joint(_spine_point(V, masks, spine, y10, p, p.thoracic_depth), c, "joint",
                            "spine: just below the dorsal maximum")
+    # vt1: in depth, like the other vertebrae, a fraction of the body's depth in front of
+    # the back at its height (the neck axis it was found on is the neck's centre; the
+    # vertebrae lie behind it); vc4 then on the cervical line to the skull base
+    j1 = joints["vt1"]
+    q1 = _spine_point(V, masks, spine, float(j1.position[1]), p, p.cervical_depth)
+    q1[0] = j1.position[0]
+    joints["vt1"] = Joint(q1, j1.confidence, j1.kind, j1.source + ", at the spine depth", j1.corrections)
+    sb = joints["skullbase"].position
+    j4 = joints["vc4"]
+    joints["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), j4.confidence, j4.kind, j4.source, j4.corrections)
 
 
 # --------------------------------------------------------------------------- #
