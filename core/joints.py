@@ -1219,10 +1219,11 @@ def _horizontal_centres(V, F, vmask, P, ys, x0, rmax):
     return cen[(per > 0) & np.isfinite(cen).all(1)]
 
 
-def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask):
+def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     """Hip centre from the thigh section just below the crotch (section 4.2, the
-    crotch junction loop; rules in the local thigh radius, see JointParams)."""
-    cy, how = _crotch_height(V, F, masks, x0, p)
+    crotch junction loop; rules in the local thigh radius, see JointParams).
+    ``crotch``: ``(height, how)`` from :func:`_crotch_height`."""
+    cy, how = crotch
     ok = np.isfinite(prof.c).all(1)
     idx = np.flatnonzero(ok)
     if idx.size == 0:
@@ -1440,8 +1441,10 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
 
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
+    crotch = _crotch_height(V, F, masks, spine["x0"], p)
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"])
+        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"],
+                                              crotch)
         # provisional shoulder (upper-arm direction from the centre line) so that the
         # upper segment of the proportion check starts at the joint, not at the loop
         pa = profs[f"{s}_arm"]
@@ -1714,11 +1717,10 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     # vertebrae lie behind it); vc4 then on the cervical line to the skull base
     j1 = joints["vt1"]
     q1 = _spine_point(V, masks, spine, float(j1.position[1]), p, p.cervical_depth)
-    q1[0] = j1.position[0]
     joints["vt1"] = Joint(q1, j1.confidence, j1.kind, j1.source + ", at the spine depth", j1.corrections)
     sb = joints["skullbase"].position
-    j4 = joints["vc4"]
-    joints["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), j4.confidence, j4.kind, j4.source, j4.corrections)
+    joints["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), 0.6, "joint",
+                          "cervical middle between vt1 and the skull base")
 
 
 # --------------------------------------------------------------------------- #
@@ -1851,7 +1853,7 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     return an + cen
 
 
-def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0=None):
+def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
@@ -1905,13 +1907,10 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0=None):
     # the spine lies in the body's mid-plane: vt1 at the neck/trunk junction height on
     # the neck axis, across at the mid-plane of the back (a neck label spilling over
     # one shoulder moved the neck axis 4-10 cm sideways on the raised-arm body)
-    if x0 is not None:
-        q1 = q1.copy()
-        q1[0, 0] = x0
+    q1 = q1.copy()
+    q1[0, 0] = x0
+    # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)
     joints["vt1"] = Joint(q1[0], 0.7, "joint", "neck/trunk junction on the neck axis, in the mid-plane")
-    # vc4: on the cervical spine from vt1 to the skull base
-    joints["vc4"] = Joint(q1[0] + p.vc4_fraction * (q[0] - q1[0]), 0.6, "joint",
-                          "cervical middle between vt1 and the skull base")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position

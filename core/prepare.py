@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from .errors import SkelexError
-from .mesh import connected_components, face_areas
+from .mesh import connected_components, face_areas, vertex_adjacency
 
 #: Candidate unit scales (metres per input unit) and their names.
 UNIT_SCALES = ((1.0, "m"), (0.01, "cm"), (0.001, "mm"), (0.0254, "in"))
@@ -689,10 +689,7 @@ def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):
     (n, 3) float
         Smoothed copy of ``V`` (isolated vertices unchanged).
     """
-    n = len(V)
-    E = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
-    A = ((A + A.T) > 0).astype(np.float64)
+    A = vertex_adjacency(F, len(V)).astype(np.float64)
     deg = np.asarray(A.sum(axis=1)).ravel()
     W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
     has = (deg > 0)[:, None]
