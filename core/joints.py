@@ -23,7 +23,7 @@ How the limbs follow section 4.2
    distance from the trunk junction; planar sections perpendicular to it give the
    section profile (:func:`_limb_profile`).  Candidates for the knee / elbow are the
    perimeter narrowings between two bulges, the bend of the centre line (bent poses)
-   and, as a correction pool only, the weak bony prominence of a thin limb.  The
+   and, with a lower weight, the weak bony prominence of a thin limb.  The
    wrist is the narrowest forearm section at the hand boundary; the ankle the
    narrowest shank section above the foot turn (the leg axis turning horizontal, or
    turning from the shank direction for a lifted foot), moved to where the section
@@ -390,6 +390,11 @@ class JointParams:
     skull_cap_fraction: float = 0.4
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
     is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
+
+    skullbase_chin_tol: float = 0.002
+    """Front-profile bins within this (metres) of the chin's most anterior one share the
+    chin height (their weighted mean; the single most anterior bin jumped with the
+    triangulation)."""
 
     skull_hole_gap: float = 0.005
     """The crown is taken on the fitted dome, not on the mesh, when the dome rises more
@@ -1085,11 +1090,9 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
             continue
         c.ratio_term = abs(np.log((low / up) / ratio)) / p.ratio_tolerance
         c.cost = c.ratio_term - weight[c.cue] * c.strength - p.agree_weight * c.agree
-    # the bony prominences are a correction pool only: used when no narrowing, bend or
-    # Tailor cluster gives plausible proportions (integrity check, section 4.2)
-    primary = [c for c in pool if c.cue != "bulge" and np.isfinite(c.cost)]
-    if primary and min(c.ratio_term for c in primary) <= 1.0:
-        pool = [c for c in pool if c.cue != "bulge"]
+    # the bony prominences compete like the other cues, with their lower weight (they
+    # used to enter only when no other cue had plausible proportions: that gate flipped
+    # the choice by 2-6 cm when a weak narrowing crossed it on another triangulation)
     return [c for c in pool if np.isfinite(c.cost)], tend
 
 
@@ -1512,7 +1515,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                     src += " + " + ", ".join(sorted(cues - {c.cue}))
                 rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
                 conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
-                if c.cue == "bulge":
+                if c.cue == "bulge" and not any(q.cue not in ("bulge", "mirror") and q.ratio_term <= 1.0
+                                                for q in pools[s]):
                     msg = (f"{jn}: integrity: no narrowing, bend or Tailor cluster with plausible "
                            f"proportions; the bony prominence between the narrowings was used")
                     warnings.append(f"{name}: {msg}")
@@ -1767,7 +1771,11 @@ def _skullbase(V, masks, jb, p):
     if not np.isfinite(zf).any():
         return None
     ic = int(np.argmax(zf))
-    yc = float(0.5 * (edges[ic] + edges[ic + 1]))
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    # the chin is a rounded front: the mean height of its run of bins within
+    # skullbase_chin_tol of the most anterior one (a single bin jumped with the mesh)
+    yc = _soft_extremum(mids, np.where(np.isfinite(zf), zf, zf[ic] - 1.0), ic, 1, p.skullbase_chin_tol)
+    ic = int(np.clip(np.searchsorted(edges, yc) - 1, 0, len(zf) - 1))
     slab = body & (np.abs(V[:, 1] - yc) < p.skullbase_slab)
     W = V[slab & (np.abs(V[:, 0] - x0) < 2 * p.skullbase_strip)]
     if len(W) < 3:
