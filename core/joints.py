@@ -312,11 +312,11 @@ class JointParams:
     agree_weight: float = 0.5
     """Weight of the agreement between independent cues."""
 
-    cue_merge_radius: float = 0.02
+    cue_merge_radius: float = 0.03
     """Knee/elbow candidates of one limb within this distance (metres, along the limb)
     of the chosen one are averaged with it, weighted by ``exp(-cost / temperature)``."""
 
-    cue_merge_temperature: float = 0.2
+    cue_merge_temperature: float = 0.3
     """Temperature of that weighting (cost units)."""
 
     symmetry_weight: float = 1.0
