@@ -1742,7 +1742,7 @@ def _boundary_centroid(V, masks, a, b):
     return A[d <= thr].mean(0)
 
 
-def _skullbase(V, masks, jb, p):
+def _skullbase(V, masks, p):
     """Skull base (atlanto-occipital joint) from the head/neck midline profile.
 
     The joint sits where the neck meets the skull, behind the underside of the jaw:
@@ -1756,7 +1756,9 @@ def _skullbase(V, masks, jb, p):
     body = nh | masks["trunk"]
     H = V[masks["head"]]
     hc = H.mean(0)
-    x0 = float(jb[0])
+    # the midline strip is centred on the head (its centroid), not on the neck/head
+    # boundary, whose centroid a ragged neck label moved 2 cm sideways
+    x0 = float(hc[0])
     y_lo = float(V[masks["neck"], 1].min())
     if hc[1] - y_lo < 0.04:
         return None
@@ -1902,7 +1904,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
     if how == "dome":
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
-    sb = _skullbase(V, masks, jb, p)
+    sb = _skullbase(V, masks, p)
     if sb is None:
         _, q, _ = neck.project(jb[None])
         warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")
