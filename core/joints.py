@@ -391,6 +391,10 @@ class JointParams:
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
     is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
 
+    foot_ball_tol: float = 0.002
+    """Foot sections within this (metres) of the widest one share the ball of the foot
+    (their weighted mean place along the foot)."""
+
     skullbase_chin_tol: float = 0.002
     """Front-profile bins within this (metres) of the chin's most anterior one share the
     chin height (their weighted mean; the single most anterior bin jumped with the
@@ -1834,32 +1838,36 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     w = X @ side                                     # (f, 3) across
     st = np.linspace(p.foot_ball_range[0], p.foot_ball_range[1], p.foot_ball_stations) * L
     lo, hi = np.full(len(st), np.inf), np.full(len(st), -np.inf)
-    csum, cnt = np.zeros((len(st), 3)), np.zeros(len(st))
+    ylo, yhi = np.full(len(st), np.inf), np.full(len(st), -np.inf)
+    cnt = np.zeros(len(st))
     for a, b in ((0, 1), (1, 2), (2, 0)):            # edges crossing each station's plane
         ta, tb = t[:, a:a + 1], t[:, b:b + 1]
         cr = (ta - st[None]) * (tb - st[None]) < 0   # (f, k)
         fi, ki = np.nonzero(cr)
         u = (st[ki] - ta[fi, 0]) / (tb[fi, 0] - ta[fi, 0])
         wq = w[fi, a] + u * (w[fi, b] - w[fi, a])
+        yq = X[fi, a, 1] + u * (X[fi, b, 1] - X[fi, a, 1])
         np.minimum.at(lo, ki, wq)
         np.maximum.at(hi, ki, wq)
-        q = X[fi, a] + u[:, None] * (X[fi, b] - X[fi, a])
-        np.add.at(csum, ki, q)
+        np.minimum.at(ylo, ki, yq)
+        np.maximum.at(yhi, ki, yq)
         np.add.at(cnt, ki, 1.0)
     ok = cnt >= 6
     if ok.sum() < 3:
         return None
-    width = np.where(ok, hi - lo, -np.inf)
+    width = np.where(ok, hi - lo, 0.0)
     i = int(np.argmax(width))
-    j = float(i)
-    if 0 < i < len(st) - 1 and ok[i - 1] and ok[i + 1]:
-        y0, y1, y2 = width[i - 1], width[i], width[i + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            j = i + float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5))
-    c = csum[ok] / cnt[ok, None]                     # section centres, interpolated at j
+    # the widest place is a broad, flat maximum: the weighted mean station of the run
+    # within foot_ball_tol of the peak (its single widest station jumped 1 cm along
+    # the foot between triangulations)
+    j = _soft_extremum(np.arange(len(st), dtype=np.float64), width, i, 1, p.foot_ball_tol)
     k = np.flatnonzero(ok)
-    cen = np.stack([np.interp(j, k, c[:, m]) for m in range(3)])
+    # the section's centre: the middle of its extent across and in height (a mean of
+    # the cut points would lean towards the densely triangulated side)
+    wm = np.interp(j, k, 0.5 * (lo[ok] + hi[ok]))
+    ym = np.interp(j, k, 0.5 * (ylo[ok] + yhi[ok]))
+    tm = float(np.interp(j, np.arange(len(st)), st))
+    cen = tm * d + wm * side + ym * np.array([0.0, 1.0, 0.0])
     return an + cen
 
 
