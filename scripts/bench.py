@@ -3,9 +3,14 @@
 
     python scripts/bench.py [--runs N] [--mesh MESH ...] [--sizes 20000,100000,300000,1000000]
     python scripts/bench.py --scale 20000,100000,300000,1000000 [--runs 3]
+    python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2]
 
 Default: the bundled sample body and the 100K-vertex dev scan.  ``--sizes``
 adds bodies made by subdividing the sample (for the growth table).
+``--scale-bodies`` remakes dev bodies (default: the clean ones) at each size of
+``--scale`` (default 20000,1000000) by subdivision and uniform re-clustering, and
+prints, per body, the joint shifts against the first size and the limb-joint error
+against the body's ground truth at each size.
 """
 import argparse
 import os
@@ -103,11 +108,7 @@ def scale_table(sizes, runs=1):
     for s in sizes:
         import trimesh
 
-        V, F = subdivided(V0, F0, s)
-        if len(V) > 1.3 * s:  # down to the size asked for, keeping the density uniform like a scan's
-            from core.prepare import cluster_decimate  # (quadric decimation would make it adaptive)
-
-            V, F = cluster_decimate(V, F, s)
+        V, F = _resized(V0, F0, s)
         p = os.path.join(tmp, f"body_{s}.ply")
         trimesh.Trimesh(V, F, process=False).export(p)
         res = []
@@ -139,12 +140,94 @@ def scale_table(sizes, runs=1):
               f"{limb_mean:6.2f} {limb:6.2f} {all_mean:6.2f} {worst:6.2f} ({name})")
 
 
+def _resized(V, F, s):
+    """The body subdivided, then uniformly re-clustered to about ``s`` vertices."""
+    V, F = subdivided(V, F, s)
+    if len(V) > 1.3 * s:  # down to the size asked for, keeping the density uniform like a scan's
+        from core.prepare import cluster_decimate  # (quadric decimation would make it adaptive)
+
+        V, F = cluster_decimate(V, F, s)
+    return V, F
+
+
+def _body_scale_row(args):
+    """Joints of one dev body remade at each size: ``(id, {size: (n, joints)}, truth)``."""
+    import json
+
+    from core import mesh_io, pipeline
+
+    path, sizes = args
+    V0, F0 = mesh_io.load_mesh(path)
+    gt = os.path.splitext(path)[0] + ".joints.json"
+    truth = json.load(open(gt)) if os.path.exists(gt) else None
+    out = {}
+    for s in sizes:
+        V, F = _resized(V0, F0, s)
+        r = pipeline.extract(V, F)
+        pipeline.require_complete(r)
+        out[s] = (len(V), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
+    return os.path.basename(os.path.splitext(path)[0]), out, truth
+
+
+def scale_bodies_table(ids, sizes, jobs=1):
+    """Per dev body: worst and mean joint shift of each size against the first size, and
+    the limb-joint error against ground truth at each size."""
+    import glob
+    from concurrent.futures import ProcessPoolExecutor
+
+    paths = []
+    for i in ids:
+        hits = [p for p in glob.glob(os.path.join(_common.DEFAULT_BODIES, i + "*"))
+                if p.endswith((".ply", ".obj"))] if not os.path.exists(i) else [i]
+        paths += hits[:1]
+    tasks = [(p, sizes) for p in paths]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as ex:
+            rows = list(ex.map(_body_scale_row, tasks))
+    else:
+        rows = [_body_scale_row(t) for t in tasks]
+    print(f"joint shift (cm) of each size against {sizes[0]} vertices; limb = limb-joint error against "
+          f"ground truth (cm)")
+    head = f"{'body':34s} " + " ".join(f"limb@{s // 1000}K" for s in sizes)
+    for s in sizes[1:]:
+        head += f"  {s // 1000}K: mean  limb max  all max (joint)"
+    print(head)
+    worst, means = {s: [] for s in sizes[1:]}, {s: [] for s in sizes[1:]}
+    for name, out, truth in rows:
+        line = f"{name:34s} "
+        for s in sizes:
+            if truth is None:
+                line += f"{'-':>8s} "
+                continue
+            u = _common.UNIT_M.get(truth.get("units", "m"), 1.0)
+            J = out[s][1]
+            e = [np.linalg.norm(J[k] - np.asarray(truth["joints"][k])) * 100 * u for k in LIMB_JOINTS]
+            line += f"{np.mean(e):8.2f} "
+        J0 = out[sizes[0]][1]
+        u = _common.UNIT_M.get(truth.get("units", "m"), 1.0) if truth else 1.0
+        for s in sizes[1:]:
+            d = {k: float(np.linalg.norm(out[s][1][k] - J0[k]) * 100 * u) for k in J0}
+            k = max(d, key=d.get)
+            limb = max(d[j] for j in LIMB_JOINTS)
+            worst[s].append(d[k])
+            means[s].append(float(np.mean(list(d.values()))))
+            line += f"  {np.mean(list(d.values())):9.2f} {limb:9.2f} {d[k]:8.2f} ({k})"
+        print(line)
+    for s in sizes[1:]:
+        print(f"{s // 1000}K vs {sizes[0] // 1000}K over {len(rows)} bodies: mean joint shift "
+              f"{np.mean(means[s]):.2f} cm, worst joint per body {np.mean(worst[s]):.2f} cm on average, "
+              f"{max(worst[s]):.2f} cm at most")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--mesh", nargs="*")
     ap.add_argument("--sizes", default="")
     ap.add_argument("--scale", default="", help="end-to-end table for these sizes, e.g. 20000,100000,300000,1000000")
+    ap.add_argument("--scale-bodies", nargs="*", default=None, metavar="ID",
+                    help="per-body joint shifts across sizes (default: the clean dev bodies)")
+    ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--worker", nargs=2, metavar=("MESH", "OUT_DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from core import mesh_io
@@ -153,6 +236,11 @@ def main(argv=None):
         import json
 
         print(json.dumps(end_to_end(*args.worker)))
+        return 0
+    if args.scale_bodies is not None:
+        ids = args.scale_bodies or [f"dev{i:02d}" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 16, 17, 18)]
+        sizes = [int(x) for x in (args.scale or "20000,1000000").split(",") if x]
+        scale_bodies_table(ids, sizes, jobs=args.jobs)
         return 0
     if args.scale:
         scale_table([int(x) for x in args.scale.split(",") if x], runs=max(1, min(args.runs, 3)))
