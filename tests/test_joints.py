@@ -365,3 +365,28 @@ def test_horizontal_cut_of_a_tilted_tube_is_centred_on_its_axis():
         s = (y - 0.6) / axis_dir[1]
         on_axis = np.array([0.12, 0.6, 0.0]) + s * axis_dir
         assert np.linalg.norm(c - on_axis) < 0.004
+
+
+def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulation():
+    """An ellipsoid foot (ankle at the origin, pointing +Z): the ball of the foot is the
+    centre of its widest section, at the ellipsoid's centre, to a few millimetres on an
+    icosphere mesh and on a marching-tetrahedra mesh of the same shape (the widest
+    section is a flat maximum: its place is the weighted mean of the near-widest run)."""
+    from shapes import icosphere, sdf_mesh
+
+    from core.joints import JointParams, _ball_of_foot
+
+    axes, centre = np.array([0.045, 0.025, 0.09]), np.array([0.0, 0.03, 0.13])
+    Vi, Fi = icosphere(4)
+    meshes = [(Vi * axes + centre, Fi)]
+    meshes.append(sdf_mesh(lambda X: np.linalg.norm((X - centre) / axes, axis=1) - 1.0,
+                           centre - axes - 0.01, centre + axes + 0.01, 0.005))
+    an, d, L = np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.22
+    got = []
+    for V, F in meshes:
+        q = _ball_of_foot(V, F, np.ones(len(V), bool), an, d, L, JointParams())
+        assert q is not None
+        assert abs(q[2] - centre[2]) < 0.004, q
+        assert np.abs(q[:2] - centre[:2]).max() < 0.0015, q
+        got.append(q)
+    assert np.linalg.norm(got[0] - got[1]) < 0.004
