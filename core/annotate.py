@@ -479,6 +479,7 @@ def annotate(V, F, segmentation, params=None):
                     and np.all(d_trunk[nb_] <= d_trunk[v])):
                 extra.append(v)
         tips2 = _cluster_tips(V, cand + [v for v in extra if v not in cand], d_trunk, p.tip_cluster * H)
+        tips2 = _merge_limb_tips(graph, tips2, d_trunk, p.limb_tip_ratio)  # (a heel and its toes: one foot)
         legs2, rest2, top2 = _split_tips(V, tips2, y_mid)
         if top2:
             warnings.append("the head ends in no terminal segment of the shape graph (it shares a graph "

@@ -8,7 +8,7 @@ this module maps the results back to every input vertex and to the input's
 coordinates and units.
 """
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -99,8 +99,22 @@ def _stage(result, name, fn, progress, frac):
     return value
 
 
+#: Second tries on a decimated proxy whose analysis failed or gave joints no standing
+#: body has (:func:`core.joints.implausible`): the body clustered to at most this
+#: fraction of its vertices before the quadric decimation.  A scan little larger than
+#: the uniform clustering target was clustered by a factor barely above one (a ragged
+#: mesh), then decimated four times: on one 58K-vertex scan the head was found on an arm.
+RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
+
+
 def extract(V, F, params=None, progress=None):
     """Extract the H-ANIM control skeleton and body parts of a standing body scan.
+
+    When the scan was decimated for the analysis and the result is not a standing
+    body (a stage refused the shape, or the final plausibility check of
+    :func:`core.joints.implausible` fails), the analysis is tried again on
+    differently built proxies (``RETRY_UNIFORM_FRACTIONS``); the first plausible
+    result is returned, with a warning.
 
     Parameters
     ----------
@@ -123,9 +137,65 @@ def extract(V, F, params=None, progress=None):
     """
     params = params or Params()
     t0 = time.perf_counter()
+    first_error, result = None, None
+    try:
+        result = _extract_once(V, F, params, progress)
+        problems = _problems(result)
+    except SkelexError as exc:
+        if not _was_decimated(exc):
+            raise
+        first_error, problems = exc, [str(exc)]
+    if not problems or (result is not None and not result.prepared.decimated):
+        return result
+    pp = params.prepare
+    for frac in RETRY_UNIFORM_FRACTIONS:
+        if min(pp.uniform_factor * pp.proxy_vertices, frac * len(V)) <= pp.proxy_vertices:
+            continue  # (no clustering: the same proxy as the first try)
+        alt = replace(params, prepare=replace(pp, uniform_max_fraction=frac))
+        try:
+            second = _extract_once(V, F, alt, progress)
+        except SkelexError:
+            continue
+        if not _problems(second):
+            second.warnings.insert(0, f"the first analysis was not a standing body ({problems[0]}); the scan "
+                                      f"was analysed again on a proxy clustered to at most {frac:.2f} of its "
+                                      f"vertices")
+            second.timings_s["total"] = time.perf_counter() - t0
+            return second
+    if first_error is not None:
+        raise first_error
+    result.warnings.append("the joints fail the final plausibility check: " + "; ".join(problems))
+    return result
+
+
+def _problems(result):
+    """Reasons why a complete result is no standing body (empty if it is, or if incomplete)."""
+    if result.missing or result.joints is None:
+        return []
+    from .joints import implausible
+
+    return implausible(result.joints.joints, result.prepared.frame.stature_m)
+
+
+def _was_decimated(exc):
+    return bool(getattr(exc, "decimated", False))
+
+
+def _extract_once(V, F, params, progress):
+    """One run of the stages (see :func:`extract`)."""
+    t0 = time.perf_counter()
     result = ExtractionResult(prepared=None)
     prep = _stage(result, "prepare", lambda: prepare(V, F, params.prepare), progress, 0.0)
     result.prepared = prep
+    try:
+        return _analyse(result, prep, params, progress, t0)
+    except SkelexError as exc:
+        exc.decimated = prep.decimated  # (extract may try another proxy)
+        raise
+
+
+def _analyse(result, prep, params, progress, t0):
+    """The stages after :func:`core.prepare.prepare`, filling ``result``."""
     result.warnings.extend(prep.warnings)
     pV, pF = prep.proxy_V, prep.proxy_F
     # Tailor's sphere curves, Plumber's tubes and the joints' sections are measured on

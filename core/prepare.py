@@ -39,6 +39,11 @@ class PrepareParams:
         decimation alone keeps the vertices where the input is detailed, so the
         proxy of a finely remeshed body would depend on the remeshing (the legs
         of a 1M-vertex body got 100 proxy vertices, against 650 from 20K).
+    uniform_max_fraction : float
+        The uniform clustering goes to at most this fraction of the body's vertices
+        (1: to ``uniform_factor * proxy_vertices`` whenever the body is larger; the
+        pipeline's second try on an implausible result uses 1/3, so that every cluster
+        averages several scan vertices).
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -61,6 +66,7 @@ class PrepareParams:
     proxy_vertices: int = 12000
     proxy_margin: float = 1.25
     uniform_factor: float = 4.0
+    uniform_max_fraction: float = 1.0
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
     canonical_decimals: int = 6
@@ -146,6 +152,8 @@ class PreparedMesh:
         The proxy's vertices after Taubin smoothing (same faces ``proxy_F``; the
         proxy itself when smoothing is off): the denoised surface the shape
         analysis measures.
+    decimated : bool
+        Whether the proxy is a decimation of the body shell (else its own copy).
     warnings : list of str
     """
 
@@ -159,6 +167,7 @@ class PreparedMesh:
     proxy_F: np.ndarray
     proxy_of_input: np.ndarray
     proxy_V_smooth: np.ndarray = None
+    decimated: bool = False
     warnings: list = field(default_factory=list)
 
 
@@ -653,8 +662,9 @@ def prepare(V, F, params=PrepareParams()):
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     decimated = len(pV) > params.proxy_margin * params.proxy_vertices
     if decimated:
-        if len(pV) > params.uniform_factor * params.proxy_vertices:
-            pV, pF = cluster_decimate(pV, pF, int(params.uniform_factor * params.proxy_vertices))
+        target = int(min(params.uniform_factor * params.proxy_vertices, params.uniform_max_fraction * len(pV)))
+        if len(pV) > target > params.proxy_vertices:
+            pV, pF = cluster_decimate(pV, pF, target)
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
     pS = taubin_smooth(pV, pF, params.smooth_iterations) if params.smooth_iterations > 0 else pV
@@ -667,7 +677,7 @@ def prepare(V, F, params=PrepareParams()):
             _, proxy_of_input[off] = cKDTree(pV).query(Vc[off], k=1)
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
-                        proxy_V_smooth=pS,
+                        proxy_V_smooth=pS, decimated=bool(decimated),
                         warnings=warnings)
 
 

@@ -390,3 +390,28 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
         assert np.abs(q[:2] - centre[:2]).max() < 0.0015, q
         got.append(q)
     assert np.linalg.norm(got[0] - got[1]) < 0.004
+
+
+def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
+    """Ground-truth joints of every dev body pass the final check; a crown put on a
+    hip, a knee above its hip, or a thigh twice the other's length do not."""
+    import glob
+
+    from core.joints import implausible
+
+    files = sorted(glob.glob(os.path.join(BODIES, "dev*.joints.json")))
+    if not files:
+        pytest.skip("ground-truth bodies not available")
+    for f in files:
+        J = json.load(open(f))
+        if J.get("up", "+Y") != "+Y":
+            continue
+        s = {"m": 1.0, "cm": 0.01, "mm": 0.001}[J.get("units", "m")]
+        P = {n: np.asarray(v, float) * s for n, v in J["joints"].items()}
+        assert implausible(P, J["height_m"]) == [], f
+        bad = dict(P, skull_tip=P["l_hip"])
+        assert any("head" in m for m in implausible(bad, J["height_m"]))
+        bad = dict(P, l_knee=P["l_hip"] + np.array([0.0, 0.05, 0.0]))
+        assert any("l leg" in m for m in implausible(bad, J["height_m"]))
+        bad = dict(P, r_knee=P["r_hip"] + 2.0 * (P["r_knee"] - P["r_hip"]))
+        assert any("thighs" in m for m in implausible(bad, J["height_m"]))

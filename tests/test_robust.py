@@ -34,3 +34,28 @@ def test_degraded_body_keeps_its_joints(figures):
 
 def test_units_up_axis_and_yaw_do_not_move_joints(figures):
     assert figures["frame_shift_cm"] <= 1.0
+
+
+def test_a_scan_whose_first_proxy_fails_is_analysed_again():
+    """The 100K thin scan re-clustered to 60K vertices: its first proxy (clustered by a
+    factor barely above one, then decimated four times) put the head on an arm; the
+    final plausibility check sees it and the scan is analysed again on a proxy
+    clustered to a third of its vertices: limb joints back near their clean error."""
+    import json
+
+    import numpy as np
+
+    import bodies
+    from core import pipeline
+    from core.mesh_io import load_mesh
+    from core.prepare import cluster_decimate
+
+    bid = "dev13_f_thin_A_scan100k"
+    V, F = load_mesh(bodies.body_path(bid))
+    V, F = cluster_decimate(V, F, 60000)
+    gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
+    r = pipeline.extract(V, F)
+    J = dict(zip(r.skeleton.names, r.skeleton.positions))
+    limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+    assert np.mean(limb) < 2.0, np.round(limb, 1)
+    assert any("analysed again" in w for w in r.warnings)
