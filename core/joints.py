@@ -330,6 +330,12 @@ class JointParams:
     (integrity check, section 4.2: the bones of both sides have the same lengths,
     whatever the pose)."""
 
+    max_ratio_term: float = 1.5
+    """A chosen knee/elbow candidate more than this many ratio tolerances off the
+    control-skeleton proportion is rejected (integrity check): the joint is placed by
+    the proportion, flagged, with a low confidence (the 408 choices on the dev bodies and
+    their degraded, remeshed and 1M versions: at most 1.32, median 0.36)."""
+
     mirror_min_ratio_term: float = 2.0
     """Mirroring is considered only when every narrowing, bend and Tailor candidate of
     the side is this many ratio tolerances off the control-skeleton proportion (the
@@ -1491,12 +1497,21 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
             prof, jn = profs[name], names_mid[kind]
             root_s, s_end = lens[s]
             c, by_sym = chosen[s]
+            rejected = None
+            if c is not None and c.ratio_term > p.max_ratio_term:
+                # integrity: a candidate this far off the control-skeleton proportion is
+                # no knee/elbow (a bulge of the shin 10 cm below the knee on one scan)
+                rejected, c = c, None
             corr = []
             ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
             if c is None:
                 s_mid = root_s + (s_end - root_s) / (1.0 + ratio)
                 msg = f"{jn}: no section narrowing, bend or stable Tailor cluster; placed by the " \
                       f"control-skeleton proportion"
+                if rejected is not None:
+                    msg = (f"{jn}: integrity: the best candidate ({rejected.cue}) is "
+                           f"{rejected.ratio_term:.1f} tolerances off the control-skeleton proportion; "
+                           f"placed by the proportion")
                 warnings.append(f"{name}: {msg}")
                 corr.append(msg)
                 conf, src = 0.2, "control-skeleton proportion (no cue)"
