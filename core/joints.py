@@ -1976,6 +1976,12 @@ def implausible(joints, stature):
     sho = max(y["l_shoulder"], y["r_shoulder"])
     if y["skull_tip"] < sho or y["skullbase"] < y["humanoid_root"]:
         out.append("the head is not above the shoulders")
+    elif not (0.08 * stature <= y["skull_tip"] - sho <= 0.30 * stature and y["skullbase"] - sho >= 0.03 * stature):
+        # (dev bodies and their variants: crown 0.16-0.22, skull base 0.08-0.14 statures
+        # above the higher shoulder)
+        out.append(f"the head and the shoulders are not where a person has them (crown "
+                   f"{(y['skull_tip'] - sho) / stature:.2f}, skull base {(y['skullbase'] - sho) / stature:.2f} "
+                   f"statures above the shoulders)")
     for s in "lr":
         if not (y[f"{s}_hip"] > y[f"{s}_knee"] > y[f"{s}_talocrural"]):
             out.append(f"the {s} leg's joints are not one above the other (hip, knee, ankle)")

@@ -394,7 +394,8 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
 
 def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
     """Ground-truth joints of every dev body pass the final check; a crown put on a
-    hip, a knee above its hip, or a thigh twice the other's length do not."""
+    hip, shoulders halfway down the trunk, a knee above its hip, or a thigh twice the
+    other's length do not."""
     import glob
 
     from core.joints import implausible
@@ -411,6 +412,9 @@ def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons
         assert implausible(P, J["height_m"]) == [], f
         bad = dict(P, skull_tip=P["l_hip"])
         assert any("head" in m for m in implausible(bad, J["height_m"]))
+        bad = dict(P, l_shoulder=P["l_hip"] + 0.4 * (P["l_shoulder"] - P["l_hip"]),
+                   r_shoulder=P["r_hip"] + 0.4 * (P["r_shoulder"] - P["r_hip"]))
+        assert any("shoulders" in m for m in implausible(bad, J["height_m"]))
         bad = dict(P, l_knee=P["l_hip"] + np.array([0.0, 0.05, 0.0]))
         assert any("l leg" in m for m in implausible(bad, J["height_m"]))
         bad = dict(P, r_knee=P["r_hip"] + 2.0 * (P["r_knee"] - P["r_hip"]))
