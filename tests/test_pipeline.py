@@ -1,0 +1,64 @@
+"""Tests of core.pipeline: the second try on a decimated scan whose first analysis is
+no standing body (the bundled sample body, subdivided so that it is decimated)."""
+import os
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def large_sample():
+    """The sample body (13K vertices) midpoint-subdivided once: 53K vertices, the same
+    surface, analysed on a decimated proxy."""
+    import trimesh
+
+    from core.mesh_io import load_mesh
+
+    V, F = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
+    V, F = trimesh.remesh.subdivide(V, F)
+    return np.asarray(V), np.asarray(F)
+
+
+def test_an_implausible_first_analysis_is_tried_again_on_another_proxy(large_sample, monkeypatch):
+    """The first result is declared implausible: extract analyses the scan again on a
+    proxy clustered to at most a third of its vertices, says so, and returns that
+    (plausible) result; a plausible first result is returned as it is."""
+    from core import joints, pipeline
+
+    V, F = large_sample
+    calls = []
+    real = joints.implausible
+
+    def first_fails(J, stature):
+        calls.append(1)
+        return ["a test says the first one is wrong"] if len(calls) == 1 else real(J, stature)
+
+    monkeypatch.setattr(joints, "implausible", first_fails)
+    r = pipeline.extract(V, F)
+    assert len(calls) == 2
+    assert r.prepared.decimated
+    assert any("analysed again" in w and "0.33" in w for w in r.warnings)
+    assert np.isfinite(r.skeleton.positions).all()
+    monkeypatch.setattr(joints, "implausible", real)
+    r2 = pipeline.extract(V, F)
+    assert not any("analysed again" in w for w in r2.warnings)
+
+
+def test_a_refused_first_proxy_raises_the_first_error_when_no_retry_helps(large_sample, monkeypatch):
+    """When every try is refused by a stage, the first try's error is what the user sees."""
+    from core import annotate, pipeline
+    from core.errors import SkelexError
+
+    V, F = large_sample
+    n = []
+
+    def refuse(*a, **k):
+        n.append(1)
+        raise SkelexError(f"annotate: refused #{len(n)}")
+
+    monkeypatch.setattr(annotate, "annotate", refuse)
+    with pytest.raises(SkelexError, match="refused #1"):
+        pipeline.extract(V, F)
+    assert len(n) == 3  # the first proxy and the two second tries
