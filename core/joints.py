@@ -1891,7 +1891,10 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
         H = V[masks[f"{s}_hand"]]
-        d = _unit(H.mean(0) - wr)
+        # the hand's direction: the bisector of the forearm (elbow -> wrist) and of the
+        # wrist -> hand centroid line (the centroid alone follows the extent of the hand
+        # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
+        d = _unit(_unit(wr - joints[f"{s}_elbow"].position) + _unit(H.mean(0) - wr))
         tip = H[np.argmax((H - wr) @ d)]
         joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: extremal point")
         an = joints[f"{s}_talocrural"].position
