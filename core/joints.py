@@ -1842,8 +1842,9 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     """Centre ``(3,)`` of the widest section of the foot across its length, between
     ``foot_ball_range`` of the ankle-to-tip length ``L`` along the horizontal foot
     direction ``d (3,)``: vertical cuts normal to ``d`` (exact, not vertex slabs, so the
-    place moves continuously with the shape), the width peak refined by a parabola.
-    None where the foot cannot be cut."""
+    place moves continuously with the shape), the place the weighted mean of the cuts
+    within ``foot_ball_tol`` of the widest (:func:`_soft_extremum`).  None where the
+    foot cannot be cut."""
     fm = foot[F].all(1)
     if not fm.any():
         return None

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import SkelexError
-from .prepare import PrepareParams, PreparedMesh, prepare
+from .prepare import PrepareParams, PreparedMesh, prepare, uniform_target
 
 SCHEMA = "skelex.skeleton/1"
 
@@ -149,9 +149,9 @@ def extract(V, F, params=None, progress=None):
         return result
     pp = params.prepare
     for frac in RETRY_UNIFORM_FRACTIONS:
-        if min(pp.uniform_factor * pp.proxy_vertices, frac * len(V)) <= pp.proxy_vertices:
-            continue  # (no clustering: the same proxy as the first try)
         alt = replace(params, prepare=replace(pp, uniform_max_fraction=frac))
+        if not uniform_target(len(V), alt.prepare):
+            continue  # (no clustering: the same proxy as the first try)
         try:
             second = _extract_once(V, F, alt, progress)
         except SkelexError:

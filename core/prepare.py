@@ -662,8 +662,8 @@ def prepare(V, F, params=PrepareParams()):
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     decimated = len(pV) > params.proxy_margin * params.proxy_vertices
     if decimated:
-        target = int(min(params.uniform_factor * params.proxy_vertices, params.uniform_max_fraction * len(pV)))
-        if len(pV) > target > params.proxy_vertices:
+        target = uniform_target(len(pV), params)
+        if target:
             pV, pF = cluster_decimate(pV, pF, target)
         pV, pF = decimate(pV, pF, params.proxy_vertices)
         warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
@@ -679,6 +679,15 @@ def prepare(V, F, params=PrepareParams()):
                         proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
                         proxy_V_smooth=pS, decimated=bool(decimated),
                         warnings=warnings)
+
+
+def uniform_target(n, params=PrepareParams()):
+    """Vertex count the uniform clustering brings an ``n``-vertex body to before the
+    quadric decimation (``uniform_factor`` proxies, at most ``uniform_max_fraction`` of
+    ``n``), or 0 when the body is not clustered (the target is not below ``n`` or not
+    above the proxy)."""
+    target = int(min(params.uniform_factor * params.proxy_vertices, params.uniform_max_fraction * n))
+    return target if n > target > params.proxy_vertices else 0
 
 
 def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):

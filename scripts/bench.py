@@ -23,9 +23,7 @@ import numpy as np
 import _common
 
 
-#: The 12 limb joints (the evaluation's limb mean).
-LIMB_JOINTS = ("l_hip", "r_hip", "l_knee", "r_knee", "l_talocrural", "r_talocrural", "l_shoulder",
-               "r_shoulder", "l_elbow", "r_elbow", "l_radiocarpal", "r_radiocarpal")
+from evaluate import LIMB as LIMB_JOINTS  # noqa: E402  (the 12 limb joints of the evaluation's limb mean)
 
 
 def _time_extract(V, F, runs):
