@@ -140,18 +140,18 @@ def extract(V, F, params=None, progress=None):
     first_error, result = None, None
     try:
         result = _extract_once(V, F, params, progress)
-        problems = _problems(result)
+        problems, result_was_decimated = _problems(result), result.prepared.decimated
     except SkelexError as exc:
         if not _was_decimated(exc):
             raise
-        first_error, problems = exc, [str(exc)]
-    if not problems or (result is not None and not result.prepared.decimated):
+        first_error, problems, result_was_decimated = exc, [str(exc)], True
+    if not problems:
         return result
     pp = params.prepare
     for frac in RETRY_UNIFORM_FRACTIONS:
         alt = replace(params, prepare=replace(pp, uniform_max_fraction=frac))
-        if not uniform_target(len(V), alt.prepare):
-            continue  # (no clustering: the same proxy as the first try)
+        if not result_was_decimated or not uniform_target(len(V), alt.prepare):
+            continue  # (no other proxy to try: analysed as it is, or not clustered either way)
         try:
             second = _extract_once(V, F, alt, progress)
         except SkelexError:

@@ -62,3 +62,22 @@ def test_a_refused_first_proxy_raises_the_first_error_when_no_retry_helps(large_
     with pytest.raises(SkelexError, match="refused #1"):
         pipeline.extract(V, F)
     assert len(n) == 3  # the first proxy and the two second tries
+
+
+def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatch):
+    """A body analysed as it is (no proxy to vary) is not analysed again; a failed
+    plausibility check is reported as a warning."""
+    from core import joints, pipeline
+    from core.mesh_io import load_mesh
+
+    V, F = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
+    calls = []
+
+    def always(J, stature):
+        calls.append(1)
+        return ["a test says it is wrong"]
+
+    monkeypatch.setattr(joints, "implausible", always)
+    r = pipeline.extract(V, F)
+    assert not r.prepared.decimated and len(calls) == 1
+    assert any("plausibility check" in w and "a test says it is wrong" in w for w in r.warnings)
