@@ -796,14 +796,25 @@ def _plane_sections(V, F, fmask, P, T, rmax):
         return cen, per, rad
     X = V[Fi]                                   # (f, 3 corners, 3)
     bary = X.mean(axis=1)
-    rmax = np.asarray(rmax, dtype=np.float64)
+    rmax = np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,))
     # station/face pairs: the face's barycentre within rmax + 2 cm of the station and
-    # within a face size of the plane (only those faces can be cut); one (f, k) pass
+    # within a face size of the plane (only those faces can be cut); (f, chunk) passes
+    # of at most ~4M pairs (a full-resolution scan's limb has 10^5-10^6 faces)
     reach = np.linalg.norm(X - bary[:, None, :], axis=2).max(axis=1)
-    D = bary @ T.T - np.einsum("kd,kd->k", P, T)[None, :]
-    band = np.abs(D) <= reach[:, None]
-    R2 = (bary ** 2).sum(1)[:, None] - 2.0 * bary @ P.T + (P ** 2).sum(1)[None, :]
-    fc, st = np.nonzero(band & (R2 < (rmax + 0.02)[None, :] ** 2))
+    off = np.einsum("kd,kd->k", P, T)
+    chunk = max(1, int(4_000_000 // max(len(Fi), 1)))
+    fcs, sts = [], []
+    for a in range(0, k, chunk):
+        b = min(k, a + chunk)
+        D = bary @ T[a:b].T
+        D -= off[None, a:b]
+        np.abs(D, out=D)
+        f_, s_ = np.nonzero(D <= reach[:, None])
+        fcs.append(f_)
+        sts.append(s_ + a)
+    fc, st = np.concatenate(fcs), np.concatenate(sts)
+    near = ((bary[fc] - P[st]) ** 2).sum(1) < (rmax[st] + 0.02) ** 2
+    fc, st = fc[near], st[near]
     if st.size == 0:
         return cen, per, rad
     Q = X[fc] - P[st][:, None, :]               # corners relative to the station
@@ -865,8 +876,7 @@ def _limb_profile(V, F, masks, limb, distal, p):
     Lr = np.interp(ss, s, L)
     T = np.gradient(_running_mean(P, 4), axis=0)
     T /= np.maximum(np.linalg.norm(T, axis=1), 1e-12)[:, None]
-    fmask = chain[F].any(1)
-    c, per, r = _plane_sections(V, F, fmask, P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
+    c, per, r = _plane_sections(V, F, chain[F].any(1), P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
     per = _fill_zero(per)
     r = _fill_zero(r)
     per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(3) / 3, "valid")
@@ -1390,7 +1400,7 @@ def _validate(V, F, tailor_result, annotation):
     return V, F, np.asarray(labels)
 
 
-def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
+def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine=None):
     """Locate the H-ANIM joints of an annotated body (paper section 4.2).
 
     Parameters
@@ -1406,6 +1416,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
         ``parts (n,)``, ``part_names``, ``axes`` (part -> (p, 3) ordered from the
         trunk outwards), ``sections`` (part -> (p,) lengths).
     params : JointParams, optional
+    fine : tuple, optional
+        ``(V_fine (N, 3) float, proxy_of_fine (N,) int)``: the full-resolution body
+        vertices in the same frame and, per vertex, its nearest vertex of ``V`` (the
+        decimated proxy's).  When given, the tips (crown, hand and toe tips) are the
+        extremal points of the full-resolution surface: an extremal vertex of a proxy
+        is wherever the decimation happened to leave one (1M vs 20K versions of a
+        body: up to 2 cm apart on the flat crown).
 
     Returns
     -------
@@ -1563,7 +1580,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None):
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     # ---- tips, neck, head -----------------------------------------------------
-    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"])
+    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"], fine)
 
     # ---- spine joints -----------------------------------------------------------
     _spine_joints(V, masks, spine, joints, p, warnings)
@@ -1887,11 +1904,17 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     return an + cen
 
 
-def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
+def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None):
+    def points(part):
+        # a part's points: the full-resolution surface's when given (see find_joints)
+        if fine is None:
+            return V[masks[part]]
+        return fine[0][masks[part][fine[1]]]
+
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
-        H = V[masks[f"{s}_hand"]]
+        H = points(f"{s}_hand")
         # the hand's direction: the bisector of the forearm (elbow -> wrist) and of the
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
         # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
@@ -1899,7 +1922,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
         tip = H[np.argmax((H - wr) @ d)]
         joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: extremal point")
         an = joints[f"{s}_talocrural"].position
-        Ft = V[masks[f"{s}_foot"]]
+        Ft = points(f"{s}_foot")
         d = Ft.mean(0) - an
         d[1] = 0.0
         d = _unit(d)
@@ -1925,7 +1948,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0):
         joints[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
     # head
     neck = axes["neck"]
-    Hd = V[masks["head"]]
+    Hd = points("head")
     tip, how = _skull_tip(Hd, p)
     joints["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
     if how == "dome":

@@ -107,6 +107,12 @@ def _stage(result, name, fn, progress, frac):
 RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
 
 
+def _fine_points(prep):
+    """The body-shell vertices of a decimated input, where the joint stage takes
+    extremal points: ``(V (N, 3) canonical frame, proxy_of_fine (N,))``."""
+    return prep.V[prep.body_mask], prep.proxy_of_input[prep.body_mask]
+
+
 def extract(V, F, params=None, progress=None):
     """Extract the H-ANIM control skeleton and body parts of a standing body scan.
 
@@ -232,8 +238,9 @@ def _analyse(result, prep, params, progress, t0):
     ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
     result.annotation = ann
     result.warnings.extend(getattr(ann, "warnings", []))
-    js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints),
-                progress, 0.7)
+    fine = _fine_points(prep) if prep.decimated else None
+    js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints,
+                                                              fine=fine), progress, 0.7)
     result.joints = js
     result.warnings.extend(getattr(js, "warnings", []))
     skel = _stage(result, "skeleton", lambda: _skeleton.build_skeleton(js), progress, 0.9)

@@ -81,3 +81,25 @@ def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatc
     r = pipeline.extract(V, F)
     assert not r.prepared.decimated and len(calls) == 1
     assert any("plausibility check" in w and "a test says it is wrong" in w for w in r.warnings)
+
+
+def test_tips_of_a_decimated_body_are_its_own_extremal_vertices(large_sample):
+    """The subdivided sample is analysed on a decimated proxy, the sample itself is not:
+    the hand and toe tips are still vertices of the input (the full-resolution surface's
+    extremal points, not the proxy's), and every tip, the crown included, lies within
+    2.5 mm of the undecimated body's (the proxy's own extremal vertices were up to
+    4 mm away)."""
+    from core import pipeline
+    from core.mesh_io import load_mesh
+
+    V0, F0 = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
+    a = pipeline.extract(V0, F0)
+    V, F = large_sample
+    b = pipeline.extract(V, F)
+    assert not a.prepared.decimated and b.prepared.decimated
+    A = dict(zip(a.skeleton.names, a.skeleton.positions))
+    B = dict(zip(b.skeleton.names, b.skeleton.positions))
+    for n in ("l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"):
+        assert np.min(np.linalg.norm(V - B[n], axis=1)) < 1e-6, n
+    for n in ("skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"):
+        assert np.linalg.norm(A[n] - B[n]) < 0.0025, (n, np.linalg.norm(A[n] - B[n]))
