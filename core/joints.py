@@ -342,6 +342,14 @@ class JointParams:
     real lower/upper ratios of the dev bodies span 0.88-1.08 arms, 1.00-1.18 legs, so
     a candidate one tolerance off may well be right)."""
 
+    crown_fit_radius: float = 0.03
+    """The crown is the apex of the paraboloid fitted to the head surface within this
+    distance (metres; across and below) of its highest vertex, when that apex is a
+    maximum within the same distance (0 = the highest vertex itself).  The highest
+    vertex alone is wherever a triangulation happened to put one on the flat top of
+    the head: 1M vs 20K versions of the dev bodies 2.3 cm apart at most -> 0.7; crown
+    error on the dev bodies 0.76 -> 0.73 cm."""
+
     skullbase_depth: float = 0.37
     """The skull base lies this fraction of the head depth (back of the head to the
     chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
@@ -1832,10 +1840,32 @@ def _sphere_fit(P):
     return c, float(np.sqrt(max(x[3] + c @ c, 0.0)))
 
 
+def _crown_apex(H, top, radius):
+    """Apex ``(3,)`` of the paraboloid ``y = q(x, z)`` fitted (least squares) to the
+    points of ``H (m, 3)`` within ``radius`` across and below the highest one ``top
+    (3,)``; ``top`` itself when there are fewer than 12 such points or the fit has no
+    maximum within ``radius``."""
+    dxz = H[:, [0, 2]] - top[[0, 2]]
+    nb = (np.linalg.norm(dxz, axis=1) < radius) & (H[:, 1] > top[1] - radius)
+    if nb.sum() < 12:
+        return top
+    x, z = dxz[nb, 0], dxz[nb, 1]
+    c = np.linalg.lstsq(np.c_[np.ones_like(x), x, z, x * x, x * z, z * z], H[nb, 1], rcond=None)[0]
+    hess = np.array([[2.0 * c[3], c[4]], [c[4], 2.0 * c[5]]])
+    if not np.all(np.linalg.eigvalsh(hess) < 0):
+        return top
+    u = np.linalg.solve(hess, -c[1:3])
+    if not np.linalg.norm(u) < radius:
+        return top
+    y = c[0] + c[1] * u[0] + c[2] * u[1] + c[3] * u[0] ** 2 + c[4] * u[0] * u[1] + c[5] * u[1] ** 2
+    return np.array([top[0] + u[0], y, top[2] + u[1]])
+
+
 def _skull_tip(H, p):
     """The crown: the highest point of the head cap (the body stands upright in the
     canonical frame, so the scalp vertex farthest along the head bone is the top one;
-    dev bodies: the head bone leans 0-8 degrees from the vertical).
+    dev bodies: the head bone leans 0-8 degrees from the vertical), refined to the apex
+    of the local paraboloid (``crown_fit_radius``).
 
     When the top of the head is missing (scans), the crown is the top of a sphere
     fitted to the upper ``skull_cap_fraction`` of the head, if that dome rises more
@@ -1844,6 +1874,8 @@ def _skull_tip(H, p):
     """
     up = np.array([0.0, 1.0, 0.0])
     top = H[np.argmax(H[:, 1])]
+    if p.crown_fit_radius > 0:
+        top = _crown_apex(H, top, p.crown_fit_radius)
     y0, y1 = float(H[:, 1].min()), float(top[1])
     cap = H[H[:, 1] > y1 - p.skull_cap_fraction * (y1 - y0)]
     if len(cap) < 10:

@@ -392,6 +392,32 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
     assert np.linalg.norm(got[0] - got[1]) < 0.004
 
 
+def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
+    """A flattened head dome (an ellipsoid, 9 cm across, 11 cm high, its top 1.2 cm off
+    the vertical axis of the vertices' centroid): on an icosphere mesh and on a
+    marching-tetrahedra mesh of the same shape the crown lies within 2 mm of the true
+    top, though the highest vertices of the two meshes are farther apart."""
+    from shapes import icosphere, sdf_mesh
+
+    from core.joints import JointParams, _skull_tip
+
+    axes, centre = np.array([0.09, 0.11, 0.10]), np.array([0.012, 1.60, -0.004])
+    top = centre + np.array([0.0, axes[1], 0.0])
+    Vi, _ = icosphere(3)
+    Vs, _ = sdf_mesh(lambda X: np.linalg.norm((X - centre) / axes, axis=1) - 1.0,
+                     centre - axes - 0.01, centre + axes + 0.01, 0.012)
+    raw, got = [], []
+    for V in (Vi * axes + centre, Vs):
+        H = V[V[:, 1] > centre[1] - 0.05]
+        raw.append(H[np.argmax(H[:, 1])])
+        q, how = _skull_tip(H, JointParams())
+        assert how == "mesh"
+        assert np.linalg.norm(q - top) < 0.002, (q, top)
+        got.append(q)
+    assert np.linalg.norm(got[0] - got[1]) < 0.003
+    assert np.linalg.norm(raw[0] - raw[1]) > np.linalg.norm(got[0] - got[1])
+
+
 def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
     """Ground-truth joints of every dev body pass the final check; a crown put on a
     hip, shoulders halfway down the trunk, a knee above its hip, or a thigh twice the
