@@ -350,6 +350,13 @@ class JointParams:
     the head: 1M vs 20K versions of the dev bodies 2.3 cm apart at most -> 0.7; crown
     error on the dev bodies 0.76 -> 0.73 cm."""
 
+    wrist_min_tol: float = 0.01
+    """The narrowest forearm section is the weighted mean station of the run of
+    stations whose perimeter is within this fraction of the least one
+    (:func:`_soft_extremum`): the forearm's taper ends in a shallow minimum whose single
+    lowest station jumped between triangulations (10 dev bodies, 1M vs 20K wrists up
+    to 1.24 cm apart -> 0.66).  0 = that lowest station."""
+
     skullbase_depth: float = 0.37
     """The skull base lies this fraction of the head depth (back of the head to the
     chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
@@ -994,7 +1001,10 @@ def _end_joint(prof, kind, s_bound, p):
         i_end = int(grow[0]) if grow.size else i_min
         i_end = min(i_end, max(i_turn, i_min))
         return float(s[i_end]), 0.7, "narrowest shank section, then where it widens into the foot", i_min, notes
-    return float(s[i_min] + p.wrist_offset * r_min), 0.8, "narrowest forearm section before the hand", \
+    s_min = float(s[i_min])
+    if p.wrist_min_tol > 0:
+        s_min = _soft_extremum(s, per / per[i_min], i_min, -1, p.wrist_min_tol)
+    return s_min + p.wrist_offset * r_min, 0.8, "narrowest forearm section before the hand", \
         i_min, notes
 
 
@@ -1729,7 +1739,8 @@ def _soft_extremum(y, dev, i, sign, tol):
     -1 for a minimum, +1 for a maximum): the mean height of the run of samples
     around ``i`` within ``tol`` (metres) of the extreme value, weighted by their
     closeness to it.  The buttocks and the upper back are broad, flat curves whose
-    single extreme sample jumped along the plateau with the triangulation."""
+    single extreme sample jumped along the plateau with the triangulation.  (Used the
+    same way on relative section perimeters: the forearm's narrowest section.)"""
     v = sign * np.asarray(dev)
     ok = v >= v[i] - tol
     a, b = i, i

@@ -418,6 +418,29 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     assert np.linalg.norm(raw[0] - raw[1]) > np.linalg.norm(got[0] - got[1])
 
 
+def test_wrist_follows_a_shallow_forearm_minimum_continuously():
+    """A forearm whose perimeter tapers into a shallow minimum before the hand: as the
+    minimum slides by 1 mm steps across one 5 mm station, the wrist follows it in
+    steps of less than 2.5 mm (the lowest station alone jumps by a whole station), and
+    stays within 1 cm of the minimum plus the wrist offset (the run of near-least
+    sections reaches farther up the gently tapering forearm than into the hand)."""
+    from core.joints import JointParams, _end_joint, _Profile
+
+    p = JointParams()
+    s = np.arange(0.0, 0.6, p.profile_step)
+    r = np.full(len(s), 0.025)
+    P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
+    T = np.tile([0.0, -1.0, 0.0], (len(s), 1))
+    got = []
+    for m in np.arange(0.450, 0.4561, 0.001):
+        per = 0.13 + np.where(s < m, 1.5, 30.0) * (s - m) ** 2
+        prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+        s_end, _, _, _, _ = _end_joint(prof, "arm", 0.5, p)
+        assert abs(s_end - (m + p.wrist_offset * 0.025)) < 0.01, (m, s_end)
+        got.append(s_end)
+    assert np.all(np.diff(got) >= -1e-9) and np.max(np.diff(got)) < 0.0025, np.diff(got)
+
+
 def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
     """Ground-truth joints of every dev body pass the final check; a crown put on a
     hip, shoulders halfway down the trunk, a knee above its hip, or a thigh twice the
