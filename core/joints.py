@@ -1435,12 +1435,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
         trunk outwards), ``sections`` (part -> (p,) lengths).
     params : JointParams, optional
     fine : tuple, optional
-        ``(V_fine (N, 3) float, proxy_of_fine (N,) int)``: the full-resolution body
-        vertices in the same frame and, per vertex, its nearest vertex of ``V`` (the
-        decimated proxy's).  When given, the tips (crown, hand and toe tips) are the
-        extremal points of the full-resolution surface: an extremal vertex of a proxy
-        is wherever the decimation happened to leave one (1M vs 20K versions of a
-        body: up to 2 cm apart on the flat crown).
+        ``(V_fine (N, 3) float, F_fine (M, 3) int, proxy_of_fine (N,) int)``: the
+        full-resolution body surface in the same frame and, per vertex, its nearest
+        vertex of ``V`` (the decimated proxy's).  When given, the tips (crown, hand and
+        toe tips) are the extremal points of the full-resolution surface and the ball
+        of the foot its widest section: an extremal vertex or a section of a proxy is
+        wherever the decimation happened to leave its few vertices (1M vs 20K versions
+        of a body: tips up to 2 cm apart on the flat crown).
 
     Returns
     -------
@@ -1952,7 +1953,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         # a part's points: the full-resolution surface's when given (see find_joints)
         if fine is None:
             return V[masks[part]]
-        return fine[0][masks[part][fine[1]]]
+        return fine[0][masks[part][fine[2]]]
 
     # hand and foot tips: extremal points of the cap along the limb direction
     for s in "lr":
@@ -1970,7 +1971,11 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         d[1] = 0.0
         d = _unit(d)
         # ball of the foot: the widest foot section between the ankle and the tip
-        mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
+        if fine is None:
+            mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
+        else:
+            mtp = _ball_of_foot(fine[0], fine[1], masks[f"{s}_foot"][fine[2]], an, d,
+                                float(((Ft - an) @ d).max()), p)
         if mtp is not None:
             # the foot's long axis runs from the ankle through the ball of the foot
             # (the second ray); the tip is the toe that ends farthest along it, among

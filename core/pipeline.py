@@ -107,10 +107,14 @@ def _stage(result, name, fn, progress, frac):
 RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
 
 
-def _fine_points(prep):
-    """The body-shell vertices of a decimated input, where the joint stage takes
-    extremal points: ``(V (N, 3) canonical frame, proxy_of_fine (N,))``."""
-    return prep.V[prep.body_mask], prep.proxy_of_input[prep.body_mask]
+def _fine_surface(prep):
+    """The body shell of a decimated input, where the joint stage takes extremal points
+    and foot sections: ``(V (N, 3) canonical frame, F (M, 3), proxy_of_fine (N,))``."""
+    idx = np.flatnonzero(prep.body_mask)
+    remap = np.full(len(prep.V), -1, dtype=np.int64)
+    remap[idx] = np.arange(len(idx))
+    F = remap[prep.F[prep.body_mask[prep.F].all(axis=1)]]
+    return prep.V[idx], F, prep.proxy_of_input[idx]
 
 
 def extract(V, F, params=None, progress=None):
@@ -238,7 +242,7 @@ def _analyse(result, prep, params, progress, t0):
     ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
     result.annotation = ann
     result.warnings.extend(getattr(ann, "warnings", []))
-    fine = _fine_points(prep) if prep.decimated else None
+    fine = _fine_surface(prep) if prep.decimated else None
     js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints,
                                                               fine=fine), progress, 0.7)
     result.joints = js
