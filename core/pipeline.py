@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import SkelexError
-from .prepare import PrepareParams, PreparedMesh, prepare, uniform_target
+from .prepare import PrepareParams, PreparedMesh, prepare, rebuild_proxy, uniform_target
 
 SCHEMA = "skelex.skeleton/1"
 
@@ -150,20 +150,22 @@ def extract(V, F, params=None, progress=None):
     first_error, result = None, None
     try:
         result = _extract_once(V, F, params, progress)
-        problems, result_was_decimated = _problems(result), result.prepared.decimated
+        problems, prep = _problems(result), result.prepared
     except SkelexError as exc:
-        if not _was_decimated(exc):
+        prep = getattr(exc, "prepared", None)
+        if prep is None or not prep.decimated:
             raise
-        first_error, problems, result_was_decimated = exc, [str(exc)], True
+        first_error, problems = exc, [str(exc)]
     if not problems:
         return result
     pp = params.prepare
     for frac in RETRY_UNIFORM_FRACTIONS:
         alt = replace(params, prepare=replace(pp, uniform_max_fraction=frac))
-        if not result_was_decimated or not uniform_target(len(V), alt.prepare):
+        if not prep.decimated or not uniform_target(len(prep.body_V), alt.prepare):
             continue  # (no other proxy to try: analysed as it is, or not clustered either way)
         try:
-            second = _extract_once(V, F, alt, progress)
+            # the frame and the body shell stay; only the proxy is built again
+            second = _extract_once(V, F, alt, progress, base=prep)
         except SkelexError:
             continue
         if not _problems(second):
@@ -187,20 +189,20 @@ def _problems(result):
     return implausible(result.joints.joints, result.prepared.frame.stature_m)
 
 
-def _was_decimated(exc):
-    return bool(getattr(exc, "decimated", False))
-
-
-def _extract_once(V, F, params, progress):
-    """One run of the stages (see :func:`extract`)."""
+def _extract_once(V, F, params, progress, base=None):
+    """One run of the stages (see :func:`extract`); ``base``: the body as an earlier
+    run prepared it, of which only the proxy is built again (``rebuild_proxy``)."""
     t0 = time.perf_counter()
     result = ExtractionResult(prepared=None)
-    prep = _stage(result, "prepare", lambda: prepare(V, F, params.prepare), progress, 0.0)
+    if base is None:
+        prep = _stage(result, "prepare", lambda: prepare(V, F, params.prepare), progress, 0.0)
+    else:
+        prep = _stage(result, "prepare", lambda: rebuild_proxy(base, params.prepare), progress, 0.0)
     result.prepared = prep
     try:
         return _analyse(result, prep, params, progress, t0)
     except SkelexError as exc:
-        exc.decimated = prep.decimated  # (extract may try another proxy)
+        exc.prepared = prep  # (extract may try another proxy of the same body)
         raise
 
 

@@ -5,7 +5,7 @@ facing +Z, its own left along +X (the H-ANIM frame, NOTES.md section 4),
 origin on the floor below the body's centre.  :class:`BodyFrame` maps results
 back to the input's own coordinates and units.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -155,6 +155,10 @@ class PreparedMesh:
     decimated : bool
         Whether the proxy is a decimation of the body shell (else its own copy).
     warnings : list of str
+    body_V : (b, 3) float
+        The welded, consistently wound body shell (canonical metres) the proxy was
+        built from (for :func:`rebuild_proxy`).
+    body_F : (c, 3) int
     """
 
     V_input: np.ndarray
@@ -169,6 +173,8 @@ class PreparedMesh:
     proxy_V_smooth: np.ndarray = None
     decimated: bool = False
     warnings: list = field(default_factory=list)
+    body_V: np.ndarray = None
+    body_F: np.ndarray = None
 
 
 def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
@@ -662,23 +668,59 @@ def prepare(V, F, params=PrepareParams()):
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     decimated = len(pV) > params.proxy_margin * params.proxy_vertices
     if decimated:
-        target = uniform_target(len(pV), params)
-        if target:
-            pV, pF = cluster_decimate(pV, pF, target)
-        pV, pF = decimate(pV, pF, params.proxy_vertices)
-        warnings.append(f"analysed on a {len(pV):,}-vertex proxy of the {len(idx):,}-vertex body.")
-    pS = taubin_smooth(pV, pF, params.smooth_iterations) if params.smooth_iterations > 0 else pV
-    if decimated:
-        _, proxy_of_input = cKDTree(pV).query(Vc, k=1, workers=-1)
+        qV, qF, proxy_of_input, note = _decimated_proxy(pV, pF, Vc, params)
+        warnings.append(note)
     else:  # the proxy is the welded body shell: its own copy, nearest for debris
+        qV, qF = pV, pF
         proxy_of_input = remap[inv]
         off = proxy_of_input < 0
         if off.any():
             _, proxy_of_input[off] = cKDTree(pV).query(Vc[off], k=1)
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
-                        proxy_V=pV, proxy_F=pF, proxy_of_input=proxy_of_input.astype(np.int64),
-                        proxy_V_smooth=pS, decimated=bool(decimated),
-                        warnings=warnings)
+                        proxy_V=qV, proxy_F=qF, proxy_of_input=proxy_of_input.astype(np.int64),
+                        proxy_V_smooth=_smoothed(qV, qF, params), decimated=bool(decimated),
+                        warnings=warnings, body_V=pV, body_F=pF)
+
+
+def _smoothed(V, F, params):
+    return taubin_smooth(V, F, params.smooth_iterations) if params.smooth_iterations > 0 else V
+
+
+def _decimated_proxy(V, F, Vc, params):
+    """The analysis proxy of a large body shell ``V (b, 3), F (c, 3)``: uniform
+    clustering (:func:`uniform_target`), then quadric decimation to ``proxy_vertices``;
+    with the nearest proxy vertex of each of the input vertices ``Vc (n, 3)`` and the
+    warning that says so."""
+    n0 = len(V)
+    target = uniform_target(n0, params)
+    if target:
+        V, F = cluster_decimate(V, F, target)
+    qV, qF = decimate(V, F, params.proxy_vertices)
+    _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
+    return qV, qF, near, f"analysed on a {len(qV):,}-vertex proxy of the {n0:,}-vertex body."
+
+
+def rebuild_proxy(prep, params):
+    """The same prepared body with its analysis proxy built again with ``params``
+    (another ``uniform_max_fraction``): the frame, the shells and the canonical
+    vertices are kept, so only the decimation is redone.
+
+    Parameters
+    ----------
+    prep : PreparedMesh
+        A decimated body (``prep.decimated``).
+    params : PrepareParams
+
+    Returns
+    -------
+    PreparedMesh
+    """
+    if not prep.decimated or prep.body_V is None:
+        raise SkelexError("prepare: only a decimated body's proxy can be built again.")
+    qV, qF, near, note = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
+    warnings = [w for w in prep.warnings if not w.startswith("analysed on a ")] + [note]
+    return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
+                   proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings)
 
 
 def uniform_target(n, params=PrepareParams()):

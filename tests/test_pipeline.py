@@ -104,3 +104,33 @@ def test_tips_of_a_decimated_body_are_its_own_extremal_vertices(large_sample):
     for n in ("skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip",
               "l_metatarsophalangeal", "r_metatarsophalangeal"):
         assert np.linalg.norm(A[n] - B[n]) < 0.0025, (n, np.linalg.norm(A[n] - B[n]))
+
+
+def test_a_rebuilt_proxy_is_the_proxy_a_full_prepare_would_build(large_sample):
+    """The second try keeps the frame and the body shell and builds only the proxy
+    again: the proxy, its smoothed copy and the label transfer are those of a full
+    ``prepare`` with the other clustering bound; a body that was not decimated has
+    no proxy to rebuild (clear error)."""
+    from dataclasses import replace
+
+    from core.errors import SkelexError
+    from core.prepare import PrepareParams, prepare, rebuild_proxy
+
+    V, F = large_sample
+    first = prepare(V, F)
+    alt = replace(PrepareParams(), uniform_max_fraction=1.0 / 3.0)
+    full, again = prepare(V, F, alt), rebuild_proxy(first, alt)
+    assert first.decimated
+    assert first.proxy_V.shape != again.proxy_V.shape or not np.array_equal(first.proxy_V, again.proxy_V)
+    for name in ("proxy_V", "proxy_F", "proxy_V_smooth", "proxy_of_input", "V", "body_mask"):
+        assert np.array_equal(getattr(full, name), getattr(again, name)), name
+    assert again.warnings == full.warnings
+    small = prepare(*load_sample())
+    with pytest.raises(SkelexError, match="only a decimated"):
+        rebuild_proxy(small, alt)
+
+
+def load_sample():
+    from core.mesh_io import load_mesh
+
+    return load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
