@@ -154,6 +154,13 @@ class JointParams:
     """Back-profile samples within this depth (metres) of an extremum share it (see
     :func:`_soft_extremum`)."""
 
+    spine_extremum_gap: int = 3
+    """... and that run of samples goes on across notches of at most this many samples
+    (about 2 cm of back) outside the tolerance: the most posterior back point per
+    height bin is noisy, and a one-sample notch in the flat upper back cut the run, the
+    kyphosis jumping 3.7 cm between a 1M and a 20K version of one body (vt10 shifts
+    on 12 dev bodies 3.2 cm at most -> 1.3; vt10 error 2.63 -> 2.72 cm)."""
+
     spine_windows: tuple = ((-0.15, 0.25), 0.6, 0.1)
     """Anatomical ranges of the back-profile extrema, in fractions of the hips-to-neck
     span: the basin's range, the lordosis' upper bound, the kyphosis' least height
@@ -1730,26 +1737,37 @@ def _spine_extrema(spine, yh, yt, p):
     idr = pick(span & (y >= y[il] + gap * L), -1) if il is not None else None
     if idr is None:
         return spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
-    tol = p.spine_extremum_tol
-    return (_soft_extremum(y, dev, ib, -1, tol), _soft_extremum(y, dev, il, 1, tol),
-            _soft_extremum(y, dev, idr, -1, tol))
+    tol, g = p.spine_extremum_tol, int(p.spine_extremum_gap)
+    return (_soft_extremum(y, dev, ib, -1, tol, g), _soft_extremum(y, dev, il, 1, tol, g),
+            _soft_extremum(y, dev, idr, -1, tol, g))
 
 
-def _soft_extremum(y, dev, i, sign, tol):
+def _soft_extremum(y, dev, i, sign, tol, gap=0):
     """Height of the extremum at sample ``i`` of the depth deviation ``dev`` (``sign``
     -1 for a minimum, +1 for a maximum): the mean height of the run of samples
     around ``i`` within ``tol`` (metres) of the extreme value, weighted by their
     closeness to it.  The buttocks and the upper back are broad, flat curves whose
     single extreme sample jumped along the plateau with the triangulation.  (Used the
-    same way on relative section perimeters: the forearm's narrowest section.)"""
+    same way on relative section perimeters: the forearm's narrowest section.)  The run
+    goes on across at most ``gap`` consecutive samples outside ``tol`` (weight 0): a
+    one-sample notch in a plateau cut it in two, and the mean jumped to one half."""
     v = sign * np.asarray(dev)
     ok = v >= v[i] - tol
-    a, b = i, i
-    while a > 0 and ok[a - 1]:
-        a -= 1
-    while b < len(v) - 1 and ok[b + 1]:
-        b += 1
-    w = v[a:b + 1] - (v[i] - tol)
+
+    def reach(k, step):
+        last, miss = k, 0
+        while 0 <= k + step < len(v):
+            k += step
+            if ok[k]:
+                last, miss = k, 0
+            else:
+                miss += 1
+                if miss > gap:
+                    break
+        return last
+
+    a, b = reach(i, -1), reach(i, 1)
+    w = np.clip(v[a:b + 1] - (v[i] - tol), 0.0, None)
     return float(np.sum(w * y[a:b + 1]) / max(float(np.sum(w)), 1e-12))
 
 

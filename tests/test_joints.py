@@ -441,6 +441,23 @@ def test_wrist_follows_a_shallow_forearm_minimum_continuously():
     assert np.all(np.diff(got) >= -1e-9) and np.max(np.diff(got)) < 0.0025, np.diff(got)
 
 
+def test_soft_extremum_spans_a_notched_plateau():
+    """A flat extremum with a one-sample notch: without a gap allowance the run stops at
+    the notch and the place is the mean of one side; with it, the middle of the whole
+    plateau."""
+    from core.joints import _soft_extremum
+
+    y = np.arange(40) * 0.0075
+    dev = np.where((y > 0.06) & (y < 0.21), -0.018, 0.0)
+    dev[17] = -0.011                       # the notch, 7 mm above the plateau
+    i = 19                                 # an extreme sample right of the notch
+    dev[i] = -0.0185
+    whole = _soft_extremum(y, dev, i, -1, 0.005, gap=3)
+    cut = _soft_extremum(y, dev, i, -1, 0.005, gap=0)
+    assert abs(whole - 0.135) < 0.01, whole
+    assert cut > whole + 0.02, (cut, whole)
+
+
 def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
     """Ground-truth joints of every dev body pass the final check; a crown put on a
     hip, shoulders halfway down the trunk, a knee above its hip, or a thigh twice the
