@@ -1425,6 +1425,23 @@ def _validate(V, F, tailor_result, annotation):
     return V, F, np.asarray(labels)
 
 
+def _validate_fine(fine, n):
+    """``fine`` as float/int arrays, checked against an ``n``-vertex analysis mesh."""
+    if fine is None:
+        return None
+    try:
+        Vf, Ff, pof = fine
+    except (TypeError, ValueError):
+        raise SkelexError("joints: the full-resolution surface must be (vertices, faces, proxy index per vertex).")
+    Vf, Ff, pof = np.asarray(Vf, dtype=np.float64), np.asarray(Ff, dtype=np.int64), np.asarray(pof, dtype=np.int64)
+    if Vf.ndim != 2 or Vf.shape[1] != 3 or Ff.ndim != 2 or Ff.shape[1] != 3 or pof.shape != (len(Vf),):
+        raise SkelexError("joints: the full-resolution surface needs (N, 3) vertices, (M, 3) faces and N proxy "
+                          "indices.")
+    if len(Vf) == 0 or pof.min() < 0 or pof.max() >= n or (Ff.size and (Ff.min() < 0 or Ff.max() >= len(Vf))):
+        raise SkelexError("joints: the full-resolution surface's indices are out of range.")
+    return Vf, Ff, pof
+
+
 def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine=None):
     """Locate the H-ANIM joints of an annotated body (paper section 4.2).
 
@@ -1461,6 +1478,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
         Missing body parts or tube axes.
     """
     p = params or JointParams()
+    fine = _validate_fine(fine, len(np.asarray(V)))
     V, F, labels = _validate(V, F, tailor_result, annotation)
     warnings = []
     joints = {}

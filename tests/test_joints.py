@@ -179,6 +179,10 @@ def test_missing_parts_raise_a_clear_error():
     ann = StandinAnnotation(parts=np.zeros(10, np.int8), part_names=PART_NAMES, axes={}, sections={})
     with pytest.raises(SkelexError, match="not recognised"):
         find_joints(V, F, tr, None, ann)
+    # a full-resolution surface that does not fit the analysis mesh is refused first
+    for bad in ((V, F), (V, F, np.zeros(9, int)), (V, F, np.full(10, 10)), (V[:, :2], F, np.zeros(10, int))):
+        with pytest.raises(SkelexError, match="full-resolution surface"):
+            find_joints(V, F, tr, None, ann, fine=bad)
 
 
 # --------------------------------------------------------------------------- #
