@@ -819,22 +819,11 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     X = V[Fi]                                   # (f, 3 corners, 3)
     bary = X.mean(axis=1)
     rmax = np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,))
-    # station/face pairs: the face's barycentre within rmax + 2 cm of the station and
-    # within a face size of the plane (only those faces can be cut); (f, chunk) passes
-    # of at most ~4M pairs (a full-resolution scan's limb has 10^5-10^6 faces)
+    # station/face pairs: the face's barycentre within a face size of the plane (only
+    # those faces can be cut), then within rmax + 2 cm of the station
     reach = np.linalg.norm(X - bary[:, None, :], axis=2).max(axis=1)
-    off = np.einsum("kd,kd->k", P, T)
-    chunk = max(1, int(4_000_000 // max(len(Fi), 1)))
-    fcs, sts = [], []
-    for a in range(0, k, chunk):
-        b = min(k, a + chunk)
-        D = bary @ T[a:b].T
-        D -= off[None, a:b]
-        np.abs(D, out=D)
-        f_, s_ = np.nonzero(D <= reach[:, None])
-        fcs.append(f_)
-        sts.append(s_ + a)
-    fc, st = np.concatenate(fcs), np.concatenate(sts)
+    D = np.abs(bary @ T.T - np.einsum("kd,kd->k", P, T)[None, :])
+    fc, st = np.nonzero(D <= reach[:, None])
     near = ((bary[fc] - P[st]) ** 2).sum(1) < (rmax[st] + 0.02) ** 2
     fc, st = fc[near], st[near]
     if st.size == 0:
