@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import SkelexError
-from .prepare import PrepareParams, PreparedMesh, prepare, rebuild_proxy, uniform_target
+from .prepare import PrepareParams, PreparedMesh, fine_surface, prepare, rebuild_proxy, uniform_target
 
 SCHEMA = "skelex.skeleton/1"
 
@@ -105,16 +105,6 @@ def _stage(result, name, fn, progress, frac):
 #: the uniform clustering target was clustered by a factor barely above one (a ragged
 #: mesh), then decimated four times: on one 58K-vertex scan the head was found on an arm.
 RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
-
-
-def _fine_surface(prep):
-    """The body shell of a decimated input, where the joint stage takes extremal points
-    and foot sections: ``(V (N, 3) canonical frame, F (M, 3), proxy_of_fine (N,))``."""
-    idx = np.flatnonzero(prep.body_mask)
-    remap = np.full(len(prep.V), -1, dtype=np.int64)
-    remap[idx] = np.arange(len(idx))
-    F = remap[prep.F[prep.body_mask[prep.F].all(axis=1)]]
-    return prep.V[idx], F, prep.proxy_of_input[idx]
 
 
 def extract(V, F, params=None, progress=None):
@@ -244,7 +234,7 @@ def _analyse(result, prep, params, progress, t0):
     ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
     result.annotation = ann
     result.warnings.extend(getattr(ann, "warnings", []))
-    fine = _fine_surface(prep) if prep.decimated else None
+    fine = fine_surface(prep) if prep.decimated else None
     js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints,
                                                               fine=fine), progress, 0.7)
     result.joints = js

@@ -157,8 +157,10 @@ class PreparedMesh:
     warnings : list of str
     body_V : (b, 3) float
         The welded, consistently wound body shell (canonical metres) the proxy was
-        built from (for :func:`rebuild_proxy`).
+        built from (for :func:`rebuild_proxy` and :func:`fine_surface`).
     body_F : (c, 3) int
+    body_of_input : (n,) int
+        Vertex of ``body_V`` of every input vertex (-1 for debris).
     """
 
     V_input: np.ndarray
@@ -175,6 +177,7 @@ class PreparedMesh:
     warnings: list = field(default_factory=list)
     body_V: np.ndarray = None
     body_F: np.ndarray = None
+    body_of_input: np.ndarray = None
 
 
 def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
@@ -679,7 +682,7 @@ def prepare(V, F, params=PrepareParams()):
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=qV, proxy_F=qF, proxy_of_input=proxy_of_input.astype(np.int64),
                         proxy_V_smooth=_smoothed(qV, qF, params), decimated=bool(decimated),
-                        warnings=warnings, body_V=pV, body_F=pF)
+                        warnings=warnings, body_V=pV, body_F=pF, body_of_input=remap[inv])
 
 
 def _smoothed(V, F, params):
@@ -721,6 +724,17 @@ def rebuild_proxy(prep, params):
     warnings = [w for w in prep.warnings if not w.startswith("analysed on a ")] + [note]
     return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
                    proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings)
+
+
+def fine_surface(prep):
+    """The full-resolution body shell of a prepared body, for the measurements the joint
+    stage takes there (extremal points, foot sections): ``(body_V (b, 3), body_F (c, 3),
+    proxy_of_body (b,))``, the last the proxy vertex of each shell vertex (that of its
+    input vertices)."""
+    m = prep.body_of_input >= 0
+    proxy_of_body = np.zeros(len(prep.body_V), dtype=np.int64)
+    proxy_of_body[prep.body_of_input[m]] = prep.proxy_of_input[m]
+    return prep.body_V, prep.body_F, proxy_of_body
 
 
 def uniform_target(n, params=PrepareParams()):
