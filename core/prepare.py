@@ -689,6 +689,10 @@ def _smoothed(V, F, params):
     return taubin_smooth(V, F, params.smooth_iterations) if params.smooth_iterations > 0 else V
 
 
+#: The warning of a decimated analysis (replaced when the proxy is built again).
+_PROXY_NOTE = "analysed on a {:,}-vertex proxy of the {:,}-vertex body."
+
+
 def _decimated_proxy(V, F, Vc, params):
     """The analysis proxy of a large body shell ``V (b, 3), F (c, 3)``: uniform
     clustering (:func:`uniform_target`), then quadric decimation to ``proxy_vertices``;
@@ -700,7 +704,7 @@ def _decimated_proxy(V, F, Vc, params):
         V, F = cluster_decimate(V, F, target)
     qV, qF = decimate(V, F, params.proxy_vertices)
     _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
-    return qV, qF, near, f"analysed on a {len(qV):,}-vertex proxy of the {n0:,}-vertex body."
+    return qV, qF, near, _PROXY_NOTE.format(len(qV), n0)
 
 
 def rebuild_proxy(prep, params):
@@ -721,7 +725,8 @@ def rebuild_proxy(prep, params):
     if not prep.decimated or prep.body_V is None:
         raise SkelexError("prepare: only a decimated body's proxy can be built again.")
     qV, qF, near, note = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
-    warnings = [w for w in prep.warnings if not w.startswith("analysed on a ")] + [note]
+    head = _PROXY_NOTE.split("{")[0]
+    warnings = [w for w in prep.warnings if not w.startswith(head)] + [note]
     return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
                    proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings)
 
