@@ -158,11 +158,16 @@ def _body_scale_row(args):
     V0, F0 = mesh_io.load_mesh(path)
     gt = os.path.splitext(path)[0] + ".joints.json"
     truth = json.load(open(gt)) if os.path.exists(gt) else None
+    from core.errors import SkelexError
+
     out = {}
     for s in sizes:
         V, F = _resized(V0, F0, s)
-        r = pipeline.extract(V, F)
-        pipeline.require_complete(r)
+        try:
+            r = pipeline.extract(V, F)
+            pipeline.require_complete(r)
+        except SkelexError as exc:  # (one body refused at one size: its row says so)
+            return os.path.basename(os.path.splitext(path)[0]), f"{s} vertices: {exc}", truth
         out[s] = (len(V), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
     return os.path.basename(os.path.splitext(path)[0]), out, truth
 
@@ -191,8 +196,13 @@ def scale_bodies_table(ids, sizes, jobs=1):
         head += f"  {s // 1000}K: mean  limb max  all max (joint)"
     print(head)
     worst, means = {s: [] for s in sizes[1:]}, {s: [] for s in sizes[1:]}
+    failed = 0
     for name, out, truth in rows:
         line = f"{name:34s} "
+        if isinstance(out, str):
+            failed += 1
+            print(line + "FAILED at " + out[:140])
+            continue
         for s in sizes:
             if truth is None:
                 line += f"{'-':>8s} "
@@ -212,7 +222,7 @@ def scale_bodies_table(ids, sizes, jobs=1):
             line += f"  {np.mean(list(d.values())):9.2f} {limb:9.2f} {d[k]:8.2f} ({k})"
         print(line)
     for s in sizes[1:]:
-        print(f"{s // 1000}K vs {sizes[0] // 1000}K over {len(rows)} bodies: mean joint shift "
+        print(f"{s // 1000}K vs {sizes[0] // 1000}K over {len(rows) - failed} bodies ({failed} failed): mean joint shift "
               f"{np.mean(means[s]):.2f} cm, worst joint per body {np.mean(worst[s]):.2f} cm on average, "
               f"{max(worst[s]):.2f} cm at most")
 
@@ -236,7 +246,7 @@ def main(argv=None):
         print(json.dumps(end_to_end(*args.worker)))
         return 0
     if args.scale_bodies is not None:
-        ids = args.scale_bodies or [f"dev{i:02d}" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 16, 17, 18)]
+        ids = args.scale_bodies or _common.clean_body_ids()
         sizes = [int(x) for x in (args.scale or "20000,1000000").split(",") if x]
         scale_bodies_table(ids, sizes, jobs=args.jobs)
         return 0

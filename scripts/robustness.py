@@ -108,8 +108,7 @@ def main(argv=None):
     ap.add_argument("--remesh", action="store_true")
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args(argv)
-    man = json.load(open(os.path.join(args.bodies, "manifest.json")))
-    ids = [b["id"] for b in man["bodies"] if not b["degradations"] and (not args.only or b["id"] in args.only)]
+    ids = _common.clean_body_ids(args.bodies, args.only)
     tasks = [(i, args.bodies, tuple(args.seeds), args.noise, args.remesh) for i in ids]
     if args.jobs > 1:
         from multiprocessing import Pool
