@@ -449,11 +449,25 @@ def annotate(V, F, segmentation, params=None):
         if vs.size:
             cand.append(int(vs[np.argmax(d_trunk[vs])]))
     cand = [v for v in cand if np.isfinite(d_trunk[v]) and d_trunk[v] >= p.min_group_extent * H]
+    tips = _cluster_tips(V, cand, d_trunk, p.tip_cluster * H) if cand else []
+    tips = _merge_limb_tips(graph, tips, d_trunk, p.limb_tip_ratio)
+    if len(tips) < 5:
+        # (reconstructed) a limb can end in no terminal segment: touching thighs join the
+        # legs' pieces of the shape graph (one farthest point for both) and a foot's tube and
+        # blob can close a cycle.  The segments' own extremities (their farthest points from
+        # the trunk that are local maxima of that distance on the surface) are limb ends too.
+        extra = _segment_extremities(seg, trunk, graph, d_trunk, p.min_group_extent * H)
+        cand2 = cand + [v for v in extra if v not in cand]
+        tips2 = _merge_limb_tips(graph, _cluster_tips(V, cand2, d_trunk, p.tip_cluster * H), d_trunk,
+                                 p.limb_tip_ratio) if cand2 else []
+        if len(tips2) > len(tips):
+            warnings.append(f"{5 - len(tips)} limb(s) end in no terminal segment of the shape graph "
+                            "(touching limbs, a cycle of segments): the segments' extremities were "
+                            "used as limb ends")
+            cand, tips = cand2, tips2
     if len(cand) < 4:
         raise _not_human(f"{len(cand)} limb end(s) leave the trunk where a human has 5 (head, two "
                          "hands, two feet)")
-    tips = _cluster_tips(V, cand, d_trunk, p.tip_cluster * H)
-    tips = _merge_limb_tips(graph, tips, d_trunk, p.limb_tip_ratio)
     if len(tips) < 4:
         raise _not_human(f"{len(tips)} limb(s) leave the trunk where a human has 5 (head and neck, "
                          "two arms, two legs)")
@@ -469,15 +483,7 @@ def annotate(V, F, segmentation, params=None):
         # shoulder tube touching both) and end in no terminal segment: the segments' own
         # extremities (farthest points from the trunk that are local maxima of that
         # distance on the surface) are limb ends too
-        extra = []
-        for s_ in seg.segments:
-            if s_.id == trunk:
-                continue
-            v = int(s_.vertices[np.argmax(d_trunk[s_.vertices])])
-            nb_ = graph.nbr[graph.ptr[v]:graph.ptr[v + 1]]
-            if (np.isfinite(d_trunk[v]) and d_trunk[v] >= p.min_group_extent * H
-                    and np.all(d_trunk[nb_] <= d_trunk[v])):
-                extra.append(v)
+        extra = _segment_extremities(seg, trunk, graph, d_trunk, p.min_group_extent * H)
         tips2 = _cluster_tips(V, cand + [v for v in extra if v not in cand], d_trunk, p.tip_cluster * H)
         tips2 = _merge_limb_tips(graph, tips2, d_trunk, p.limb_tip_ratio)  # (a heel and its toes: one foot)
         legs2, rest2, top2 = _split_tips(V, tips2, y_mid)
@@ -714,6 +720,21 @@ def _merge_limb_tips(graph, tips, d_trunk, ratio):
         if all(graph.dijkstra(k)[v] >= ratio * d_trunk[v] for k in kept):
             kept.append(v)
     return kept
+
+
+def _segment_extremities(seg, trunk, graph, d_trunk, min_dist):
+    """Each non-trunk segment's farthest vertex from the trunk when it is a local maximum
+    of that distance on the surface and at least ``min_dist`` from the trunk (list of
+    vertex ids): the limb ends a shape graph without terminal segments still has."""
+    out = []
+    for s_ in seg.segments:
+        if s_.id == trunk:
+            continue
+        v = int(s_.vertices[np.argmax(d_trunk[s_.vertices])])
+        nb_ = graph.nbr[graph.ptr[v]:graph.ptr[v + 1]]
+        if np.isfinite(d_trunk[v]) and d_trunk[v] >= min_dist and np.all(d_trunk[nb_] <= d_trunk[v]):
+            out.append(v)
+    return out
 
 
 def _cluster_tips(V, cand, d_trunk, radius):

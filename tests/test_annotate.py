@@ -206,3 +206,32 @@ def test_scan_with_crown_hole_and_noisy_face_finds_the_head():
     # (before: the head cut on the face, head 31 %, neck 1 %)
     assert np.mean(lab[gt == 1] == 1) > 0.85 and np.mean(lab[gt == 2] == 2) > 0.3
     assert np.mean(lab[m] == gt[m]) >= 0.90
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_touching_thighs_and_a_foot_without_terminal_segment_still_give_two_feet():
+    # dev01 remade at ~14K vertices (subdivided, uniformly re-clustered: not decimated by
+    # prepare): Plumber's thigh tubes touch, so both legs are one piece of the shape graph,
+    # and the right foot's tube and blob form a cycle with the shin (no terminal segment).
+    # The segments' extremities still give the second foot; the parts agree with the
+    # ground truth carried over from the original vertices.
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    from core.mesh_io import load_mesh
+    from core.prepare import cluster_decimate, prepare
+    V0, F0 = load_mesh(os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    gt0 = np.load(os.path.join(BODIES, "dev01_m_avg_A.parts.npy")).astype(int)
+    V, F = trimesh.remesh.subdivide(V0, F0)
+    V, F = cluster_decimate(np.asarray(V), np.asarray(F), 14500)
+    prep = prepare(V, F)
+    assert not prep.decimated
+    A = _run(prep.proxy_V_smooth, prep.proxy_F)
+    assert any("no terminal segment" in w for w in A.warnings)
+    for nm in MAIN:
+        assert np.any(A.parts == A.part_names.index(nm)), nm
+    gt = gt0[cKDTree(V0).query(prep.V, k=1)[1]]
+    lab = A.parts[prep.proxy_of_input]
+    m = gt >= 0
+    mapping = np.array([A.part_names.index(n) for n in PART_NAMES])
+    assert np.mean(mapping[gt[m]] == lab[m]) >= 0.9
