@@ -337,6 +337,13 @@ class JointParams:
     (integrity check, section 4.2: the bones of both sides have the same lengths,
     whatever the pose)."""
 
+    symmetric_pool_temperature: float = 1.0
+    """The two knees (elbows) are placed at one segment proportion (the bones of both
+    sides have the same lengths): the cost-weighted mean, ``exp(-cost / temperature)``,
+    of the two sides' chosen proportions (integrity check, section 4.2).  A side whose
+    cue is weak then follows a side whose cue is strong (a Tailor cluster found on one
+    knee only, depending on the triangulation).  0 = each side keeps its own."""
+
     max_ratio_term: float = 1.5
     """A chosen knee/elbow candidate more than this many ratio tolerances off the
     control-skeleton proportion is rejected (integrity check): the joint is placed by
@@ -1179,6 +1186,33 @@ def _choose_mids(pools, lens, p):
     return {"l": (a, a is not la), "r": (b, b is not lb)}
 
 
+def _pool_proportions(placed, lens, p):
+    """Both knees (elbows) at one segment proportion (``symmetric_pool_temperature``):
+    ``placed``: side -> (s_mid, confidence, source, corrections, candidate), changed in
+    place, each side weighed by its chosen candidate's cost; ``lens``: side -> (root_s,
+    s_end).  Sides placed by the proportion alone or by mirroring are left as they are."""
+    T = p.symmetric_pool_temperature
+    if T <= 0 or any(placed[s][4] is None or placed[s][4].cue == "mirror" for s in "lr"):
+        return
+    f, w = {}, {}
+    for s in "lr":
+        s_mid, c = placed[s][0], placed[s][4]
+        r0, e0 = lens[s]
+        f[s] = (s_mid - r0) / max(e0 - r0, 1e-9)
+        w[s] = c.cost
+    lo = min(w.values())
+    wt = {s: float(np.exp(-(w[s] - lo) / T)) for s in "lr"}
+    fm = (wt["l"] * f["l"] + wt["r"] * f["r"]) / (wt["l"] + wt["r"])
+    for s in "lr":
+        r0, e0 = lens[s]
+        s_mid, conf, src, corr, c = placed[s]
+        s_new = float(r0 + fm * (e0 - r0))
+        if abs(s_new - s_mid) > 0.01:
+            corr = list(corr) + [f"integrity (symmetry): moved {100 * (s_new - s_mid):+.1f} cm along the limb to "
+                                 f"the segment proportion shared with the other side"]
+        placed[s] = (s_new, conf, src, corr, c)
+
+
 def _neck_axis(V, masks, annotation, warnings):
     """The neck's tube axis from the annotation, or derived from the neck vertices
     (slices from the trunk towards the head) when the annotation has none."""
@@ -1542,6 +1576,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
             limb.joints["pool"] = pool
         chosen = _choose_mids(pools, lens, p)
+        placed = {}
         for s in "lr":
             name = f"{s}_{kind}"
             prof, jn = profs[name], names_mid[kind]
@@ -1606,6 +1641,11 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
                            f"outside the control-skeleton range")
                     warnings.append(f"{name}: {msg}")
                     corr.append(msg)
+            placed[s] = (s_mid, conf, src, corr, c)
+        _pool_proportions(placed, lens, p)
+        for s in "lr":
+            name, prof, jn = f"{s}_{kind}", profs[f"{s}_{kind}"], names_mid[kind]
+            s_mid, conf, src, corr, _ = placed[s]
             limbs[name].joints["mid_s"] = s_mid
             joints[f"{s}_{jn}"] = Joint(prof.at(s_mid), conf, "joint", src, tuple(corr))
             if kind == "arm":

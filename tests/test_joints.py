@@ -291,6 +291,39 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     assert chosen["l"][0].cue == "narrowing" and chosen["l"][0].s == 0.26
 
 
+def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
+    """The bones of both sides have the same lengths: after the choice both knees sit at
+    one segment proportion (of each side's own length), the cost-weighted mean of the
+    two, nearer the side with the stronger (cheaper) cue; a mirrored side or a
+    temperature of 0 leaves the places alone."""
+    from dataclasses import replace
+
+    from core.joints import JointParams, _Cand, _pool_proportions
+
+    p = JointParams()
+    lens = {"l": (0.0, 0.90), "r": (0.02, 0.94)}
+    strong = _Cand(s=0.02 + 0.50 * 0.92, cue="tailor", strength=0.8, cost=-0.2)
+    weak = _Cand(s=0.45 * 0.90, cue="narrowing", strength=0.2, cost=0.8)
+
+    def placed():
+        return {"l": (weak.s, 0.5, "", [], weak), "r": (strong.s, 0.7, "", [], strong)}
+
+    got = placed()
+    _pool_proportions(got, lens, p)
+    f = {s: (got[s][0] - lens[s][0]) / (lens[s][1] - lens[s][0]) for s in "lr"}
+    assert f["l"] == pytest.approx(f["r"])
+    w = np.exp(-1.0 / p.symmetric_pool_temperature)  # the weak side's weight (cost 1 higher)
+    assert f["l"] == pytest.approx((0.50 + w * 0.45) / (1 + w))
+    assert f["l"] > 0.475  # nearer the strong side's 0.50 than the weak side's 0.45
+    got = placed()
+    _pool_proportions(got, lens, replace(p, symmetric_pool_temperature=0.0))
+    assert got == placed()
+    got = placed()
+    got["l"] = (0.4, 0.5, "", [], replace(weak, cue="mirror"))
+    _pool_proportions(got, lens, p)
+    assert got["l"][0] == 0.4 and got["r"][0] == strong.s
+
+
 def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
     though the profile goes lower further on; the plain taper has none."""
