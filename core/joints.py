@@ -344,6 +344,11 @@ class JointParams:
     cue is weak then follows a side whose cue is strong (a Tailor cluster found on one
     knee only, depending on the triangulation).  0 = each side keeps its own."""
 
+    shoulder_pool_deg: float = 10.0
+    """Upper arms held alike (directions within this many degrees, one mirrored): the
+    two shoulders are mirror-averaged across the mid-plane (:func:`_pool_shoulders`);
+    0 = off."""
+
     max_ratio_term: float = 1.5
     """A chosen knee/elbow candidate more than this many ratio tolerances off the
     control-skeleton proportion is rejected (integrity check): the joint is placed by
@@ -1213,6 +1218,27 @@ def _pool_proportions(placed, lens, p):
         placed[s] = (s_new, conf, src, corr, c)
 
 
+def _pool_shoulders(joints, x0, p):
+    """Shoulders of a body whose upper arms are held alike (their directions, one
+    mirrored, within ``shoulder_pool_deg``) are mirror images across the mid-plane
+    ``x = x0``: each is moved to the mean of itself and the other mirrored (each side's
+    place rests on the top of its arm/trunk label loop, which moves by an edge of the
+    proxy from one triangulation to the next).  ``joints`` is changed in place."""
+    if p.shoulder_pool_deg <= 0:
+        return
+    L, R = joints["l_shoulder"], joints["r_shoulder"]
+    ul = _unit(joints["l_elbow"].position - L.position)
+    ur = _unit(joints["r_elbow"].position - R.position) * np.array([-1.0, 1.0, 1.0])
+    if np.degrees(np.arccos(np.clip(ul @ ur, -1.0, 1.0))) > p.shoulder_pool_deg:
+        return
+    mir = np.array([-1.0, 1.0, 1.0])
+    ql = 0.5 * (L.position + (R.position - [x0, 0, 0]) * mir + [x0, 0, 0])
+    qr = (ql - [x0, 0, 0]) * mir + [x0, 0, 0]
+    for key, q, J0 in (("l_shoulder", ql, L), ("r_shoulder", qr, R)):
+        joints[key] = Joint(q, J0.confidence, J0.kind, J0.source + " (mirror-averaged with the other side)",
+                            J0.corrections)
+
+
 def _neck_axis(V, masks, annotation, warnings):
     """The neck's tube axis from the annotation, or derived from the neck vertices
     (slices from the trunk towards the head) when the annotation has none."""
@@ -1651,6 +1677,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             if kind == "arm":
                 q, cf, src = _shoulder_from_profile(V, F, masks, name, prof, joints[f"{s}_elbow"].position, p)
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
+
+    _pool_shoulders(joints, spine["x0"], p)
 
     # ---- tips, neck, head -----------------------------------------------------
     _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"], fine)

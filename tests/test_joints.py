@@ -324,6 +324,34 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     assert got["l"][0] == 0.4 and got["r"][0] == strong.s
 
 
+def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
+    """Arms held alike (directions within shoulder_pool_deg, one mirrored): the two
+    shoulders become mirror images across the mid-plane x = x0, each the mean of itself
+    and the other mirrored; with one arm raised 30 degrees they stay where they were."""
+    from core.joints import Joint, JointParams, _pool_shoulders
+
+    x0 = 0.01
+
+    def body(raise_deg):
+        a = np.radians(45 + raise_deg)
+        J = {"l_shoulder": Joint(np.array([x0 + 0.18, 1.50, -0.03]), 0.6),
+             "r_shoulder": Joint(np.array([x0 - 0.17, 1.51, -0.02]), 0.6)}
+        b = np.radians(45)
+        J["l_elbow"] = Joint(J["l_shoulder"].position + 0.3 * np.array([np.sin(b), -np.cos(b), 0]), 0.6)
+        J["r_elbow"] = Joint(J["r_shoulder"].position + 0.3 * np.array([-np.sin(a), -np.cos(a), 0]), 0.6)
+        return J
+
+    J = body(3.0)
+    _pool_shoulders(J, x0, JointParams())
+    L, R = J["l_shoulder"].position, J["r_shoulder"].position
+    assert np.allclose(L, [x0 + 0.175, 1.505, -0.025])
+    assert np.allclose(R, [2 * x0 - L[0], L[1], L[2]])
+    J0, J = body(30.0), body(30.0)
+    _pool_shoulders(J, x0, JointParams())
+    for k in ("l_shoulder", "r_shoulder"):
+        assert np.array_equal(J[k].position, J0[k].position)
+
+
 def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
     though the profile goes lower further on; the plain taper has none."""
