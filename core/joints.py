@@ -453,9 +453,11 @@ class JointParams:
     """vt10 height between the lumbar minimum and the dorsal maximum: just below the
     dorsal maximum (dev bodies: 0.82-1.0)."""
 
-    vc4_fraction: float = 0.5
-    """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base: the middle
-    of the seven cervical vertebrae (anatomy)."""
+    vc4_fraction: float = 0.7
+    """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
+    on the 19 dev bodies with vt1 at the base of the neck axis: 0.5 (the middle of the
+    seven cervical vertebrae) 2.2 cm error, 0.6 1.1, 0.7 0.64, 0.8 1.5 (the skull base
+    sits at the chin height, and the cervical column leans forward into the skull)."""
 
 
 @dataclass(frozen=True)
@@ -2103,15 +2105,18 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     else:
         q = sb[None]
         joints["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
-    jt = _boundary_centroid(V, masks, "neck", "trunk")
-    _, q1, _ = neck.project(jt[None])
-    # the spine lies in the body's mid-plane: vt1 at the neck/trunk junction height on
-    # the neck axis, across at the mid-plane of the back (a neck label spilling over
-    # one shoulder moved the neck axis 4-10 cm sideways on the raised-arm body)
-    q1 = q1.copy()
+    # vt1 at the base of the neck axis: the centre of the section where the neck's
+    # sections widen into the shoulders (the annotation's neck/trunk cut).  (The centroid
+    # of the neck/trunk label boundary was used: it moves by a proxy edge between
+    # triangulations; the section centre does not: vt1 1.44 -> 1.11 cm on the dev
+    # bodies, its 1M-vs-20K shift 0.76 -> 0.58 cm on average.)  The spine lies in the
+    # body's mid-plane: across, vt1 is at the mid-plane of the back (a neck label
+    # spilling over one shoulder moved the neck axis 4-10 cm sideways on the raised-arm
+    # body).
+    q1 = neck.A[:1].copy()
     q1[0, 0] = x0
     # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)
-    joints["vt1"] = Joint(q1[0], 0.7, "joint", "neck/trunk junction on the neck axis, in the mid-plane")
+    joints["vt1"] = Joint(q1[0], 0.7, "joint", "base of the neck axis, in the mid-plane")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position
