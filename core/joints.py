@@ -39,20 +39,28 @@ How the limbs follow section 4.2
    the most plausible candidates, and every correction (symmetry re-choice,
    proportion outside range, fallback) is recorded on the joint and as a warning.
    A confidence per joint comes from the ratio term, the cue strength and agreement.
+   The bones of both sides have the same lengths, so both knees (elbows) are then
+   placed at one segment proportion, the cost-weighted mean of the two sides' own
+   (:func:`_pool_proportions`): a side whose cue is weak follows the side whose cue
+   is strong.
 
 Roots, spine and head
 ---------------------
 * **Shoulders**: one upper-arm radius under the top of the armpit junction loop
   (where the top of the upper arm meets the shoulder), perpendicular to the
   upper-arm line; a provisional shoulder (upper-arm direction from the centre line)
-  starts the upper segment of the arm's proportion check.  **Hips**: across, the
+  starts the upper segment of the arm's proportion check.  When both upper arms
+  are held alike the two shoulders are mirror-averaged across the mid-plane
+  (:func:`_pool_shoulders`).  **Hips**: across, the
   centre of the thigh section just below the crotch; height, raised into the pelvis
   in thigh radii; depth, within the body section cut at that height on that side
   (paper: "the centre of each area that is cut at this height").
 * **Spine**: the back is analysed, not the torso centre line.  Dip features on the
   back give the spine's main direction; back points along it are resampled by a 2D
   Catmull-Rom spline in (height, depth); its extrema in three ranges give the
-  shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk.
+  shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk;
+  vt1 at the base of the neck axis (where the neck sections widen into the
+  shoulders), in the mid-plane.
 * **Skull base**: on the head/neck midline profile at the chin height, in the
   posterior part of the head depth (the atlanto-occipital joint is behind the jaw);
   the neck/head junction on the neck axis is the fallback.  Tips: extremal points
