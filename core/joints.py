@@ -457,9 +457,10 @@ class JointParams:
     """vl1 height between the lumbar minimum and the dorsal maximum of the back profile
     (section 4.2 curvature extrema; dev bodies: 0.19-0.48)."""
 
-    vt10_fraction: float = 0.89
+    vt10_fraction: float = 0.84
     """vt10 height between the lumbar minimum and the dorsal maximum: just below the
-    dorsal maximum (dev bodies: 0.82-1.0)."""
+    dorsal maximum (dev bodies: 0.82-1.0; on the back profile of exact cuts the mean
+    vt10 error is least at 0.84: 0.78 3.2 cm, 0.84 2.8, 0.89 3.1)."""
 
     vc4_fraction: float = 0.7
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
@@ -1570,7 +1571,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
     axes["neck"] = _neck_axis(V, masks, annotation, warnings)
 
     # ---- spine (back profile) -----------------------------------------------
-    spine = _spine(V, N, labels, masks, axes, p, warnings)
+    spine = _spine(V, F, N, labels, masks, axes, p, warnings)
 
     # ---- hips and shoulders -------------------------------------------------
     roots = {}
@@ -1702,7 +1703,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
 # spine
 # --------------------------------------------------------------------------- #
 
-def _spine(V, N, labels, masks, axes, p, warnings):
+def _spine(V, F, N, labels, masks, axes, p, warnings):
     """The back profile and its three characteristic heights (section 4.2, torso)."""
     trunk = masks["trunk"]
     legs = masks["l_leg"] | masks["r_leg"]
@@ -1720,19 +1721,11 @@ def _spine(V, N, labels, masks, axes, p, warnings):
     half_w = float(np.percentile(np.abs(T[:, 0] - x0), 95))
     band = p.spine_band * half_w
     body = trunk | legs | neck
-    # back surface points along the axis: the most posterior vertex near the midline
+    # back surface along the axis: the most posterior point of the strip near the midline
     nb = max(int((y_top - y_bot) / 0.01), 12)
-    edges = np.linspace(y_bot, y_top, nb + 1)
-    ys, zs = [], []
-    sel = body & (np.abs(V[:, 0] - x0) < band) & (N[:, 2] < 0.2)
-    Vs = V[sel]
-    for i in range(nb):
-        m = (Vs[:, 1] >= edges[i]) & (Vs[:, 1] < edges[i + 1])
-        if m.sum() == 0:
-            continue
-        j = np.argmin(Vs[m, 2])
-        ys.append(Vs[m][j, 1])
-        zs.append(Vs[m][j, 2])
+    # (exact sagittal cuts: the most posterior vertex of each 1 cm slab jumped with the
+    # triangulation; sacroiliac 1M-vs-20K shift 0.53 -> 0.26 cm on average)
+    ys, zs = _back_profile(V, F, body & (N[:, 2] < 0.2), x0, band, y_bot, y_top, nb)
     if len(ys) < 8:
         raise SkelexError("joints: the back of the trunk could not be traced (too few points).")
     prof = np.stack([ys, zs], 1)
@@ -1765,6 +1758,51 @@ def _spine(V, N, labels, masks, axes, p, warnings):
             "basin_y": float(y[i_basin]), "lumbar_y": float(y[i_lumbar]), "dorsal_y": float(y[i_dorsal]),
             "shoulder_y": float(y[i_sh]), "top_y": y_top, "bottom_y": y_bot,
             "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
+
+
+def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
+    """The back's depth profile: at ``nb`` heights from ``y_bot`` to ``y_top`` (bin
+    centres) the most posterior point of ``n_planes`` sagittal cuts ``x = const`` across
+    the strip ``|x - x0| <= band`` of the faces whose corners are all in ``vmask``.  The
+    cuts are exact (edge intersections interpolated at each height), so the profile
+    follows the surface, not where its vertices happen to lie.  Returns ``ys, zs``
+    (lists of the heights with a cut and their depths)."""
+    fm = vmask[F].all(1)
+    T = V[F[fm]]                                               # (f, 3, 3)
+    yq = y_bot + (np.arange(nb) + 0.5) * (y_top - y_bot) / nb
+    zbest = np.full(nb, np.inf)
+    for xc in x0 + band * np.linspace(-1.0, 1.0, n_planes):
+        d = T[:, :, 0] - xc
+        segs = []
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            cr = d[:, a] * d[:, b] < 0
+            u = d[cr, a] / (d[cr, a] - d[cr, b])
+            segs.append((cr, T[cr, a, 1:] + u[:, None] * (T[cr, b, 1:] - T[cr, a, 1:])))
+        # a face cut by the plane crosses it on two of its edges: its segment (y, z)-(y, z)
+        n_cr = sum(c.astype(np.int64) for c, _ in segs)
+        ends = np.zeros((len(T), 2, 2))
+        k = np.zeros(len(T), np.int64)
+        for c, pts in segs:
+            idx = np.flatnonzero(c)
+            ends[idx, np.minimum(k[idx], 1)] = pts
+            k[idx] += 1
+        S = ends[n_cr == 2]                                    # (s, 2, [y, z])
+        if not len(S):
+            continue
+        y0, y1 = S[:, 0, 0], S[:, 1, 0]
+        lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+        i0 = np.clip(np.ceil((lo - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), 0, nb)
+        i1 = np.clip(np.floor((hi - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), -1, nb - 1)
+        cnt = np.maximum(i1 - i0 + 1, 0)
+        if not cnt.sum():
+            continue
+        si = np.repeat(np.arange(len(S)), cnt)
+        qi = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + i0[si]
+        t = (yq[qi] - y0[si]) / np.where(y1[si] != y0[si], y1[si] - y0[si], 1.0)
+        zq = S[si, 0, 1] + t * (S[si, 1, 1] - S[si, 0, 1])
+        np.minimum.at(zbest, qi, zq)
+    ok = np.isfinite(zbest)
+    return list(yq[ok]), list(zbest[ok])
 
 
 def _back_z(spine, yq):

@@ -352,6 +352,30 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
         assert np.array_equal(J[k].position, J0[k].position)
 
 
+def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
+    """The back profile of exact sagittal cuts: on a sphere of radius 0.2 m (two
+    triangulations: an icosphere and the same rotated about the vertical) the most
+    posterior point at each height is the meridian ``z = -sqrt(r^2 - y^2)`` to within
+    the facets' sagitta, and the two profiles agree to within 1 mm (the most posterior
+    vertex of 1 cm slabs was up to a slab off in height)."""
+    from shapes import icosphere
+
+    from core.joints import _back_profile
+
+    r = 0.2
+    V, F = icosphere(4, r)
+    a = np.radians(17.0)
+    Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    out = []
+    for W in (V, V @ Ry.T):
+        ys, zs = _back_profile(W, F, W[:, 2] < 0.05, 0.0, 0.03, -0.15, 0.15, 30)
+        ys, zs = np.asarray(ys), np.asarray(zs)
+        assert len(ys) == 30 and np.allclose(np.diff(ys), 0.01)
+        assert np.abs(zs + np.sqrt(r ** 2 - ys ** 2)).max() < 1.5e-3
+        out.append(zs)
+    assert np.abs(out[0] - out[1]).max() < 1e-3
+
+
 def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
     though the profile goes lower further on; the plain taper has none."""
