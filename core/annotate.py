@@ -111,9 +111,11 @@ class AnnotateParams:
     neck's narrowest slice (the slice leaves the chin; dev bodies: 1.13-1.15x at the
     ground-truth jaw line; reconstructed)."""
 
-    neck_base_ratio: float = 1.35
-    """Neck/trunk boundary: below the narrowest neck slice, the first slice longer than
-    this times it (the trapezius slope; reconstructed)."""
+    neck_base_ratio: float = 1.25
+    """Neck/trunk boundary: below the narrowest neck slice, where the slices grow longer
+    than this times it (the trapezius slope; reconstructed), interpolated between the two
+    slices.  (1.35 before the interpolation; measured on the dev bodies with it: 1.35 vt1
+    1.3 cm, 1.25 1.0 cm and parts 92.1 % at least, 1.20 elbows +0.1 cm.)"""
 
     neck_base_radii: float = 0.8
     """...but at most this many neck radii (``L_min / 2 pi``) below the narrowest slice
@@ -929,14 +931,25 @@ def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):
     r_n = Lmin / (2 * np.pi)
     h_cap = float(lev[i_min]) - p.neck_base_radii * r_n
     i = i_min
-    while i - 1 >= 0 and Ls[i - 1] <= p.neck_base_ratio * Lmin and lev[i - 1] >= h_cap:
+    thr = p.neck_base_ratio * Lmin
+    while i - 1 >= 0 and Ls[i - 1] <= thr and lev[i - 1] >= h_cap:
         i -= 1
     h_base = float(lev[i])
+    base_pt = None
+    if i - 1 >= 0 and Ls[i - 1] > thr and lev[i - 1] >= h_cap and np.isfinite(C[i - 1]).all() \
+            and np.isfinite(C[i]).all():
+        # the crossing of the threshold between the two slices, interpolated: the neck's
+        # base moves continuously with the shape, not by whole slices
+        t = float((thr - Ls[i]) / (Ls[i - 1] - Ls[i]))
+        h_base = float(lev[i] - t * (lev[i] - lev[i - 1]))
+        base_pt = (C[i] + t * (C[i - 1] - C[i]), float(L[i] + t * (L[i - 1] - L[i])))
     inside = region & (h >= h_base)
     is_head = h >= h_head
     mn = (lev >= h_base) & (lev <= h_head) & np.isfinite(C[:, 0])
     mh = (lev > h_head) & np.isfinite(C[:, 0])
     ax_n, sec_n = C[mn], L[mn]
+    if base_pt is not None and len(ax_n):
+        ax_n, sec_n = np.vstack([base_pt[0][None], ax_n]), np.concatenate([[base_pt[1]], sec_n])
     if len(ax_n) < 2:
         warnings.append("neck: too few neck slices; the neck axis is the straight line from the "
                         "neck base to the jaw line")

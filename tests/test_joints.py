@@ -574,3 +574,29 @@ def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons
         assert any("l leg" in m for m in implausible(bad, J["height_m"]))
         bad = dict(P, r_knee=P["r_hip"] + 2.0 * (P["r_knee"] - P["r_hip"]))
         assert any("thighs" in m for m in implausible(bad, J["height_m"]))
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_neck_base_moves_continuously_when_the_scan_is_saved_in_single_precision():
+    """dev07 remade at 20K vertices, and the same mesh rounded to float32 (a scan saved
+    in single precision): the proxies differ, but vt1 -- at the base of the neck axis,
+    where the neck slices widen into the shoulders, interpolated between slices -- and
+    the skull base stay within 5 mm (vt1 moved 1.2 cm by a whole slice), and within
+    2 cm of the ground truth."""
+    import trimesh
+
+    from core import pipeline
+    from core.mesh_io import load_mesh
+    from core.prepare import cluster_decimate
+    bid = "dev07_f_obese_armslow"
+    V, F = load_mesh(os.path.join(BODIES, bid + ".ply"))
+    V, F = trimesh.remesh.subdivide(V, F)
+    V, F = cluster_decimate(np.asarray(V), np.asarray(F), 20000)
+    truth = json.load(open(os.path.join(BODIES, bid + ".joints.json")))["joints"]
+    got = []
+    for W in (V, V.astype(np.float32).astype(np.float64)):
+        r = pipeline.extract(W, F)
+        got.append(dict(zip(r.skeleton.names, r.skeleton.positions)))
+    for n in ("vt1", "skullbase"):
+        assert np.linalg.norm(got[0][n] - got[1][n]) < 0.005, n
+        assert np.linalg.norm(got[0][n] - np.asarray(truth[n])) < 0.02, n
