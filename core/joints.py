@@ -1939,7 +1939,7 @@ def _boundary_centroid(V, masks, a, b):
     return A[d <= thr].mean(0)
 
 
-def _skullbase(V, masks, p):
+def _skullbase(V, F, masks, p):
     """Skull base (atlanto-occipital joint) from the head/neck midline profile.
 
     The joint sits where the neck meets the skull, behind the underside of the jaw:
@@ -1959,30 +1959,29 @@ def _skullbase(V, masks, p):
     y_lo = float(V[masks["neck"], 1].min())
     if hc[1] - y_lo < 0.04:
         return None
-    X = V[nh & (np.abs(V[:, 0] - x0) < p.skullbase_strip)]
-    if len(X) < 10:
+    # the front profile: the most anterior point of exact sagittal cuts across the strip
+    # (:func:`_back_profile` of the mirrored depth) at heights of a fixed grid (the most
+    # anterior vertex of bins from the lowest neck vertex moved with the neck label)
+    step = p.profile_step
+    y0 = np.floor(y_lo / step) * step
+    nbin = int(np.ceil((hc[1] - y0) / step))
+    flip = np.array([1.0, 1.0, -1.0])
+    ys, zs = _back_profile(V * flip, F, nh, x0, p.skullbase_strip, y0, y0 + nbin * step, nbin)
+    if len(ys) < 3:
         return None
-    edges = np.arange(y_lo, hc[1] + 1e-9, p.profile_step)
-    b = np.digitize(X[:, 1], edges) - 1
-    ok = (b >= 0) & (b < len(edges) - 1)
-    zf = np.full(len(edges) - 1, -np.inf)
-    np.maximum.at(zf, b[ok], X[ok, 2])
-    if not np.isfinite(zf).any():
-        return None
+    mids, zf = np.asarray(ys), -np.asarray(zs)
     ic = int(np.argmax(zf))
-    mids = 0.5 * (edges[:-1] + edges[1:])
-    # the chin is a rounded front: the mean height of its run of bins within
+    # the chin is a rounded front: the mean height of its run of heights within
     # skullbase_chin_tol of the most anterior one (a single bin jumped with the mesh)
-    yc = _soft_extremum(mids, np.where(np.isfinite(zf), zf, zf[ic] - 1.0), ic, 1, p.skullbase_chin_tol)
-    ic = int(np.clip(np.searchsorted(edges, yc) - 1, 0, len(zf) - 1))
-    slab = body & (np.abs(V[:, 1] - yc) < p.skullbase_slab)
-    W = V[slab & (np.abs(V[:, 0] - x0) < 2 * p.skullbase_strip)]
-    if len(W) < 3:
+    yc = _soft_extremum(mids, zf, ic, 1, p.skullbase_chin_tol)
+    zc = float(np.interp(yc, mids, zf))
+    _, zb = _back_profile(V, F, body, x0, 2 * p.skullbase_strip, yc - 0.5 * step, yc + 0.5 * step, 1)
+    if not zb:
         return None
-    zb = float(W[:, 2].min())
+    slab = body & (np.abs(V[:, 1] - yc) < p.skullbase_slab)
     S = V[slab & nh]
     x = 0.5 * (S[:, 0].min() + S[:, 0].max()) if len(S) >= 3 else x0
-    return np.array([x, yc, zb + p.skullbase_depth * (zf[ic] - zb)])
+    return np.array([x, yc, zb[0] + p.skullbase_depth * (zc - zb[0])])
 
 
 def _sphere_fit(P):
@@ -2143,7 +2142,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     if how == "dome":
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
-    sb = _skullbase(V, masks, p)
+    sb = _skullbase(V, F, masks, p)
     if sb is None:
         _, q, _ = neck.project(jb[None])
         warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")
