@@ -936,11 +936,17 @@ def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):
         i -= 1
     h_base = float(lev[i])
     base_pt = None
-    if i - 1 >= 0 and Ls[i - 1] > thr and lev[i - 1] >= h_cap and np.isfinite(C[i - 1]).all() \
-            and np.isfinite(C[i]).all():
-        # the crossing of the threshold between the two slices, interpolated: the neck's
-        # base moves continuously with the shape, not by whole slices
-        t = float((thr - Ls[i]) / (Ls[i - 1] - Ls[i]))
+    if i - 1 >= 0 and np.isfinite(C[i - 1]).all() and np.isfinite(C[i]).all():
+        # the crossing of the threshold between the two slices, interpolated (or the cap
+        # itself when it lies between them): the neck's base moves continuously with the
+        # shape, not by whole slices
+        if Ls[i - 1] > thr:
+            t = float((thr - Ls[i]) / (Ls[i - 1] - Ls[i]))
+            if lev[i] - t * (lev[i] - lev[i - 1]) < h_cap:
+                t = float((lev[i] - h_cap) / (lev[i] - lev[i - 1]))
+        else:
+            t = float((lev[i] - h_cap) / (lev[i] - lev[i - 1]))
+        t = min(max(t, 0.0), 1.0)
         h_base = float(lev[i] - t * (lev[i] - lev[i - 1]))
         base_pt = (C[i] + t * (C[i - 1] - C[i]), float(L[i] + t * (L[i - 1] - L[i])))
     inside = region & (h >= h_base)
