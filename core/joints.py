@@ -2013,6 +2013,21 @@ def _crown_apex(H, top, radius):
     return np.array([top[0] + u[0], y, top[2] + u[1]])
 
 
+def _open_top(V, F, head, p):
+    """True when the head part (``head (n,) bool`` on ``V (n, 3), F (m, 3)``) has a hole in
+    its top ``skull_cap_fraction``: a boundary edge (used by one face) with both ends there."""
+    if not head.any():
+        return False
+    y = V[head, 1]
+    cap = head & (V[:, 1] > float(y.max() - p.skull_cap_fraction * (y.max() - y.min())))
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    E = E[cap[E[:, 0]] & cap[E[:, 1]]]
+    if not len(E):
+        return False
+    _, cnt = np.unique(E, axis=0, return_counts=True)
+    return bool((cnt == 1).any())
+
+
 def _skull_tip(H, p):
     """The crown: the highest point of the head cap (the body stands upright in the
     canonical frame, so the scalp vertex farthest along the head bone is the top one;
@@ -2021,7 +2036,11 @@ def _skull_tip(H, p):
 
     When the top of the head is missing (scans), the crown is the top of a sphere
     fitted to the upper ``skull_cap_fraction`` of the head, if that dome rises more
-    than ``skull_hole_gap`` above the highest vertex (the rim of the hole).
+    than ``skull_hole_gap`` above the highest vertex (the rim of the hole).  A closed
+    head whose top is flatter than that sphere takes the dome too (three dev bodies: the
+    ground-truth crown, the scalp point farthest along the MakeHuman head bone, lies at
+    one end of the flat top, and the dome is nearer it than the highest vertex: 0.7-1.0
+    cm, against 0.2-3.4); only a real hole (:func:`_open_top`) is warned about.
     ``H`` (m, 3) head vertices. Returns ``(tip (3,), "mesh" | "dome")``.
     """
     up = np.array([0.0, 1.0, 0.0])
@@ -2139,7 +2158,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     Hd = points("head")
     tip, how = _skull_tip(Hd, p)
     joints["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
-    if how == "dome":
+    if how == "dome" and _open_top(V, F, masks["head"], p):
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
     sb = _skullbase(V, F, masks, p)

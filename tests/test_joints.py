@@ -507,6 +507,24 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     assert np.linalg.norm(raw[0] - raw[1]) > np.linalg.norm(got[0] - got[1])
 
 
+def test_open_top_of_the_head_is_a_hole_in_its_cap_only():
+    """The "top of the head is open" warning needs a hole: a closed head sphere has
+    none, one with the faces around its top removed has one, one missing its bottom
+    (the neck cut) has none in the cap."""
+    from shapes import icosphere
+
+    from core.joints import JointParams, _open_top
+
+    p = JointParams()
+    V, F = icosphere(3, 0.1)
+    V = V[:, [0, 2, 1]] + [0.0, 1.6, 0.0]           # the icosphere's pole up (+Y)
+    head = np.ones(len(V), bool)
+    cy = V[F].mean(1)[:, 1]
+    assert not _open_top(V, F, head, p)
+    assert _open_top(V, F[cy < 1.69], head, p)
+    assert not _open_top(V, F[cy > 1.52], head, p)
+
+
 def test_wrist_follows_a_shallow_forearm_minimum_continuously():
     """A forearm whose perimeter tapers into a shallow minimum before the hand: as the
     minimum slides by 1 mm steps across one 5 mm station, the wrist follows it in
