@@ -76,7 +76,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import vertex_normals
+from .mesh import edge_topology, vertex_normals
 
 # Tailor label codes (core/tailor.py; paper Table 1), repeated here so that this
 # module only depends on the TailorResult arrays.
@@ -1772,21 +1772,16 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     yq = y_bot + (np.arange(nb) + 0.5) * (y_top - y_bot) / nb
     zbest = np.full(nb, np.inf)
     for xc in x0 + band * np.linspace(-1.0, 1.0, n_planes):
-        d = T[:, :, 0] - xc
-        segs = []
-        for a, b in ((0, 1), (1, 2), (2, 0)):
-            cr = d[:, a] * d[:, b] < 0
-            u = d[cr, a] / (d[cr, a] - d[cr, b])
-            segs.append((cr, T[cr, a, 1:] + u[:, None] * (T[cr, b, 1:] - T[cr, a, 1:])))
-        # a face cut by the plane crosses it on two of its edges: its segment (y, z)-(y, z)
-        n_cr = sum(c.astype(np.int64) for c, _ in segs)
-        ends = np.zeros((len(T), 2, 2))
-        k = np.zeros(len(T), np.int64)
-        for c, pts in segs:
-            idx = np.flatnonzero(c)
-            ends[idx, np.minimum(k[idx], 1)] = pts
-            k[idx] += 1
-        S = ends[n_cr == 2]                                    # (s, 2, [y, z])
+        d = T[:, :, 0] - xc                                    # (f, 3) corners' side
+        da, db = d, np.roll(d, -1, axis=1)                     # edge k joins corners k, k+1
+        cr = da * db < 0                                       # (f, 3) edges crossing the plane
+        u = da / np.where(cr, da - db, 1.0)
+        E = T[:, :, 1:] + u[:, :, None] * (np.roll(T, -1, axis=1)[:, :, 1:] - T[:, :, 1:])
+        # a face cut by the plane crosses it on two of its edges: its segment (y, z)-(y, z),
+        # the two crossing edges in edge order
+        two = cr.sum(1) == 2
+        first = np.argsort(~cr[two], axis=1, kind="stable")[:, :2]
+        S = np.take_along_axis(E[two], first[:, :, None], axis=1)  # (s, 2, [y, z])
         if not len(S):
             continue
         y0, y1 = S[:, 0, 0], S[:, 1, 0]
@@ -2020,12 +2015,8 @@ def _open_top(V, F, head, p):
         return False
     y = V[head, 1]
     cap = head & (V[:, 1] > float(y.max() - p.skull_cap_fraction * (y.max() - y.min())))
-    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    E = E[cap[E[:, 0]] & cap[E[:, 1]]]
-    if not len(E):
-        return False
-    _, cnt = np.unique(E, axis=0, return_counts=True)
-    return bool((cnt == 1).any())
+    E, _, count = edge_topology(F, len(V))
+    return bool(np.any((count == 1) & cap[E[:, 0]] & cap[E[:, 1]]))
 
 
 def _skull_tip(H, p):
