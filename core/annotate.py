@@ -451,17 +451,31 @@ def annotate(V, F, segmentation, params=None):
         if vs.size:
             cand.append(int(vs[np.argmax(d_trunk[vs])]))
     cand = [v for v in cand if np.isfinite(d_trunk[v]) and d_trunk[v] >= p.min_group_extent * H]
-    tips = _cluster_tips(V, cand, d_trunk, p.tip_cluster * H) if cand else []
-    tips = _merge_limb_tips(graph, tips, d_trunk, p.limb_tip_ratio)
+    def limb_tips(cands):
+        # candidates closer than tip_cluster are one limb; a heel and its toes are one foot
+        if not cands:
+            return []
+        return _merge_limb_tips(graph, _cluster_tips(V, cands, d_trunk, p.tip_cluster * H), d_trunk,
+                                p.limb_tip_ratio)
+
+    with_ext = {}
+
+    def with_extremities():
+        # (reconstructed) limb ends without a terminal segment: the segments' own
+        # extremities (their farthest points from the trunk that are local maxima of that
+        # distance on the surface) are limb ends too; computed once, for both uses below
+        if not with_ext:
+            extra = _segment_extremities(seg, trunk, graph, d_trunk, p.min_group_extent * H)
+            c2 = cand + [v for v in extra if v not in cand]
+            with_ext.update(cand=c2, tips=limb_tips(c2))
+        return with_ext["cand"], with_ext["tips"]
+
+    tips = limb_tips(cand)
     if len(tips) < 5:
-        # (reconstructed) a limb can end in no terminal segment: touching thighs join the
-        # legs' pieces of the shape graph (one farthest point for both) and a foot's tube and
-        # blob can close a cycle.  The segments' own extremities (their farthest points from
-        # the trunk that are local maxima of that distance on the surface) are limb ends too.
-        extra = _segment_extremities(seg, trunk, graph, d_trunk, p.min_group_extent * H)
-        cand2 = cand + [v for v in extra if v not in cand]
-        tips2 = _merge_limb_tips(graph, _cluster_tips(V, cand2, d_trunk, p.tip_cluster * H), d_trunk,
-                                 p.limb_tip_ratio) if cand2 else []
+        # a limb can end in no terminal segment: touching thighs join the legs' pieces of
+        # the shape graph (one farthest point for both) and a foot's tube and blob can
+        # close a cycle
+        cand2, tips2 = with_extremities()
         if len(tips2) > len(tips):
             warnings.append(f"{5 - len(tips)} limb(s) end in no terminal segment of the shape graph "
                             "(touching limbs, a cycle of segments): the segments' extremities were "
@@ -482,12 +496,8 @@ def annotate(V, F, segmentation, params=None):
     legs, rest, top = _split_tips(V, tips, y_mid)
     if not top:
         # (reconstructed) the head can share its piece of the shape graph with an arm (a
-        # shoulder tube touching both) and end in no terminal segment: the segments' own
-        # extremities (farthest points from the trunk that are local maxima of that
-        # distance on the surface) are limb ends too
-        extra = _segment_extremities(seg, trunk, graph, d_trunk, p.min_group_extent * H)
-        tips2 = _cluster_tips(V, cand + [v for v in extra if v not in cand], d_trunk, p.tip_cluster * H)
-        tips2 = _merge_limb_tips(graph, tips2, d_trunk, p.limb_tip_ratio)  # (a heel and its toes: one foot)
+        # shoulder tube touching both) and end in no terminal segment
+        _, tips2 = with_extremities()
         legs2, rest2, top2 = _split_tips(V, tips2, y_mid)
         if top2:
             warnings.append("the head ends in no terminal segment of the shape graph (it shares a graph "
@@ -940,12 +950,8 @@ def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):
         # the crossing of the threshold between the two slices, interpolated (or the cap
         # itself when it lies between them): the neck's base moves continuously with the
         # shape, not by whole slices
-        if Ls[i - 1] > thr:
-            t = float((thr - Ls[i]) / (Ls[i - 1] - Ls[i]))
-            if lev[i] - t * (lev[i] - lev[i - 1]) < h_cap:
-                t = float((lev[i] - h_cap) / (lev[i] - lev[i - 1]))
-        else:
-            t = float((lev[i] - h_cap) / (lev[i] - lev[i - 1]))
+        t_cap = float((lev[i] - h_cap) / (lev[i] - lev[i - 1]))
+        t = min(float((thr - Ls[i]) / (Ls[i - 1] - Ls[i])), t_cap) if Ls[i - 1] > thr else t_cap
         t = min(max(t, 0.0), 1.0)
         h_base = float(lev[i] - t * (lev[i] - lev[i - 1]))
         base_pt = (C[i] + t * (C[i - 1] - C[i]), float(L[i] + t * (L[i - 1] - L[i])))
