@@ -164,10 +164,11 @@ class JointParams:
 
     spine_extremum_gap: int = 3
     """... and that run of samples goes on across notches of at most this many samples
-    (about 2 cm of back) outside the tolerance: the most posterior back point per
-    height bin is noisy, and a one-sample notch in the flat upper back cut the run, the
-    kyphosis jumping 3.7 cm between a 1M and a 20K version of one body (vt10 shifts
-    on 12 dev bodies 3.2 cm at most -> 1.3; vt10 error 2.63 -> 2.72 cm)."""
+    (about 2 cm of back) outside the tolerance: a one-sample notch in the flat upper
+    back cut the run, the kyphosis jumping 3.7 cm between a 1M and a 20K version of one
+    body (vt10 shifts on 12 dev bodies 3.2 cm at most -> 1.3; vt10 error 2.63 -> 2.72
+    cm; measured when the profile was the most posterior vertex per height bin -- the
+    exact cuts of :func:`_back_profile` are smoother, the gap was kept)."""
 
     spine_windows: tuple = ((-0.15, 0.25), 0.6, 0.1)
     """Anatomical ranges of the back-profile extrema, in fractions of the hips-to-neck
