@@ -69,7 +69,7 @@ Roots, spine and head
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -302,6 +302,14 @@ class JointParams:
     truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
 
     narrowing_prominence: float = 0.002
+    knee_narrowing_prominence: float = 0.01
+    """The same for the knee: a narrowing of the leg shallower than this fraction of the
+    median perimeter is no knee cue.  The thigh/shin narrowing at the knee is 10-25 %
+    deep; at 0.002 the triangulation alone made new 0.5-1 % minima near the proportion
+    prior, which won and moved both knees by 6-7 cm (dev14 with 0.2 mm of vertex
+    noise).  19 dev bodies, clean and with three 0.2 mm noise draws: knee error 1.37
+    -> 1.23 cm, worst joint shift under the noise 0.82 -> 0.60 cm; the elbow's
+    narrowings are often that shallow (0.01 for the arms too: elbows 1.38 -> 1.51 cm)."""
     """A perimeter minimum is a narrowing when it is at least this fraction of the
     median perimeter below the lower of its two neighbouring maxima."""
 
@@ -1122,7 +1130,8 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     each with its plausibility cost: the control-skeleton lower/upper ratio (0.95 legs,
     0.90 arms), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence)."""
-    geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p)
+    pg = replace(p, narrowing_prominence=p.knee_narrowing_prominence) if kind == "leg" else p
+    geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, pg)
     off = p.knee_offset if kind == "leg" else p.elbow_offset
     pool = []
     for i, cue, strength in geo:

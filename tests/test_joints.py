@@ -618,3 +618,29 @@ def test_neck_base_moves_continuously_when_the_scan_is_saved_in_single_precision
     for n in ("vt1", "skullbase"):
         assert np.linalg.norm(got[0][n] - got[1][n]) < 0.005, n
         assert np.linalg.norm(got[0][n] - np.asarray(truth[n])) < 0.02, n
+
+
+def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
+    """A straight limb profile with a 10 % narrowing at the true joint and a 0.5 % dip
+    (what a triangulation makes) at the proportion prior: on a leg only the real
+    narrowing is a candidate (the dip would win by its proportion); on an arm the
+    shallow dip stays a candidate (elbow narrowings can be that shallow)."""
+    from core.joints import JointParams, _Limb, _mid_pool, _Polyline, _Profile
+
+    p = JointParams()
+    s = np.arange(0.0, 0.8, p.profile_step)
+    r = np.full(len(s), 0.05)
+    P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
+    T = np.tile([0.0, -1.0, 0.0], (len(s), 1))
+    per = 0.32 - 0.05 * s - 0.032 * np.exp(-((s - 0.33) / 0.03) ** 2) - 0.0016 * np.exp(-((s - 0.41) / 0.01) ** 2)
+    prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+    limb = _Limb(name="l_leg", side="l", kind="leg", axis=_Polyline(P), radius=0.05,
+                 candidates=np.zeros((0, 4)), cand_pos=np.zeros((0, 3)))
+    i_end = len(s) - 4
+    narrow = {}
+    for kind in ("leg", "arm"):
+        pool, _ = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, limb, 8, p)
+        narrow[kind] = sorted(c.s for c in pool if c.cue == "narrowing")
+    off = p.knee_offset * 0.05
+    assert len(narrow["leg"]) == 1 and abs(narrow["leg"][0] - (0.33 - off)) < 0.011, narrow
+    assert any(abs(x - (0.41 - p.elbow_offset * 0.05)) < 0.011 for x in narrow["arm"]), narrow
