@@ -11,6 +11,12 @@ largest joint displacement caused by the change of frame.  ``--seeds`` adds a
 degraded column per seed, ``--noise`` a column with only normal noise of that
 many millimetres, ``--remesh`` a column for the body subdivided and uniformly
 re-clustered to 20K vertices (another triangulation of the same surface).
+``--repeat MM`` measures repeatability: three copies of each clean body whose
+vertices are moved by isotropic normal noise of MM millimetres (seeds 1-3; 0.2 mm
+is far below scanner noise, the size of a float32 rounding of a 1M-vertex scan's
+re-meshing), each extracted in full; it prints the largest joint shift from the
+clean body's skeleton per copy and the joint that moved most (the floor under which
+two triangulations of one body cannot be expected to agree, joint by joint).
 """
 import argparse
 import json
@@ -44,7 +50,7 @@ def limb_error(J, gt, s=1.0):
     return float(np.mean([np.linalg.norm(J[k] * s - np.asarray(gt[k]) * s) * 100 for k in LIMB]))
 
 
-def run(body_id, bodies=_common.DEFAULT_BODIES, seeds=(7,), noise_mm=0.0, remesh=False):
+def run(body_id, bodies=_common.DEFAULT_BODIES, seeds=(7,), noise_mm=0.0, remesh=False, repeat_mm=0.0):
     import degrade
     from core.errors import SkelexError
     from core.mesh_io import load_mesh
@@ -85,6 +91,15 @@ def run(body_id, bodies=_common.DEFAULT_BODIES, seeds=(7,), noise_mm=0.0, remesh
             v, f = trimesh.remesh.subdivide(V, F)
             v, f = cluster_decimate(v, f, 20000)
             out["remesh_cm"] = limb_error(joints_of(v, f), G)
+        if repeat_mm > 0:
+            shifts = []
+            for seed in (1, 2, 3):
+                rng = np.random.default_rng(seed)
+                Jr = joints_of(V + rng.normal(0.0, repeat_mm / 1000.0, V.shape), F)
+                d = {k: float(np.linalg.norm(Jr[k] - Jc[k]) * 100) for k in Jc}
+                k = max(d, key=d.get)
+                shifts.append((d[k], k, float(np.mean(list(d.values())))))
+            out["repeat"] = shifts
         M = Z_UP @ _yaw(211.0)
         t = np.array([0.3, -1.2, 2.0])
         Jf = joints_of((V @ M.T + t) * 1000.0, F)
@@ -106,10 +121,11 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[7])
     ap.add_argument("--noise", type=float, default=0.0, help="normal noise (mm) of an extra column")
     ap.add_argument("--remesh", action="store_true")
+    ap.add_argument("--repeat", type=float, default=0.0, help="repeatability under vertex noise of this many mm")
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args(argv)
     ids = _common.clean_body_ids(args.bodies, args.only)
-    tasks = [(i, args.bodies, tuple(args.seeds), args.noise, args.remesh) for i in ids]
+    tasks = [(i, args.bodies, tuple(args.seeds), args.noise, args.remesh, args.repeat) for i in ids]
     if args.jobs > 1:
         from multiprocessing import Pool
 
@@ -134,6 +150,16 @@ def main(argv=None):
             worst[k] = max(worst.get(k, -np.inf), v)
         print(f"{r['id']:34s} {r['clean_cm']:6.2f} {r['degraded_cm']:6.2f} {d:6.2f} {r['frame_shift_cm']:6.2f} "
               + " ".join(f"{v:+8.2f}" for v in cols))
+    rep = [r for r in res if "repeat" in r]
+    if rep:
+        print(f"repeatability: {args.repeat:g} mm of vertex noise, three copies per body (cm; worst joint "
+              f"shift from the clean skeleton, the joint, the mean shift of all joints)")
+        for r in rep:
+            print(f"{r['id']:34s} " + "   ".join(f"{w:5.2f} {k:22s} {m:4.2f}" for w, k, m in r["repeat"]))
+        W = np.array([[w for w, _, _ in r["repeat"]] for r in rep])
+        M_ = np.array([[m for _, _, m in r["repeat"]] for r in rep])
+        print(f"repeatability: worst joint shift per copy {W.mean():.2f} cm on average, "
+              f"median {np.median(W):.2f}, max {W.max():.2f}; mean joint shift {M_.mean():.2f} cm")
     if worst:
         print("largest increase over clean: " + ", ".join(f"{names.get(k, k.replace('_cm', ''))} {v:+.2f}"
                                                        for k, v in worst.items()))
