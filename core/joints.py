@@ -29,8 +29,9 @@ How the limbs follow section 4.2
    turning from the shank direction for a lifted foot), moved to where the section
    widens into the heel.
 3. **Integrity check (section 4.2).**  Every knee / elbow candidate (Tailor cluster,
-   narrowing, bend) is scored by the control-skeleton proportion of its
-   lower / upper segment (0.95 legs, 0.90 arms), by its own stability (Tailor: pair
+   narrowing, bend) is scored by the proportion of its lower / upper segment along
+   the limb's centre line (the paper's control skeleton: 0.95 legs, 0.90 arms; the
+   ground truth, measured the same way: 1.03 and 1.0), by its own stability (Tailor: pair
    displacement across scales and number of scales; narrowing: depth) and by the
    agreement of independent cues at the same place (a Tailor cluster on a narrowing
    is strong evidence).  Both sides are chosen together (:func:`_choose_mids`): the
@@ -123,11 +124,20 @@ class JointParams:
 
     kmeans_n_init: int = 4
 
-    leg_ratio: float = 0.95
-    """Control-skeleton lower/upper leg ratio (section 4.2 integrity check; NOTES 5)."""
+    leg_ratio: float = 1.03
+    """Expected lower/upper leg ratio, measured as the joints measure it: along the leg's
+    centre line from the hip's projection to the ankle (section 4.2 integrity check).
+    The paper's control skeleton uses 0.95; the ground-truth knees of the 19 dev bodies
+    lie at 1.00-1.18 on that line (median 1.03, log s.d. 0.045; Drillis & Contini's
+    shank/thigh is 1.0).  0.95 pulled the choice towards candidates below the knee:
+    knee error 1.23 -> 1.13 cm (clean and 0.2 mm noise draws), and a near-tie on dev14
+    that moved both knees 7 cm under 0.2 mm of noise is gone."""
 
-    arm_ratio: float = 0.90
-    """Control-skeleton lower/upper arm ratio (section 4.2 integrity check; NOTES 5)."""
+    arm_ratio: float = 1.0
+    """Expected lower/upper arm ratio, measured the same way (shoulder to wrist along the
+    arm's centre line).  The paper uses 0.90; the dev bodies' ground truth lies at
+    0.86-1.21 (median 1.03, log s.d. 0.094): elbow error 1.38 -> 1.21 cm (1.02: 1.18, but
+    an elbow near-tie flips by 5 cm under noise)."""
 
     ratio_tolerance: float = 0.22
     """A limb whose |log(ratio / expected)| exceeds this is implausible (the crural and
@@ -1127,8 +1137,8 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
 
 def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     """All knee/elbow candidates of one limb (geometric cues and the Tailor clusters),
-    each with its plausibility cost: the control-skeleton lower/upper ratio (0.95 legs,
-    0.90 arms), the strength of its own cue, and the agreement of an independent cue
+    each with its plausibility cost: the lower/upper ratio (``leg_ratio``,
+    ``arm_ratio``), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence)."""
     pg = replace(p, narrowing_prominence=p.knee_narrowing_prominence) if kind == "leg" else p
     geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, pg)
