@@ -318,8 +318,11 @@ class JointParams:
     deep; at 0.002 the triangulation alone made new 0.5-1 % minima near the proportion
     prior, which won and moved both knees by 6-7 cm (dev14 with 0.2 mm of vertex
     noise).  19 dev bodies, clean and with three 0.2 mm noise draws: knee error 1.37
-    -> 1.23 cm, worst joint shift under the noise 0.82 -> 0.60 cm; the elbow's
-    narrowings are often that shallow (0.01 for the arms too: elbows 1.38 -> 1.51 cm)."""
+    -> 1.23 cm, worst joint shift under the noise 0.82 -> 0.60 cm, measured with the
+    paper's leg ratio 0.95; with ``leg_ratio`` 1.03 the proportion term no longer
+    favours those dips and 0.002 / 0.01 measure alike (knees 1.11 / 1.13 cm, shift 0.48
+    / 0.47 cm).  The elbow's narrowings are often that shallow (0.01 for the arms too:
+    elbows 1.38 -> 1.51 cm)."""
     """A perimeter minimum is a narrowing when it is at least this fraction of the
     median perimeter below the lower of its two neighbouring maxima."""
 
