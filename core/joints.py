@@ -249,6 +249,22 @@ class JointParams:
     """The elbow centre lies this many section radii proximal of the narrowest section
     between the upper arm and the forearm bulge (dev bodies: -0.5..+0.9)."""
 
+    knee_front: float = 0.1
+    """The knee centre lies this many section radii in front of the section centre
+    (towards the body's front, perpendicular to the leg): the hinge is in the femoral
+    condyles, the section centre is pulled back by the calf and the hollow of the knee.
+    19 dev bodies: the knees were 0.52 cm behind the ground truth on average; with 0.1
+    the mean error is 1.14 -> 1.05 cm (better on 13 of the 19 bodies; 0.05-0.35 cm worse
+    on the thin and the old thin ones)."""
+
+    elbow_front: float = -0.2
+    """The elbow centre lies this many section radii in front of the section centre
+    (negative: behind it, towards the olecranon; the biceps pull the section centre
+    forward).  Dev bodies: the elbows were 0.81 cm in front of the ground truth; with
+    -0.2 the error is 1.19 -> 0.98 cm (better on 13 of the 19 bodies, the male ones by
+    0.2-0.7 cm; 0.15-0.35 cm worse on the six average and obese female ones, whose elbow
+    centre is nearer the section centre).  The shoulder is still found from the section centre."""
+
     min_half_width: float = 1.2
     """A narrowing is a minimum of the section perimeter over +-this many radii."""
 
@@ -1176,6 +1192,20 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     return [c for c in pool if np.isfinite(c.cost)], tend
 
 
+def _front_offset(prof, sq, k):
+    """Offset ``(3,)`` of ``k`` section radii towards the body's front (+z),
+    perpendicular to the limb at arc length ``sq``: the hinge of the knee and the elbow
+    is not the centre of the limb's section.  Fades with the limb's own forward
+    component (a limb pointing forwards has no front side to offset to)."""
+    if k == 0.0:
+        return np.zeros(3)
+    i = prof.index(sq)
+    t = prof.T[i] / max(float(np.linalg.norm(prof.T[i])), 1e-12)
+    f = np.array([0.0, 0.0, 1.0]) - t[2] * t
+    r = prof.r[i] if prof.r[i] > 0 else float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.0
+    return k * r * f
+
+
 def _mirror(c, own, other):
     """The candidate ``c`` of the other side carried over by its segment proportion:
     ``own`` and ``other`` are the (root_s, end_s) of this and the other limb."""
@@ -1707,9 +1737,11 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             name, prof, jn = f"{s}_{kind}", profs[f"{s}_{kind}"], names_mid[kind]
             s_mid, conf, src, corr, _ = placed[s]
             limbs[name].joints["mid_s"] = s_mid
-            joints[f"{s}_{jn}"] = Joint(prof.at(s_mid), conf, "joint", src, tuple(corr))
+            q = prof.at(s_mid) + _front_offset(prof, s_mid, p.knee_front if kind == "leg" else p.elbow_front)
+            joints[f"{s}_{jn}"] = Joint(q, conf, "joint", src, tuple(corr))
             if kind == "arm":
-                q, cf, src = _shoulder_from_profile(V, F, masks, name, prof, joints[f"{s}_elbow"].position, p)
+                # (from the elbow's section centre: the shoulder's rules were measured on it)
+                q, cf, src = _shoulder_from_profile(V, F, masks, name, prof, prof.at(s_mid), p)
                 joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
 
     _pool_shoulders(joints, spine["x0"], p)

@@ -644,3 +644,23 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     off = p.knee_offset * 0.05
     assert len(narrow["leg"]) == 1 and abs(narrow["leg"][0] - (0.33 - off)) < 0.011, narrow
     assert any(abs(x - (0.41 - p.elbow_offset * 0.05)) < 0.011 for x in narrow["arm"]), narrow
+
+
+def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forwards():
+    """The knee/elbow hinge offset: k section radii towards +z, perpendicular to the limb
+    tangent; none for k = 0; a limb pointing straight forwards has no front side."""
+    from core.joints import _front_offset, _Profile
+
+    s = np.linspace(0.0, 0.4, 41)
+    r = np.full(len(s), 0.05)
+    P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
+    down = _Profile(s=s, P=P, T=np.tile([0.0, -1.0, 0.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    assert np.allclose(_front_offset(down, 0.2, 0.1), [0.0, 0.0, 0.005])
+    assert np.allclose(_front_offset(down, 0.2, -0.2), [0.0, 0.0, -0.01])
+    assert np.allclose(_front_offset(down, 0.2, 0.0), 0.0)
+    d = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)       # 45 deg forwards
+    tilted = _Profile(s=s, P=P, T=np.tile(d, (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    off = _front_offset(tilted, 0.2, 0.1)
+    assert abs(off @ d) < 1e-12 and np.linalg.norm(off) == pytest.approx(0.005 / np.sqrt(2.0))
+    fwd = _Profile(s=s, P=P, T=np.tile([0.0, 0.0, 1.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    assert np.allclose(_front_offset(fwd, 0.2, 0.1), 0.0)
