@@ -265,6 +265,18 @@ class JointParams:
     0.2-0.7 cm; 0.15-0.35 cm worse on the six average and obese female ones, whose elbow
     centre is nearer the section centre).  The shoulder is still found from the section centre."""
 
+    ankle_front: float = -0.1
+    """The ankle (talocrural) centre lies this many shank section radii in front of the
+    section centre at the ankle (negative: behind it).  Dev bodies: the ground truth
+    lay 0.39 cm behind and 0.40 cm medial of the section centre on all 19 (the
+    tibia and the axis between the malleoli are medial and posterior of the centre of
+    the shank section with the foot's tendons in front); with -0.1 / 0.1 the ankle
+    error is 0.91 -> 0.73 cm."""
+
+    ankle_medial: float = 0.1
+    """The ankle centre lies this many section radii medial of the section centre
+    (towards the mid-plane); see ``ankle_front``."""
+
     min_half_width: float = 1.2
     """A narrowing is a minimum of the section perimeter over +-this many radii."""
 
@@ -1192,16 +1204,18 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     return [c for c in pool if np.isfinite(c.cost)], tend
 
 
-def _front_offset(prof, sq, k):
-    """Offset ``(3,)`` of ``k`` section radii towards the body's front (+z),
-    perpendicular to the limb at arc length ``sq``: the hinge of the knee and the elbow
-    is not the centre of the limb's section.  Fades with the limb's own forward
-    component (a limb pointing forwards has no front side to offset to)."""
+def _front_offset(prof, sq, k, direction=(0.0, 0.0, 1.0)):
+    """Offset ``(3,)`` of ``k`` section radii towards ``direction`` (unit, canonical
+    frame; default the body's front, +z), perpendicular to the limb at arc length
+    ``sq``: the hinge of the knee and the elbow, the ankle between the malleoli, is not
+    the centre of the limb's section.  Fades with the limb's own component along
+    ``direction`` (a limb pointing forwards has no front side to offset to)."""
     if k == 0.0:
         return np.zeros(3)
     i = prof.index(sq)
     t = prof.T[i] / max(float(np.linalg.norm(prof.T[i])), 1e-12)
-    f = np.array([0.0, 0.0, 1.0]) - t[2] * t
+    d = np.asarray(direction, dtype=np.float64)
+    f = d - (d @ t) * t
     r = prof.r[i] if prof.r[i] > 0 else float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.0
     return k * r * f
 
@@ -1661,7 +1675,11 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             for nt in notes:
                 warnings.append(f"{name}: {nt}")
             jn = names_end[kind]
-            joints[f"{s}_{jn}"] = Joint(prof.at(s_end), conf_end, "joint", src_end,
+            q_end = prof.at(s_end)
+            if kind == "leg":
+                q_end = q_end + _front_offset(prof, s_end, p.ankle_front) + _front_offset(
+                    prof, s_end, p.ankle_medial, (-1.0 if s == "l" else 1.0, 0.0, 0.0))
+            joints[f"{s}_{jn}"] = Joint(q_end, conf_end, "joint", src_end,
                                         tuple(nt for nt in notes if nt.startswith(jn[:4])))
             pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
             limb.joints["pool"] = pool

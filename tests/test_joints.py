@@ -664,3 +664,5 @@ def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forw
     assert abs(off @ d) < 1e-12 and np.linalg.norm(off) == pytest.approx(0.005 / np.sqrt(2.0))
     fwd = _Profile(s=s, P=P, T=np.tile([0.0, 0.0, 1.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
     assert np.allclose(_front_offset(fwd, 0.2, 0.1), 0.0)
+    # the ankle's medial offset: towards the mid-plane (-x for the left leg)
+    assert np.allclose(_front_offset(down, 0.2, 0.1, (-1.0, 0.0, 0.0)), [-0.005, 0.0, 0.0])
