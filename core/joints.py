@@ -59,8 +59,10 @@ Roots, spine and head
 * **Spine**: the back is analysed, not the torso centre line.  Dip features on the
   back give the spine's main direction; back points along it are resampled by a 2D
   Catmull-Rom spline in (height, depth); its extrema in three ranges give the
-  shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk;
-  vt1 at the base of the neck axis (where the neck sections widen into the
+  shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk:
+  the sacroiliac at the basin, vl5 / vl1 / vt10 at measured fractions between the
+  hips' height and the dorsal maximum (the lumbar minimum sits high on some bodies,
+  low on others, and only bounds the dorsal search); vt1 at the base of the neck axis (where the neck sections widen into the
   shoulders), in the mid-plane.
 * **Skull base**: on the head/neck midline profile at the chin height, in the
   posterior part of the head depth (the atlanto-occipital joint is behind the jaw);
@@ -503,14 +505,23 @@ class JointParams:
     than this above the highest head vertex (m): scans often miss the top of the head
     (bodies README); dev scans with a hole: 1-3 cm."""
 
-    vl1_fraction: float = 0.3
-    """vl1 height between the lumbar minimum and the dorsal maximum of the back profile
-    (section 4.2 curvature extrema; dev bodies: 0.19-0.48)."""
+    vl5_fraction: float = 0.39
+    """vl5 height between the hips' height and the dorsal maximum of the back profile
+    (the curvature extremum at the shoulder blades, section 4.2).  The lumbar minimum
+    (the paper's middle joint, the deepest point of the lordosis) is not vl5: the dev
+    ground truth lay 1.3-4.9 cm below it on the male bodies and 4.1-5.0 cm above it on
+    the female ones (3.8 cm mean height error); the fraction 0.39 has s.d. 0.057 on the
+    19 dev bodies (2.2 cm)."""
 
-    vt10_fraction: float = 0.84
-    """vt10 height between the lumbar minimum and the dorsal maximum: just below the
-    dorsal maximum (dev bodies: 0.82-1.0; on the back profile of exact cuts the mean
-    vt10 error is least at 0.84: 0.78 3.2 cm, 0.84 2.8, 0.89 3.1)."""
+    vl1_fraction: float = 0.575
+    """vl1 height between the hips' height and the dorsal maximum (dev bodies: s.d.
+    0.036, 1.2 cm mean height error; between the lumbar minimum and the dorsal maximum
+    it was 2.3 cm)."""
+
+    vt10_fraction: float = 0.92
+    """vt10 height between the hips' height and the dorsal maximum: just below the
+    dorsal maximum (dev bodies: s.d. 0.043, 1.3 cm mean height error; between the
+    lumbar minimum and the dorsal maximum 1.5 cm)."""
 
     vc4_fraction: float = 0.7
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
@@ -1971,14 +1982,18 @@ def _spine_joints(V, masks, spine, joints, p, warnings):
     yb, yl, yd = _spine_extrema(spine, float(hip_mid[1]), float(vt1[1]), p)
     sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
     joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
-    # vl5 at the lumbar minimum, vl1 and vt10 between the lumbar minimum and the
-    # dorsal maximum (section 4.2: the spine's curvature extrema)
+    # vl5, vl1 and vt10 between the hips' height and the dorsal maximum (section 4.2:
+    # the spine's curvature extrema; the lumbar minimum, the deepest point of the
+    # lordosis, lies high on some bodies and low on others, see vl5_fraction)
     yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
-    joints["vl5"] = Joint(_spine_point(V, masks, spine, yl, p, p.lumbar_depth), c, "joint", "spine: lumbar minimum")
-    y1 = yl + p.vl1_fraction * (yd - yl)
+    yh = float(hip_mid[1])
+    y5 = yh + p.vl5_fraction * (yd - yh)
+    joints["vl5"] = Joint(_spine_point(V, masks, spine, y5, p, p.lumbar_depth), c, "joint",
+                          "spine: between the hips' height and the dorsal maximum")
+    y1 = yh + p.vl1_fraction * (yd - yh)
     joints["vl1"] = Joint(_spine_point(V, masks, spine, y1, p, p.lumbar_depth), c, "joint",
-                          "spine: between the lumbar minimum and the dorsal maximum")
-    y10 = yl + p.vt10_fraction * (yd - yl)
+                          "spine: between the hips' height and the dorsal maximum")
+    y10 = yh + p.vt10_fraction * (yd - yh)
     joints["vt10"] = Joint(_spine_point(V, masks, spine, y10, p, p.thoracic_depth), c, "joint",
                            "spine: just below the dorsal maximum")
     # vt1: in depth, like the other vertebrae, a fraction of the body's depth in front of

@@ -240,6 +240,10 @@ def test_joints_reach_the_recorded_bounds(body):
         assert err[n] < 2.0, (n, err[n])
     for n in ("l_forefoot_tip", "r_forefoot_tip", "l_hand_tip", "r_hand_tip"):
         assert err[n] < 3.0, (n, err[n])
+    # the lumbar vertebrae between the hips' height and the dorsal maximum (at the
+    # lumbar minimum vl5 was 4.5-5 cm off on these female bodies)
+    for n in ("vl5", "vl1"):
+        assert err[n] < 3.2, (n, err[n])
 
 
 def test_corrections_are_reported(body):
