@@ -1686,14 +1686,11 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             for nt in notes:
                 warnings.append(f"{name}: {nt}")
             jn = names_end[kind]
-            q_end = prof.at(s_end)
-            if kind == "leg":
-                q_end = q_end + _front_offset(prof, s_end, p.ankle_front) + _front_offset(
-                    prof, s_end, p.ankle_medial, (-1.0 if s == "l" else 1.0, 0.0, 0.0))
-            joints[f"{s}_{jn}"] = Joint(q_end, conf_end, "joint", src_end,
+            joints[f"{s}_{jn}"] = Joint(prof.at(s_end), conf_end, "joint", src_end,
                                         tuple(nt for nt in notes if nt.startswith(jn[:4])))
             pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
             limb.joints["pool"] = pool
+            limb.joints["end_s"] = s_end
         chosen = _choose_mids(pools, lens, p)
         placed = {}
         for s in "lr":
@@ -1777,6 +1774,15 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
 
     # ---- tips, neck, head -----------------------------------------------------
     _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"], fine)
+
+    # the ankle between the malleoli, behind and medial of the shank section's centre
+    # (after the feet: their axis and tips were measured from the section centre)
+    for s in "lr":
+        prof, J0 = profs[f"{s}_leg"], joints[f"{s}_talocrural"]
+        s_end = limbs[f"{s}_leg"].joints["end_s"]
+        off = _front_offset(prof, s_end, p.ankle_front) + _front_offset(
+            prof, s_end, p.ankle_medial, (-1.0 if s == "l" else 1.0, 0.0, 0.0))
+        joints[f"{s}_talocrural"] = Joint(J0.position + off, J0.confidence, J0.kind, J0.source, J0.corrections)
 
     # ---- spine joints -----------------------------------------------------------
     _spine_joints(V, masks, spine, joints, p, warnings)
