@@ -509,7 +509,7 @@ class JointParams:
     """vl5 height between the hips' height and the dorsal maximum of the back profile
     (the curvature extremum at the shoulder blades, section 4.2).  The lumbar minimum
     (the paper's middle joint, the deepest point of the lordosis) is not vl5: the dev
-    ground truth lay 1.3-4.9 cm below it on the male bodies and 4.1-5.0 cm above it on
+    ground truth lay 1.3-4.9 cm above it on the male bodies and 4.1-5.0 cm below it on
     the female ones (3.8 cm mean height error); the fraction 0.39 has s.d. 0.057 on the
     19 dev bodies (2.2 cm)."""
 
