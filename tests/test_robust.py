@@ -59,3 +59,32 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again():
     limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
     assert np.mean(limb) < 2.0, np.round(limb, 1)
     assert any("analysed again" in w for w in r.warnings)
+
+
+def test_sub_millimetre_noise_does_not_flip_a_knee():
+    """Repeatability: the old thin scan with 0.2 mm of vertex noise (three draws) keeps
+    every joint within 2.5 cm of the clean skeleton.  With the paper's leg ratio (0.95)
+    its knees, whose ground-truth proportion is 1.18, sat on a near-tie that this noise
+    flipped by 7-10 cm."""
+    import json
+
+    import numpy as np
+
+    import bodies
+    from core import pipeline
+    from core.mesh_io import load_mesh
+
+    bid = "dev14_m_old_thin_T_scan20k"
+    V, F = load_mesh(bodies.body_path(bid))
+    units = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json"))).get("units", "m")
+    m = {"m": 1.0, "cm": 0.01, "mm": 0.001}[units]
+
+    def joints(W):
+        r = pipeline.extract(W, F)
+        return dict(zip(r.skeleton.names, r.skeleton.positions))
+
+    A = joints(V)
+    for seed in (1, 2, 4):
+        B = joints(V + np.random.default_rng(seed).normal(0.0, 0.0002 / m, V.shape))
+        d = {n: 100 * m * float(np.linalg.norm(A[n] - B[n])) for n in A}
+        assert max(d.values()) < 2.5, (seed, max(d, key=d.get), max(d.values()))
