@@ -523,6 +523,20 @@ class JointParams:
     dorsal maximum (dev bodies: s.d. 0.043, 1.3 cm mean height error; between the
     lumbar minimum and the dorsal maximum 1.5 cm)."""
 
+    sternoclavicular_drop: float = 0.38
+    """The sternoclavicular joint lies this far below the base of the neck axis per unit
+    of lateral distance from it to the shoulder (the clavicle rises from the sternum to
+    the shoulder).  Dev ground truth: 0.38, s.d. 0.056 (1.0 cm); it was 0.25 (the
+    joints 2.5 cm too high on average)."""
+
+    sternoclavicular_across: float = 0.13
+    """...and this fraction of the way from the mid-plane to the shoulder (dev: 0.13,
+    s.d. 0.02)."""
+
+    sternoclavicular_front: float = 0.006
+    """...and this far (metres) in front of the neck axis base (dev: 0.6 cm, s.d. 0.55).
+    The three together: sternoclavicular error 1.66 -> 1.18 cm on the 19 dev bodies."""
+
     vc4_fraction: float = 0.7
     """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
     on the 19 dev bodies with vt1 at the base of the neck axis: 0.5 (the middle of the
@@ -2270,9 +2284,10 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position
         v1 = q1[0]
-        y = v1[1] - 0.5 * abs(sh[0] - v1[0]) * 0.5
-        x = v1[0] + 0.15 * (sh[0] - v1[0])
-        joints[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + 0.03), v1[2]]), 0.4, "joint",
+        y = v1[1] - p.sternoclavicular_drop * abs(sh[0] - v1[0])
+        x = v1[0] + p.sternoclavicular_across * (sh[0] - v1[0])
+        z = v1[2] + p.sternoclavicular_front
+        joints[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + 0.03), z]), 0.4, "joint",
                                                 "between the neck base and the shoulder")
 
 

@@ -244,6 +244,12 @@ def test_joints_reach_the_recorded_bounds(body):
     # lumbar minimum vl5 was 4.5-5 cm off on these female bodies)
     for n in ("vl5", "vl1"):
         assert err[n] < 3.2, (n, err[n])
+    # the sternoclavicular joints on the measured clavicle slope (at 0.25 of the lateral
+    # distance they were 1.8-2.7 cm off on two of these bodies); they hang from vt1,
+    # which lies 2.9 cm low on the asymmetric body (known, left alone)
+    sc_max = 3.0 if bid == "dev19_f_avg_asym_scan20k" else 1.6
+    for n in ("l_sternoclavicular", "r_sternoclavicular"):
+        assert err[n] < sc_max, (n, err[n])
 
 
 def test_corrections_are_reported(body):
