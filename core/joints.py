@@ -62,8 +62,8 @@ Roots, spine and head
   shoulder height, lumbar minimum and basin.  Spine joints lie inside the trunk:
   the sacroiliac at the basin, vl5 / vl1 / vt10 at measured fractions between the
   hips' height and the dorsal maximum (the lumbar minimum sits high on some bodies,
-  low on others, and only bounds the dorsal search); vt1 at the base of the neck axis (where the neck sections widen into the
-  shoulders), in the mid-plane.
+  low on others, and only bounds the dorsal search); vt1 at the base of the neck
+  axis (where the neck sections widen into the shoulders), in the mid-plane.
 * **Skull base**: on the head/neck midline profile at the chin height, in the
   posterior part of the head depth (the atlanto-occipital joint is behind the jaw);
   the neck/head junction on the neck axis is the fallback.  Tips: extremal points
@@ -265,7 +265,8 @@ class JointParams:
     forward).  Dev bodies: the elbows were 0.81 cm in front of the ground truth; with
     -0.2 the error is 1.19 -> 0.98 cm (better on 13 of the 19 bodies, the male ones by
     0.2-0.7 cm; 0.15-0.35 cm worse on the six average and obese female ones, whose elbow
-    centre is nearer the section centre).  The shoulder is still found from the section centre."""
+    centre is nearer the section centre).  The shoulder is still found from the
+    section centre."""
 
     ankle_front: float = -0.1
     """The ankle (talocrural) centre lies this many shank section radii in front of the
@@ -342,6 +343,9 @@ class JointParams:
     truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
 
     narrowing_prominence: float = 0.002
+    """A perimeter minimum is a narrowing when it is at least this fraction of the
+    median perimeter below the lower of its two neighbouring maxima."""
+
     knee_narrowing_prominence: float = 0.01
     """The same for the knee: a narrowing of the leg shallower than this fraction of the
     median perimeter is no knee cue.  The thigh/shin narrowing at the knee is 10-25 %
@@ -353,8 +357,6 @@ class JointParams:
     favours those dips and 0.002 / 0.01 measure alike (knees 1.11 / 1.13 cm, shift 0.48
     / 0.47 cm).  The elbow's narrowings are often that shallow (0.01 for the arms too:
     elbows 1.38 -> 1.51 cm)."""
-    """A perimeter minimum is a narrowing when it is at least this fraction of the
-    median perimeter below the lower of its two neighbouring maxima."""
 
     bulge_half_width: float = 0.6
     """A weak local maximum of the section perimeter over +-this many radii (the bony
