@@ -13,8 +13,8 @@ many millimetres, ``--remesh`` a column for the body subdivided and uniformly
 re-clustered to 20K vertices (another triangulation of the same surface).
 ``--repeat MM`` measures repeatability: three copies of each clean body whose
 vertices are moved by isotropic normal noise of MM millimetres (seeds 1-3; 0.2 mm
-is far below scanner noise, the size of a float32 rounding of a 1M-vertex scan's
-re-meshing), each extracted in full; it prints the largest joint shift from the
+is far below scanner noise of 1-3 mm, yet enough to change the analysis proxy's
+triangulation), each extracted in full; it prints the largest joint shift from the
 clean body's skeleton per copy and the joint that moved most (the floor under which
 two triangulations of one body cannot be expected to agree, joint by joint).
 """
