@@ -44,11 +44,6 @@ class PrepareParams:
         (1: to ``uniform_factor * proxy_vertices`` whenever the body is larger; the
         pipeline's second try on an implausible result uses 1/3, so that every cluster
         averages several scan vertices).
-    cluster_smoothing : int
-        Umbrella smoothing passes of the copy on which the uniform clustering assigns
-        its cells (:func:`cluster_decimate`): 1M-vertex remakes of dev bodies with 1-2 mm
-        of vertex noise, limb error 1.59 / 1.89 cm -> 0.90 / 0.89 (dev17), 1.16 / 1.39 ->
-        0.94 / 0.99 (dev06); 0 = off.
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -72,7 +67,6 @@ class PrepareParams:
     proxy_margin: float = 1.25
     uniform_factor: float = 4.0
     uniform_max_fraction: float = 1.0
-    cluster_smoothing: int = 2
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
     canonical_decimals: int = 6
@@ -707,7 +701,7 @@ def _decimated_proxy(V, F, Vc, params):
     n0 = len(V)
     target = uniform_target(n0, params)
     if target:
-        V, F = cluster_decimate(V, F, target, params.cluster_smoothing)
+        V, F = cluster_decimate(V, F, target)
     qV, qF = decimate(V, F, params.proxy_vertices)
     _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
     return qV, qF, near, _PROXY_NOTE.format(len(qV), n0)
@@ -836,20 +830,7 @@ def _cluster_once(V, F, h):
     return cid.astype(np.int64), int(n_cl)
 
 
-def _umbrella_smooth(V, F, iterations):
-    """``iterations`` passes of half-step uniform Laplacian smoothing of ``V (n, 3)``
-    (isolated vertices unchanged)."""
-    A = vertex_adjacency(F, len(V)).astype(np.float64)
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
-    has = (deg > 0)[:, None]
-    P = np.asarray(V, dtype=np.float64)
-    for _ in range(int(iterations)):
-        P = np.where(has, 0.5 * (P + W @ P), P)
-    return P
-
-
-def cluster_decimate(V, F, target_vertices, cell_smoothing=0):
+def cluster_decimate(V, F, target_vertices):
     """Uniform decimation by vertex clustering, to about ``target_vertices``.
 
     Space is cut into cubic cells whose size follows from the surface area and
@@ -864,12 +845,6 @@ def cluster_decimate(V, F, target_vertices, cell_smoothing=0):
     V : (n, 3) float
     F : (m, 3) int
     target_vertices : int
-    cell_smoothing : int
-        Assign the cells on a copy of ``V`` smoothed by this many umbrella passes
-        (:func:`_umbrella_smooth`); the cluster positions stay the means of ``V``.
-        Noise of the order of the vertex spacing otherwise tears the result (a 1M-vertex
-        body with 1 mm of vertex noise: 24,902 boundary edges among 68K faces, against
-        5,364 with 2 passes; 2,461 / 2,263 without noise).
 
     Returns
     -------
@@ -881,16 +856,11 @@ def cluster_decimate(V, F, target_vertices, cell_smoothing=0):
     F = np.asarray(F, dtype=np.int64)
     if len(V) <= target_vertices:
         return V, F
-    # the cells are assigned on a smoothed copy (the output keeps the mean of the
-    # original positions): vertex noise about the size of the vertex spacing scatters
-    # the vertices near a cell border into the neighbouring cells, and the scattered
-    # ones became clusters of their own, tearing the clustered surface
-    P = _umbrella_smooth(V, F, cell_smoothing) if cell_smoothing > 0 else V
-    area = float(face_areas(P, F).sum())
+    area = float(face_areas(V, F).sum())
     h = np.sqrt(area / float(target_vertices))
-    cid, n_cl = _cluster_once(P, F, h)
+    cid, n_cl = _cluster_once(V, F, h)
     h *= np.sqrt(n_cl / float(target_vertices))  # clusters per area scale as 1 / h^2
-    cid, n_cl = _cluster_once(P, F, h)
+    cid, n_cl = _cluster_once(V, F, h)
     cnt = np.bincount(cid, minlength=n_cl).astype(np.float64)
     V2 = np.stack([np.bincount(cid, V[:, d], minlength=n_cl) for d in range(3)], axis=1) / cnt[:, None]
     F2 = cid[F]
