@@ -72,7 +72,7 @@ Roots, spine and head
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
 """
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -1138,10 +1138,11 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
     return mids, ends
 
 
-def _narrowings(per, lo, hi, half, p):
+def _narrowings(per, lo, hi, half, p, prominence=None):
     """Indices in ``[lo, hi)`` of the narrowings of the perimeter profile ``per (k,)``:
     its minima whose prominence within ``3 * half`` stations on each side is at least
-    ``narrowing_prominence`` of the median perimeter (scipy.signal.find_peaks).  A
+    ``prominence`` (default ``narrowing_prominence``) of the median perimeter
+    (scipy.signal.find_peaks).  A
     narrowing on a tapering limb (the forearm below the elbow is thinner than the
     elbow) is not the minimum of its whole window, but it is prominent."""
     from scipy.signal import find_peaks
@@ -1152,14 +1153,15 @@ def _narrowings(per, lo, hi, half, p):
         return []
     med = float(np.median(x[ok]))
     y = np.where(ok, x, x[ok].max())
-    pk, _ = find_peaks(-y, prominence=p.narrowing_prominence * med, wlen=6 * half + 1, distance=2)
+    prom = p.narrowing_prominence if prominence is None else prominence
+    pk, _ = find_peaks(-y, prominence=prom * med, wlen=6 * half + 1, distance=2)
     return [int(i) for i in pk if lo <= i < hi]
 
 
-def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
+def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     """Knee/elbow candidates from the section profile: perimeter narrowings between
-    the two bulges (joint centre shifted by a rule in section radii) and the bend of
-    the limb centre line (bent poses)."""
+    the two bulges (joint centre shifted by a rule in section radii; ``prominence``:
+    see :func:`_narrowings`) and the bend of the limb centre line (bent poses)."""
     s, per, r = prof.s, prof.per, prof.r
     n = len(s)
     step = p.profile_step
@@ -1168,7 +1170,7 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p):
     lo_m = prof.index(root_s + p.mid_margin * r_typ)
     hi_m = prof.index(s_end - p.mid_margin * r_typ)
     out = []
-    for i in _narrowings(per, lo_m, hi_m, half, p):
+    for i in _narrowings(per, lo_m, hi_m, half, p, prominence):
         a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
         prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
         out.append((i, "narrowing", float(min(prom, 0.5) / 0.5)))
@@ -1198,8 +1200,8 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     each with its plausibility cost: the lower/upper ratio (``leg_ratio``,
     ``arm_ratio``), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence)."""
-    pg = replace(p, narrowing_prominence=p.knee_narrowing_prominence) if kind == "leg" else p
-    geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, pg)
+    prom = p.knee_narrowing_prominence if kind == "leg" else p.narrowing_prominence
+    geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prom)
     off = p.knee_offset if kind == "leg" else p.elbow_offset
     pool = []
     for i, cue, strength in geo:
