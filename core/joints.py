@@ -358,6 +358,22 @@ class JointParams:
     / 0.47 cm).  The elbow's narrowings are often that shallow (0.01 for the arms too:
     elbows 1.38 -> 1.51 cm)."""
 
+    narrowing_level: float = 0.0
+    """A narrowing is located at the centroid of its basin up to this fraction of its
+    depth (:func:`_extremum_centre`); 0 = the vertex of the parabola through its lowest
+    station and its neighbours (between the stations, not on one of them).  A basin
+    centroid (0.5) is biased towards the thigh on the tapering leg and moved dev08's
+    knees 3 cm apart between the 20K and 1M versions of the body."""
+
+    bulge_level: float = 0.7
+    """A bulge is located at the centroid of its peak down to this fraction of its
+    height.  The bony prominence is broad and flat: its highest station moved 1-1.4 cm
+    along the arm between the 20K and 1M versions of a body (dev10, dev16 elbows).
+    With 0.7 (and the parabola for the narrowings), 12 dev bodies at 20K vs 1M: worst
+    joint shift per body 0.96 -> 0.80 cm on average, 1.41 -> 1.22 at most; 19 bodies,
+    clean and with three 0.2 mm noise draws: limb error 1.067 -> 1.060 cm, knees 1.03 ->
+    1.00, worst shift under the noise 0.48 / 1.40 -> 0.48 / 1.23 cm."""
+
     bulge_half_width: float = 0.6
     """A weak local maximum of the section perimeter over +-this many radii (the bony
     elbow/knee between the two narrowings of a thin limb) is a candidate too."""
@@ -1172,16 +1188,20 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     out = []
     for i in _narrowings(per, lo_m, hi_m, half, p, prominence):
         a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
-        prom = min(per[a:i + 1].max(), per[i:b].max()) / per[i] - 1.0
-        out.append((i, "narrowing", float(min(prom, 0.5) / 0.5)))
+        rim = min(per[a:i + 1].max(), per[i:b].max())
+        prom = rim / per[i] - 1.0
+        sc = _extremum_centre(s, per, i, a, b, per[i] + p.narrowing_level * (rim - per[i]))
+        out.append((i, sc, "narrowing", float(min(prom, 0.5) / 0.5)))
     # weak local maxima of the section (the bony elbow / knee prominence between the
     # two narrowings of a thin limb, where the muscles leave no narrowing)
     hb = max(int(round(p.bulge_half_width * r_typ / step)), 2)
     for i in _local_minima(-per + per.max() + 1.0, lo_m, hi_m, hb):
         a, b = max(0, i - 3 * hb), min(n, i + 3 * hb + 1)
         rise = per[i] / max(min(per[a:i + 1].min(), per[i:b].min()), 1e-9) - 1.0
+        base = max(per[a:i + 1].min(), per[i:b].min())  # the higher side bounds the peak
         if rise > 0.005:
-            out.append((i, "bulge", float(min(rise, 0.1) / 0.1)))
+            sc = _extremum_centre(s, -per, i, a, b, -per[i] + p.bulge_level * (per[i] - base))
+            out.append((i, sc, "bulge", float(min(rise, 0.1) / 0.1)))
     bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
     # the bend is measured only where its whole window lies on the limb tube (the
     # centre line is noisy inside the armpit / crotch junction), and must be a peak
@@ -1191,8 +1211,31 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
         bends = np.array([_bend(prof, i, bh) for i in range(lo_b, hi_b)])
         j = int(np.argmax(bends))
         if bends[j] >= p.bend_min_deg and 0 < j < len(bends) - 1:
-            out.append((lo_b + j, "bend", 1.0))
+            out.append((lo_b + j, float(s[lo_b + j]), "bend", 1.0))
     return out, r_typ
+
+
+def _extremum_centre(s, x, i, a, b, level):
+    """Arc length of the minimum ``i`` of the profile ``x (k,)`` (stations ``s (k,)``)
+    located as the centroid of its basin below ``level``: the stations around ``i``,
+    within ``[a, b)``, where ``x <= level``, weighted by ``level - x``.  A broad,
+    shallow minimum moves its lowest station by centimetres under sub-millimetre changes
+    of the mesh; the centroid of its basin moves continuously."""
+    lo = i
+    while lo > a and x[lo - 1] <= level:
+        lo -= 1
+    hi = i
+    while hi < b - 1 and x[hi + 1] <= level:
+        hi += 1
+    w = level - np.asarray(x[lo:hi + 1], dtype=np.float64)
+    if not w.sum() > 0:
+        if 0 < i < len(x) - 1:  # parabola through the lowest station and its neighbours
+            d2 = x[i - 1] - 2 * x[i] + x[i + 1]
+            if d2 > 0:
+                u = float(np.clip(0.5 * (x[i - 1] - x[i + 1]) / d2, -0.5, 0.5))
+                return float(s[i] + u * (s[i + 1] - s[i]))
+        return float(s[i])
+    return float(np.dot(w, s[lo:hi + 1]) / w.sum())
 
 
 def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
@@ -1204,8 +1247,8 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p):
     geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prom)
     off = p.knee_offset if kind == "leg" else p.elbow_offset
     pool = []
-    for i, cue, strength in geo:
-        sq = float(prof.s[i]) if cue in ("bend", "bulge") else float(prof.s[i] - off * prof.r[i])
+    for i, sc, cue, strength in geo:
+        sq = sc if cue in ("bend", "bulge") else float(sc - off * prof.r[i])
         pool.append(_Cand(s=sq, cue=cue, strength=strength))
     tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p)
     pool += tmid

@@ -399,6 +399,33 @@ def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     assert _narrowings(taper, 5, 76, 6, JointParams()) == []
 
 
+def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid():
+    """A narrowing centred between two profile stations is found there (the parabola
+    through the lowest station and its neighbours), not on a station; a flat-topped
+    bulge with 0.1 mm perimeter noise is located at its centre to 3 mm in every noise
+    draw, where its highest station wanders over the plateau."""
+    from core.joints import _extremum_centre
+
+    s = np.arange(0.0, 0.4, 0.005)
+    c = 0.2025  # half-way between two stations
+    dip = 0.30 - 0.012 * np.exp(-((s - c) / 0.02) ** 2)
+    i = int(np.argmin(dip))
+    assert abs(s[i] - c) > 0.002
+    assert abs(_extremum_centre(s, dip, i, i - 12, i + 13, dip[i]) - c) < 5e-4
+    rng = np.random.default_rng(3)
+    bump = 0.30 + 0.01 * np.clip(1.0 - np.abs((s - c) / 0.03) ** 4, 0.0, None)  # 5 cm plateau
+    found, tops = [], []
+    for _ in range(20):
+        x = bump + rng.normal(0.0, 1e-4, len(s))
+        i = int(np.argmax(x))
+        a, b = i - 12, i + 13
+        base = max(x[a:i + 1].min(), x[i:b].min())
+        tops.append(s[i])
+        found.append(_extremum_centre(s, -x, i, a, b, -x[i] + 0.7 * (x[i] - base)))
+    assert np.abs(np.array(found) - c).max() < 0.003
+    assert np.ptp(tops) > 0.01  # (what the highest station alone would give)
+
+
 def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     """Two capsule legs under a capsule trunk, the trunk label stopping 3 cm above the
     fork: the crotch is found on the mid-plane cut at the fork, not at the label."""
