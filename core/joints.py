@@ -49,7 +49,7 @@ Roots, spine and head
 ---------------------
 * **Shoulders**: one upper-arm radius under the top of the armpit junction loop
   (where the top of the upper arm meets the shoulder), perpendicular to the
-  upper-arm line; a provisional shoulder (upper-arm direction from the centre line)
+  upper-arm line, and half a radius up the arm from the loop's centroid; a provisional shoulder (upper-arm direction from the centre line)
   starts the upper segment of the arm's proportion check.  When both upper arms
   are held alike the two shoulders are mirror-averaged across the mid-plane
   (:func:`_pool_shoulders`).  **Hips**: across, the
@@ -466,6 +466,18 @@ class JointParams:
     """Half-height (metres) of the slab at the chin height measured for the head depth
     (wide enough to hold vertices of sparse scans)."""
 
+    root_line: float = 0.10
+    """The root joint of a limb (hip, shoulder) lies off the limb's centre line, before
+    its start: its arc length is its projection on the straight line fitted to this
+    length (metres) of the centre line (:func:`_root_s`), not on the curved start of
+    the line (0 = the old projection on the centre line, extended straight beyond its
+    first segment).  12 dev bodies at 20K vs 1M vertices: worst joint shift per body
+    0.85 -> 0.74 cm on average, 1.56 -> 1.03 at most (elbows that flipped with the arm's
+    upper length); limb error unchanged (1.046 / 1.048 cm on the 19 bodies)."""
+
+    root_line_skip: float = 0.02
+    """The fitted stretch starts this far (metres) from the start of the centre line."""
+
     upper_arm_probe: float = 0.10
     """Before the elbow is known, the upper-arm direction is taken from the arm
     junction to the centre line this far (metres) down the arm."""
@@ -475,9 +487,14 @@ class JointParams:
     junction loop, perpendicular to the upper-arm line (dev bodies: 0.7-1.2; the
     humeral head is about one arm radius under the deltoid surface)."""
 
-    shoulder_top_band: float = 0.005
-    """Armpit-loop vertices within this distance (metres, along the search direction)
-    of the loop's highest vertex share the top, weighted by their height."""
+    shoulder_along_arm: float = 0.5
+    """Along the upper arm the shoulder centre lies this many upper-arm radii up the arm
+    (towards the trunk) from the centroid of the armpit junction loop (whose top gives
+    its height, ``shoulder_drop``).  19 dev bodies, clean and with three 0.2 mm noise
+    draws: shoulder error 1.61 -> 1.54 cm, the worst joint shift under the noise 0.48 /
+    1.23 -> 0.42 / 0.76 cm (mean / max; the shoulder's own 0.31 / 1.23 -> 0.28 / 0.76);
+    0.35: 1.66 cm, 0.65: 1.61."""
+
 
     shoulder_chest_offset: float = 0.04
     """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
@@ -1010,6 +1027,24 @@ def _limb_profile(V, F, masks, limb, distal, p):
     return _Profile(s=ss, P=P, T=T, c=c, per=per_s, r=r)
 
 
+def _root_s(prof, q, p):
+    """Arc length ``(float)`` of the limb's root joint ``q (3,)`` (hip, shoulder), which
+    lies off the limb, before the start of its centre line: its projection on the
+    straight line fitted to the centre line ``root_line`` metres from its start (the
+    start itself curves into the armpit / crotch junction and moved the projection
+    by 2-3 cm between triangulations)."""
+    s0 = float(prof.s[0])
+    m = (prof.s >= s0 + p.root_line_skip) & (prof.s <= s0 + p.root_line_skip + p.root_line)
+    if m.sum() < 3:
+        m = prof.s <= s0 + p.root_line
+    P, S = prof.P[m], prof.s[m]
+    c = P.mean(axis=0)
+    d = np.linalg.svd(P - c)[2][0]
+    if (P[-1] - P[0]) @ d < 0:
+        d = -d
+    return float(S.mean() + (np.asarray(q, dtype=np.float64) - c) @ d)
+
+
 def _fill_zero(x):
     ok = x > 0
     if not ok.any():
@@ -1516,7 +1551,8 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
       the trunk runs from the armpit up over the shoulder; its top (farthest along the
       upward direction perpendicular to the upper-arm line elbow -> loop centre) is
       where the top of the upper arm meets the shoulder.  The gleno-humeral joint lies
-      ``shoulder_drop`` upper-arm radii under it.
+      ``shoulder_drop`` upper-arm radii under it, ``shoulder_along_arm`` radii up the
+      arm from the loop's centroid.
     * **Chest wall** (T pose, raised arm).  With the arm elevated the arm tube ends
       lateral of the joint and the loop top slides onto the trapezius; the joint is the
       point of the upper-arm centre line (a line fitted to the upper-arm sections)
@@ -1542,14 +1578,15 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
         return j0 + p.shoulder_inset * r * u, 0.4, "upper-arm line extended into the armpit junction"
     if np.linalg.norm(up) >= 0.2:
         up /= np.linalg.norm(up)
-        # the top of the loop: its vertices within shoulder_top_band of the highest,
-        # weighted by their height (the loop is flat over the shoulder: its single
-        # highest vertex jumped 3 cm front to back between triangulations)
+        # the loop's top (its highest vertex above the upper-arm line) gives the
+        # height only; along the arm and front to back the joint is placed from the
+        # whole loop (its centroid, shoulder_along_arm radii up the arm): the top of a
+        # loop that runs flat over the shoulder slid 1-3 cm along the arm and front to
+        # back between triangulations
         h = (V[loop] - j0) @ up
-        w = np.clip(h - (h.max() - p.shoulder_top_band), 0.0, None)
-        top = (w[:, None] * V[loop]).sum(0) / max(float(w.sum()), 1e-12)
-        top = top + (h.max() - (top - j0) @ up) * up
-        q_loop = top - p.shoulder_drop * r * up
+        lc = V[loop].mean(0)
+        q_loop = (lc + (h.max() - (lc - j0) @ up - p.shoulder_drop * r) * up
+                  + p.shoulder_along_arm * r * u)
     else:
         q_loop = j0 + p.shoulder_inset * r * u
     # arm elevation: 0 hanging, 90 horizontal, > 90 raised
@@ -1738,7 +1775,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             limb, prof = limbs[name], profs[name]
             rp, rc, rsrc = roots[name]
             joints[f"{s}_{names_root[kind]}"] = Joint(rp, rc, "joint", rsrc)
-            root_s = float(limb.axis.project(rp[None])[0][0])
+            root_s = _root_s(prof, rp, p) if p.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
             s_bound = _boundary_s(V, masks, prof, name, f"{s}_{distal_of[kind]}")
             s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p)
             pool, tend = _mid_pool(prof, kind, root_s, s_end, i_min, limb, n_scales, p)

@@ -426,6 +426,25 @@ def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid()
     assert np.ptp(tops) > 0.01  # (what the highest station alone would give)
 
 
+def test_root_joint_is_projected_on_the_straight_limb_line_not_its_curved_start():
+    """A centre line straight along +x except its first 2 cm, which curve up into the
+    junction: a hip/shoulder point 5 cm before the line and 3 cm above it gets the arc
+    length of its projection on the straight limb (-5 cm), whatever the curl."""
+    from core.joints import JointParams, _Profile, _root_s
+
+    s = np.arange(0.0, 0.30, 0.005)
+    P = np.stack([s, np.zeros_like(s), np.zeros_like(s)], 1)
+    r = np.full(len(s), 0.04)
+    q = np.array([-0.05, 0.03, 0.0])
+    for curl in (0.01, 0.02):
+        Pc = P.copy()
+        first = s < 0.02
+        Pc[first, 1] = curl * (1.0 - s[first] / 0.02) ** 2
+        prof = _Profile(s=s, P=Pc, T=np.tile([1.0, 0.0, 0.0], (len(s), 1)), c=Pc.copy(),
+                        per=2 * np.pi * r, r=r)
+        assert abs(_root_s(prof, q, JointParams()) - (-0.05)) < 2e-3
+
+
 def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     """Two capsule legs under a capsule trunk, the trunk label stopping 3 cm above the
     fork: the crotch is found on the mid-plane cut at the fork, not at the label."""
