@@ -23,8 +23,10 @@ How the limbs follow section 4.2
    distance from the trunk junction; planar sections perpendicular to it give the
    section profile (:func:`_limb_profile`).  Candidates for the knee / elbow are the
    perimeter narrowings between two bulges, the bend of the centre line (bent poses)
-   and, with a lower weight, the weak bony prominence of a thin limb.  The
-   wrist is the narrowest forearm section at the hand boundary; the ankle the
+   and, with a lower weight, the weak bony prominence of a thin limb, each located
+   between the profile stations (:func:`_extremum_centre`).  The upper segment
+   starts at the root joint's projection on the straight line of the limb's first
+   10 cm (:func:`_root_s`).  The wrist is the narrowest forearm section at the hand boundary; the ankle the
    narrowest shank section above the foot turn (the leg axis turning horizontal, or
    turning from the shank direction for a lifted foot), moved to where the section
    widens into the heel.
