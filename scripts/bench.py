@@ -26,6 +26,13 @@ import _common
 from evaluate import LIMB as LIMB_JOINTS  # noqa: E402  (the 12 limb joints of the evaluation's limb mean)
 
 
+#: Issue 8's targets on this machine type (the bench prints whether they are met).
+TARGET_20K_S = 1.0
+TARGET_1M_S = 60.0
+TARGET_1M_GB = 6.0
+TARGET_SHIFT_CM = 0.5
+
+
 def _time_extract(V, F, runs):
     from core import pipeline
 
@@ -136,6 +143,15 @@ def scale_table(sizes, runs=1):
         print(f"{n:9d} {m['load']:6.2f} {m['analyse']:8.2f} {m['weights']:8.2f} {m['save']:6.2f} {m['total']:7.2f} "
               f"{100000 * m['total'] / n:7.2f} {m['peak_rss_gb']:8.2f} {m['analyse_cpu']:8.2f}  "
               f"{limb_mean:6.2f} {limb:6.2f} {all_mean:6.2f} {worst:6.2f} ({name})")
+    big = [r for r in rows if r[0] >= 900_000]
+    if big:
+        n, m, _ = big[-1]
+        print(f"target: {n:,} vertices end to end <= {TARGET_1M_S:.0f} s and <= {TARGET_1M_GB:.0f} GB: "
+              f"{m['total']:.1f} s, {m['peak_rss_gb']:.2f} GB "
+              f"({'met' if m['total'] <= TARGET_1M_S and m['peak_rss_gb'] <= TARGET_1M_GB else 'NOT met'})")
+    if len(rows) > 1:
+        (n0, m0, _), (n1, m1, _) = rows[0], rows[-1]
+        print(f"growth: {n1 / n0:.0f}x the vertices cost {m1['total'] / m0['total']:.1f}x the time")
 
 
 def _resized(V, F, s):
@@ -222,9 +238,16 @@ def scale_bodies_table(ids, sizes, jobs=1):
             line += f"  {np.mean(list(d.values())):9.2f} {limb:9.2f} {d[k]:8.2f} ({k})"
         print(line)
     for s in sizes[1:]:
+        if not means[s]:
+            continue
         print(f"{s // 1000}K vs {sizes[0] // 1000}K over {len(rows) - failed} bodies ({failed} failed): mean joint shift "
               f"{np.mean(means[s]):.2f} cm, worst joint per body {np.mean(worst[s]):.2f} cm on average, "
               f"{max(worst[s]):.2f} cm at most")
+        n_ok = sum(m <= TARGET_SHIFT_CM for m in means[s])
+        n_all = sum(w <= TARGET_SHIFT_CM for w in worst[s])
+        print(f"target: the {s // 1000}K skeleton within {TARGET_SHIFT_CM} cm of the {sizes[0] // 1000}K one: as the mean "
+              f"joint distance on {n_ok} of {len(means[s])} bodies ({'met' if n_ok == len(means[s]) else 'NOT met'}, "
+              f"at most {max(means[s]):.2f} cm); joint by joint on {n_all} of {len(worst[s])} bodies")
 
 
 def main(argv=None):
@@ -281,6 +304,10 @@ def main(argv=None):
     print(f"{'mesh':34s} {'verts':>8s} " + " ".join(f"{s:>9s}" for s in stages))
     for name, n, med in rows:
         print(f"{name:34s} {n:8d} " + " ".join(f"{med.get(s, float('nan')):9.3f}" for s in stages))
+    for name, n, med in rows:
+        if n <= 25_000 and "total" in med:
+            print(f"target: {name} ({n:,} vertices) extraction <= {TARGET_20K_S:.0f} s: {med['total']:.3f} s "
+                  f"({'met' if med['total'] <= TARGET_20K_S else 'NOT met'})")
     return 0
 
 
