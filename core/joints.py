@@ -26,10 +26,10 @@ How the limbs follow section 4.2
    and, with a lower weight, the weak bony prominence of a thin limb, each located
    between the profile stations (:func:`_extremum_centre`).  The upper segment
    starts at the root joint's projection on the straight line of the limb's first
-   10 cm (:func:`_root_s`).  The wrist is the narrowest forearm section at the hand boundary; the ankle the
-   narrowest shank section above the foot turn (the leg axis turning horizontal, or
-   turning from the shank direction for a lifted foot), moved to where the section
-   widens into the heel.
+   10 cm (:func:`_root_s`).  The wrist is the narrowest forearm section at the hand
+   boundary; the ankle the narrowest shank section above the foot turn (the leg axis
+   turning horizontal, or turning from the shank direction for a lifted foot), moved
+   to where the section widens into the heel.
 3. **Integrity check (section 4.2).**  Every knee / elbow candidate (Tailor cluster,
    narrowing, bend) is scored by the proportion of its lower / upper segment along
    the limb's centre line (the paper's control skeleton: 0.95 legs, 0.90 arms; the
@@ -51,8 +51,9 @@ Roots, spine and head
 ---------------------
 * **Shoulders**: one upper-arm radius under the top of the armpit junction loop
   (where the top of the upper arm meets the shoulder), perpendicular to the
-  upper-arm line, and half a radius up the arm from the loop's centroid; a provisional shoulder (upper-arm direction from the centre line)
-  starts the upper segment of the arm's proportion check.  When both upper arms
+  upper-arm line, and half a radius up the arm from the loop's centroid; a
+  provisional shoulder (upper-arm direction from the centre line) starts the upper
+  segment of the arm's proportion check.  When both upper arms
   are held alike the two shoulders are mirror-averaged across the mid-plane
   (:func:`_pool_shoulders`).  **Hips**: across, the
   centre of the thigh section just below the crotch; height, raised into the pelvis
@@ -496,7 +497,6 @@ class JointParams:
     draws: shoulder error 1.61 -> 1.54 cm, the worst joint shift under the noise 0.48 /
     1.23 -> 0.42 / 0.76 cm (mean / max; the shoulder's own 0.31 / 1.23 -> 0.28 / 0.76);
     0.35: 1.66 cm, 0.65: 1.61."""
-
 
     shoulder_chest_offset: float = 0.04
     """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
@@ -1253,11 +1253,15 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
 
 
 def _extremum_centre(s, x, i, a, b, level):
-    """Arc length of the minimum ``i`` of the profile ``x (k,)`` (stations ``s (k,)``)
-    located as the centroid of its basin below ``level``: the stations around ``i``,
-    within ``[a, b)``, where ``x <= level``, weighted by ``level - x``.  A broad,
-    shallow minimum moves its lowest station by centimetres under sub-millimetre changes
-    of the mesh; the centroid of its basin moves continuously."""
+    """Arc length ``(float)`` of the local minimum at station ``i`` of the profile
+    ``x (k,)`` (stations at arc lengths ``s (k,)``), between the stations.
+
+    With ``level > x[i]``: the centroid of its basin below ``level``, i.e. of the
+    stations around ``i``, within ``[a, b)``, where ``x <= level``, weighted by
+    ``level - x``.  A broad, shallow minimum moves its lowest station by centimetres
+    under sub-millimetre changes of the mesh; the centroid of its basin moves
+    continuously.  With ``level == x[i]``: the vertex of the parabola through the
+    station and its two neighbours (within half a station of ``s[i]``)."""
     lo = i
     while lo > a and x[lo - 1] <= level:
         lo -= 1
