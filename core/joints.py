@@ -1866,6 +1866,9 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
         for s in "lr":
             name, prof, jn = f"{s}_{kind}", profs[f"{s}_{kind}"], names_mid[kind]
             s_mid, conf, src, corr, _ = placed[s]
+            for msg in corr:  # (the shared proportion's move is reported here)
+                if not any(msg in w for w in warnings):
+                    warnings.append(f"{name}: {jn}: {msg}")
             limbs[name].joints["mid_s"] = s_mid
             q = prof.at(s_mid) + _front_offset(prof, s_mid, p.knee_front if kind == "leg" else p.elbow_front)
             joints[f"{s}_{jn}"] = Joint(q, conf, "joint", src, tuple(corr))
