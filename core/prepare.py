@@ -44,6 +44,20 @@ class PrepareParams:
         (1: to ``uniform_factor * proxy_vertices`` whenever the body is larger; the
         pipeline's second try on an implausible result uses 1/3, so that every cluster
         averages several scan vertices).
+    cluster_smoothing : int
+        Umbrella smoothing passes of the copy on which the uniform clustering assigns
+        its cells (:func:`cluster_decimate`) when the body is rough at its own vertex
+        spacing (``cluster_noise_ratio``): 1M-vertex remakes of dev bodies with 2 mm of
+        vertex noise, limb error 1.88 -> 1.00 cm (dev17), 1.35 -> 0.95 (dev06), 1.63 ->
+        1.33 (dev01); 0 = off.
+    cluster_noise_ratio : float
+        The cells are assigned on the smoothed copy only when the body's roughness
+        (:func:`surface_roughness`: median normal offset of a vertex from its
+        neighbours' mean, in its edge lengths) exceeds this.  Clean dense meshes are
+        near 0 (a 1M remake of a dev body: 0.00; the 13K-100K dev bodies and scans:
+        0.04-0.10) and 1M remakes with 0.5-2 mm of noise 0.18-0.31.  Applied to clean
+        bodies too, the smoothed assignment moved the 1M remakes' skeletons away from
+        their 20K versions (worst joint per body 0.75 -> 1.03 cm on average).
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -67,6 +81,8 @@ class PrepareParams:
     proxy_margin: float = 1.25
     uniform_factor: float = 4.0
     uniform_max_fraction: float = 1.0
+    cluster_smoothing: int = 2
+    cluster_noise_ratio: float = 0.15
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
     canonical_decimals: int = 6
@@ -701,7 +717,8 @@ def _decimated_proxy(V, F, Vc, params):
     n0 = len(V)
     target = uniform_target(n0, params)
     if target:
-        V, F = cluster_decimate(V, F, target)
+        rough = params.cluster_smoothing > 0 and surface_roughness(V, F) > params.cluster_noise_ratio
+        V, F = cluster_decimate(V, F, target, params.cluster_smoothing if rough else 0)
     qV, qF = decimate(V, F, params.proxy_vertices)
     _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
     return qV, qF, near, _PROXY_NOTE.format(len(qV), n0)
@@ -830,7 +847,72 @@ def _cluster_once(V, F, h):
     return cid.astype(np.int64), int(n_cl)
 
 
-def cluster_decimate(V, F, target_vertices):
+def surface_roughness(V, F, sample=50_000):
+    """Roughness of a mesh at its own vertex spacing: the median over the vertices of
+    the offset, along the vertex normal, of a vertex from the mean of its neighbours,
+    divided by the mean length of its edges.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    sample : int
+        A larger mesh is measured at about this many of its vertices (every k-th).
+
+    Returns
+    -------
+    float
+        About 0 for a finely tessellated smooth surface (the offset is the curvature
+        sag, ``edge * curvature / 2``), 0.2-0.3 for vertex noise of the order of the
+        vertex spacing.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    n = len(V)
+    if len(F) == 0:
+        return 0.0
+    use = np.ones(n, bool)
+    if n > sample:  # every k-th vertex, with all its faces (the median needs no more)
+        use = np.zeros(n, bool)
+        use[:: n // sample] = True
+        F = F[use[F].any(axis=1)]
+    # per face corner: the two other corners (each neighbour of a vertex on a closed
+    # surface is met twice, so this is the umbrella mean), the corner's two edge
+    # lengths and the face's area-weighted normal, summed per vertex with bincount
+    X = V[F]                                            # (m, 3, 3)
+    Fn = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])  # (m, 3), twice the area
+    idx = F.ravel()
+    others = (np.roll(X, -1, axis=1) + np.roll(X, -2, axis=1)).reshape(-1, 3)
+    L = np.linalg.norm(np.roll(X, -1, axis=1) - X, axis=2)          # edge c -> c+1
+    Lc = (L + np.roll(L, 1, axis=1)).ravel()                        # both edges of corner c
+    cnt = np.bincount(idx, minlength=n).astype(np.float64)
+    ok = cnt > 0
+    M = np.stack([np.bincount(idx, weights=others[:, d], minlength=n) for d in range(3)], 1)
+    M[ok] /= 2.0 * cnt[ok, None]
+    N = np.stack([np.bincount(idx, weights=np.repeat(Fn[:, d], 3), minlength=n) for d in range(3)], 1)
+    nl = np.linalg.norm(N, axis=1)
+    el = np.bincount(idx, weights=Lc, minlength=n) / np.maximum(2.0 * cnt, 1.0)
+    ok &= (nl > 0) & (el > 0) & use
+    if not ok.any():
+        return 0.0
+    dn = np.abs(np.einsum("ij,ij->i", V[ok] - M[ok], N[ok])) / nl[ok]
+    return float(np.median(dn / el[ok]))
+
+
+def _umbrella_smooth(V, F, iterations):
+    """``iterations`` passes of half-step uniform Laplacian smoothing of ``V (n, 3)``
+    (isolated vertices unchanged)."""
+    A = vertex_adjacency(F, len(V)).astype(np.float64)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
+    has = (deg > 0)[:, None]
+    P = np.asarray(V, dtype=np.float64)
+    for _ in range(int(iterations)):
+        P = np.where(has, 0.5 * (P + W @ P), P)
+    return P
+
+
+def cluster_decimate(V, F, target_vertices, cell_smoothing=0):
     """Uniform decimation by vertex clustering, to about ``target_vertices``.
 
     Space is cut into cubic cells whose size follows from the surface area and
@@ -845,6 +927,12 @@ def cluster_decimate(V, F, target_vertices):
     V : (n, 3) float
     F : (m, 3) int
     target_vertices : int
+    cell_smoothing : int
+        Assign the cells on a copy of ``V`` smoothed by this many umbrella passes
+        (:func:`_umbrella_smooth`); the cluster positions stay the means of ``V``.
+        Noise of the order of the vertex spacing otherwise tears the result (a 1M-vertex
+        body with 1 mm of vertex noise: 24,902 boundary edges among 68K faces, against
+        5,364 with 2 passes; 2,461 / 2,263 without noise).
 
     Returns
     -------
@@ -856,11 +944,16 @@ def cluster_decimate(V, F, target_vertices):
     F = np.asarray(F, dtype=np.int64)
     if len(V) <= target_vertices:
         return V, F
-    area = float(face_areas(V, F).sum())
+    # the cells are assigned on a smoothed copy (the output keeps the mean of the
+    # original positions): vertex noise about the size of the vertex spacing scatters
+    # the vertices near a cell border into the neighbouring cells, and the scattered
+    # ones became clusters of their own, tearing the clustered surface
+    P = _umbrella_smooth(V, F, cell_smoothing) if cell_smoothing > 0 else V
+    area = float(face_areas(P, F).sum())
     h = np.sqrt(area / float(target_vertices))
-    cid, n_cl = _cluster_once(V, F, h)
+    cid, n_cl = _cluster_once(P, F, h)
     h *= np.sqrt(n_cl / float(target_vertices))  # clusters per area scale as 1 / h^2
-    cid, n_cl = _cluster_once(V, F, h)
+    cid, n_cl = _cluster_once(P, F, h)
     cnt = np.bincount(cid, minlength=n_cl).astype(np.float64)
     V2 = np.stack([np.bincount(cid, V[:, d], minlength=n_cl) for d in range(3)], axis=1) / cnt[:, None]
     F2 = cid[F]

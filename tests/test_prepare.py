@@ -165,3 +165,47 @@ def test_the_shape_analysis_surface_is_a_denoised_copy_of_the_proxy():
     assert S.shape == prep.proxy_V.shape
     d = np.linalg.norm(S - prep.proxy_V, axis=1)
     assert 0 < np.median(d) < 0.002  # moves by under 2 mm on a clean body
+
+
+def test_clustering_a_noisy_dense_sphere_keeps_its_surface_closed():
+    """A unit sphere of 41K vertices with vertex noise of 0.7 of its edge length,
+    clustered to 3000 vertices: with the cells assigned on the raw positions the
+    scattered vertices near cell borders become clusters of their own and tear the
+    surface (over 1000 boundary edges); assigned on the smoothed copy the result is
+    nearly closed and nearer the sphere (the positions are still the raw means)."""
+    import trimesh
+
+    from core.prepare import cluster_decimate
+
+    m = trimesh.creation.icosphere(subdivisions=6)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    edge = float(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1).mean())
+    W = V + np.random.default_rng(0).normal(0.0, 0.7 * edge, V.shape)
+    out = {}
+    for smoothing in (0, 2):
+        v, f = cluster_decimate(W, F, 3000, smoothing)
+        E = np.sort(np.vstack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        _, count = np.unique(E, axis=0, return_counts=True)
+        out[smoothing] = (int((count == 1).sum()), float(np.std(np.linalg.norm(v, axis=1))), len(v))
+    assert out[0][0] > 1000 and out[2][0] < 0.05 * len(F) / 10, out
+    assert out[2][0] < out[0][0] / 5 and out[2][1] < out[0][1], out
+    assert abs(out[2][2] - 3000) < 300, out
+
+
+def test_surface_roughness_separates_a_smooth_dense_mesh_from_a_noisy_one():
+    """A finely tessellated sphere is smooth at its vertex spacing (the offset from the
+    neighbours' mean is only the curvature sag); with vertex noise of half an edge it is
+    rough, above the threshold at which the clustering assigns its cells on a smoothed
+    copy.  Measured on every 20th vertex the figure is the same to 0.01."""
+    import trimesh
+
+    from core.prepare import PrepareParams, surface_roughness
+
+    m = trimesh.creation.icosphere(subdivisions=6)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    edge = float(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1).mean())
+    clean = surface_roughness(V, F)
+    W = V + np.random.default_rng(1).normal(0.0, 0.5 * edge, V.shape)
+    noisy = surface_roughness(W, F)
+    assert clean < 0.02 < PrepareParams().cluster_noise_ratio < noisy, (clean, noisy)
+    assert abs(surface_roughness(W, F, sample=len(V) // 20) - noisy) < 0.01
