@@ -49,15 +49,19 @@ class PrepareParams:
         its cells (:func:`cluster_decimate`) when the body is rough at its own vertex
         spacing (``cluster_noise_ratio``): 1M-vertex remakes of dev bodies with 2 mm of
         vertex noise, limb error 1.88 -> 1.00 cm (dev17), 1.35 -> 0.95 (dev06), 1.63 ->
-        1.33 (dev01); 0 = off.
+        1.33 (dev01); with 1 mm 0.80 / 0.86 / 1.16; 0 = off.
     cluster_noise_ratio : float
         The cells are assigned on the smoothed copy only when the body's roughness
         (:func:`surface_roughness`: median normal offset of a vertex from its
-        neighbours' mean, in its edge lengths) exceeds this.  Clean dense meshes are
-        near 0 (a 1M remake of a dev body: 0.00; the 13K-100K dev bodies and scans:
-        0.04-0.10) and 1M remakes with 0.5-2 mm of noise 0.18-0.31.  Applied to clean
-        bodies too, the smoothed assignment moved the 1M remakes' skeletons away from
-        their 20K versions (worst joint per body 0.75 -> 1.03 cm on average).
+        neighbours' mean, in its edge lengths) exceeds this.  A clean dense mesh is
+        near 0 (a 1M remake of a dev body: 0.00); 1M remakes with 0.1 / 0.2 / 0.3 / 0.5
+        / 1 / 2 mm of noise measure 0.05 / 0.10 / 0.14 / 0.19 / 0.27 / 0.32.  At 0.3 mm
+        the raw assignment tore dev06's 1M remake (limb error 5.67 cm, 0.86 smoothed).
+        Only bodies above ``uniform_factor * proxy_vertices`` vertices are clustered:
+        of the dev set, the 100K scans dev11 (0.055, raw) and dev13 (0.104, smoothed:
+        limb error 1.2 -> 1.1 cm).  Applied to clean bodies too, the smoothed
+        assignment moved the 1M remakes' skeletons away from their 20K versions (worst
+        joint per body 0.75 -> 1.03 cm on average).
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
@@ -82,7 +86,7 @@ class PrepareParams:
     uniform_factor: float = 4.0
     uniform_max_fraction: float = 1.0
     cluster_smoothing: int = 2
-    cluster_noise_ratio: float = 0.15
+    cluster_noise_ratio: float = 0.08
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
     canonical_decimals: int = 6

@@ -37,28 +37,33 @@ def test_units_up_axis_and_yaw_do_not_move_joints(figures):
 
 
 def test_a_scan_whose_first_proxy_fails_is_analysed_again():
-    """The 100K thin scan re-clustered to 60K vertices: its first proxy (clustered by a
-    factor barely above one, then decimated four times) put the head on an arm; the
-    final plausibility check sees it and the scan is analysed again on a proxy
-    clustered to a third of its vertices: limb joints back near their clean error."""
+    """The 100K thin scan re-clustered to 60K vertices.  With the clustering's cells
+    assigned on the raw positions (``cluster_smoothing`` 0) its first proxy (clustered by
+    a factor barely above one, then decimated four times) put the head on an arm; the
+    final plausibility check sees it and the scan is analysed again on a proxy clustered
+    to a third of its vertices: limb joints back near their clean error.  With the cells
+    assigned on the smoothed copy (the default) the first proxy is already right."""
     import json
+    from dataclasses import replace
 
     import numpy as np
 
     import bodies
     from core import pipeline
     from core.mesh_io import load_mesh
-    from core.prepare import cluster_decimate
+    from core.prepare import PrepareParams, cluster_decimate
 
     bid = "dev13_f_thin_A_scan100k"
     V, F = load_mesh(bodies.body_path(bid))
     V, F = cluster_decimate(V, F, 60000)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
-    r = pipeline.extract(V, F)
-    J = dict(zip(r.skeleton.names, r.skeleton.positions))
-    limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
-    assert np.mean(limb) < 2.0, np.round(limb, 1)
-    assert any("analysed again" in w for w in r.warnings)
+    for smoothing, retried in ((0, True), (PrepareParams().cluster_smoothing, False)):
+        params = pipeline.Params(prepare=replace(PrepareParams(), cluster_smoothing=smoothing))
+        r = pipeline.extract(V, F, params)
+        J = dict(zip(r.skeleton.names, r.skeleton.positions))
+        limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+        assert np.mean(limb) < 2.0, (smoothing, np.round(limb, 1))
+        assert any("analysed again" in w for w in r.warnings) == retried, (smoothing, r.warnings)
 
 
 def test_sub_millimetre_noise_does_not_flip_a_knee():
