@@ -13,7 +13,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import SkelexError
-from .prepare import PrepareParams, PreparedMesh, fine_surface, prepare, rebuild_proxy, uniform_target
+from .prepare import (PrepareParams, PreparedMesh, fine_surface, prepare, rebuild_proxy, surface_roughness,
+                      uniform_target)
 
 SCHEMA = "skelex.skeleton/1"
 
@@ -149,10 +150,8 @@ def extract(V, F, params=None, progress=None):
     if not problems:
         return result
     pp = params.prepare
-    for frac in RETRY_UNIFORM_FRACTIONS:
-        alt = replace(params, prepare=replace(pp, uniform_max_fraction=frac))
-        if not prep.decimated or not uniform_target(len(prep.body_V), alt.prepare):
-            continue  # (no other proxy to try: analysed as it is, or not clustered either way)
+    for alt_pp, how in _retry_proxies(prep, pp):
+        alt = replace(params, prepare=alt_pp)
         try:
             # the frame and the body shell stay; only the proxy is built again
             second = _extract_once(V, F, alt, progress, base=prep)
@@ -160,14 +159,34 @@ def extract(V, F, params=None, progress=None):
             continue
         if not _problems(second):
             second.warnings.insert(0, f"the first analysis was not a standing body ({problems[0]}); the scan "
-                                      f"was analysed again on a proxy clustered to at most {frac:.2f} of its "
-                                      f"vertices")
+                                      f"was analysed again on a proxy {how}")
             second.timings_s["total"] = time.perf_counter() - t0
             return second
     if first_error is not None:
         raise first_error
     result.warnings.append("the joints fail the final plausibility check: " + "; ".join(problems))
     return result
+
+
+def _retry_proxies(prep, pp):
+    """The other proxies a decimated body's analysis may be tried again on: ``[(params,
+    description)]``.  First, when its clustering assigned the cells on the raw positions
+    (the body did not measure rough), the same clustering on the smoothed copy (a tear the
+    roughness test missed); then the clusterings to ``RETRY_UNIFORM_FRACTIONS`` of its
+    vertices."""
+    if prep is None or not prep.decimated or prep.body_V is None:
+        return []
+    out = []
+    n = len(prep.body_V)
+    if (pp.cluster_smoothing > 0 and uniform_target(n, pp)
+            and surface_roughness(prep.body_V, prep.body_F) <= pp.cluster_noise_ratio):
+        out.append((replace(pp, cluster_noise_ratio=0.0),
+                    "clustered with its cells assigned on a smoothed copy of the body"))
+    for frac in RETRY_UNIFORM_FRACTIONS:
+        alt = replace(pp, uniform_max_fraction=frac)
+        if uniform_target(n, alt):  # (else not clustered either way: no other proxy)
+            out.append((alt, f"clustered to at most {frac:.2f} of its vertices"))
+    return out
 
 
 def _problems(result):

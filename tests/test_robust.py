@@ -42,7 +42,9 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again():
     a factor barely above one, then decimated four times) put the head on an arm; the
     final plausibility check sees it and the scan is analysed again on a proxy clustered
     to a third of its vertices: limb joints back near their clean error.  With the cells
-    assigned on the smoothed copy (the default) the first proxy is already right."""
+    assigned on the smoothed copy (the default: the scan measures rough) the first proxy
+    is already right; when the roughness test does not ask for it, the second try is the
+    smoothed assignment."""
     import json
     from dataclasses import replace
 
@@ -57,13 +59,17 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again():
     V, F = load_mesh(bodies.body_path(bid))
     V, F = cluster_decimate(V, F, 60000)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
-    for smoothing, retried in ((0, True), (PrepareParams().cluster_smoothing, False)):
-        params = pipeline.Params(prepare=replace(PrepareParams(), cluster_smoothing=smoothing))
+    cases = (({"cluster_smoothing": 0}, "clustered to at most 0.33"),  # raw cells, then fewer
+             ({}, None),  # the default: rough enough for the smoothed cells, right at once
+             ({"cluster_noise_ratio": 1.0}, "smoothed copy"))  # raw cells, then the smoothed ones
+    for change, retried in cases:
+        params = pipeline.Params(prepare=replace(PrepareParams(), **change))
         r = pipeline.extract(V, F, params)
         J = dict(zip(r.skeleton.names, r.skeleton.positions))
         limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
-        assert np.mean(limb) < 2.0, (smoothing, np.round(limb, 1))
-        assert any("analysed again" in w for w in r.warnings) == retried, (smoothing, r.warnings)
+        assert np.mean(limb) < 2.0, (change, np.round(limb, 1))
+        again = [w for w in r.warnings if "analysed again" in w]
+        assert (retried in again[0]) if retried else not again, (change, r.warnings)
 
 
 def test_sub_millimetre_noise_does_not_flip_a_knee():
