@@ -23,8 +23,9 @@ def large_sample():
 
 def test_an_implausible_first_analysis_is_tried_again_on_another_proxy(large_sample, monkeypatch):
     """The first result is declared implausible: extract analyses the scan again on a
-    proxy clustered to at most a third of its vertices, says so, and returns that
-    (plausible) result; a plausible first result is returned as it is."""
+    proxy whose clustering assigned its cells on the smoothed copy (the smooth sample was
+    clustered on the raw positions), says so, and returns that (plausible) result; a
+    plausible first result is returned as it is."""
     from core import joints, pipeline
 
     V, F = large_sample
@@ -39,7 +40,7 @@ def test_an_implausible_first_analysis_is_tried_again_on_another_proxy(large_sam
     r = pipeline.extract(V, F)
     assert len(calls) == 2
     assert r.prepared.decimated
-    assert any("analysed again" in w and "0.33" in w for w in r.warnings)
+    assert any("analysed again" in w and "smoothed copy" in w for w in r.warnings)
     assert np.isfinite(r.skeleton.positions).all()
     monkeypatch.setattr(joints, "implausible", real)
     r2 = pipeline.extract(V, F)
@@ -61,7 +62,7 @@ def test_a_refused_first_proxy_raises_the_first_error_when_no_retry_helps(large_
     monkeypatch.setattr(annotate, "annotate", refuse)
     with pytest.raises(SkelexError, match="refused #1"):
         pipeline.extract(V, F)
-    assert len(n) == 3  # the first proxy and the two second tries
+    assert len(n) == 4  # the first proxy, the smoothed cells, the two fewer-cluster proxies
 
 
 def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatch):
