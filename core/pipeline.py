@@ -13,8 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import SkelexError
-from .prepare import (PrepareParams, PreparedMesh, fine_surface, prepare, rebuild_proxy, surface_roughness,
-                      uniform_target)
+from .prepare import PrepareParams, PreparedMesh, fine_surface, prepare, rebuild_proxy, uniform_target
 
 SCHEMA = "skelex.skeleton/1"
 
@@ -178,8 +177,7 @@ def _retry_proxies(prep, pp):
         return []
     out = []
     n = len(prep.body_V)
-    if (pp.cluster_smoothing > 0 and uniform_target(n, pp)
-            and surface_roughness(prep.body_V, prep.body_F) <= pp.cluster_noise_ratio):
+    if pp.cluster_smoothing > 0 and uniform_target(n, pp) and not prep.cells_smoothed:
         out.append((replace(pp, cluster_noise_ratio=0.0),
                     "clustered with its cells assigned on a smoothed copy of the body"))
     for frac in RETRY_UNIFORM_FRACTIONS:

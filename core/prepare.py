@@ -181,6 +181,9 @@ class PreparedMesh:
     body_F : (c, 3) int
     body_of_input : (n,) int
         Vertex of ``body_V`` of every input vertex (-1 for debris).
+    cells_smoothed : bool
+        Whether the uniform clustering of the proxy assigned its cells on the smoothed
+        copy of the body (``cluster_smoothing``; the body measured rough).
     """
 
     V_input: np.ndarray
@@ -198,6 +201,7 @@ class PreparedMesh:
     body_V: np.ndarray = None
     body_F: np.ndarray = None
     body_of_input: np.ndarray = None
+    cells_smoothed: bool = False
 
 
 def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
@@ -691,10 +695,10 @@ def prepare(V, F, params=PrepareParams()):
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
     decimated = len(pV) > params.proxy_margin * params.proxy_vertices
     if decimated:
-        qV, qF, proxy_of_input, note = _decimated_proxy(pV, pF, Vc, params)
+        qV, qF, proxy_of_input, note, smoothed = _decimated_proxy(pV, pF, Vc, params)
         warnings.append(note)
     else:  # the proxy is the welded body shell: its own copy, nearest for debris
-        qV, qF = pV, pF
+        qV, qF, smoothed = pV, pF, False
         proxy_of_input = remap[inv]
         off = proxy_of_input < 0
         if off.any():
@@ -702,7 +706,8 @@ def prepare(V, F, params=PrepareParams()):
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=qV, proxy_F=qF, proxy_of_input=proxy_of_input.astype(np.int64),
                         proxy_V_smooth=_smoothed(qV, qF, params), decimated=bool(decimated),
-                        warnings=warnings, body_V=pV, body_F=pF, body_of_input=remap[inv])
+                        warnings=warnings, body_V=pV, body_F=pF, body_of_input=remap[inv],
+                        cells_smoothed=smoothed)
 
 
 def _smoothed(V, F, params):
@@ -716,16 +721,18 @@ _PROXY_NOTE = "analysed on a {:,}-vertex proxy of the {:,}-vertex body."
 def _decimated_proxy(V, F, Vc, params):
     """The analysis proxy of a large body shell ``V (b, 3), F (c, 3)``: uniform
     clustering (:func:`uniform_target`), then quadric decimation to ``proxy_vertices``;
-    with the nearest proxy vertex of each of the input vertices ``Vc (n, 3)`` and the
-    warning that says so."""
+    with the nearest proxy vertex of each of the input vertices ``Vc (n, 3)``, the
+    warning that says so and whether the clustering assigned its cells on the smoothed
+    copy."""
     n0 = len(V)
     target = uniform_target(n0, params)
+    rough = False
     if target:
         rough = params.cluster_smoothing > 0 and surface_roughness(V, F) > params.cluster_noise_ratio
         V, F = cluster_decimate(V, F, target, params.cluster_smoothing if rough else 0)
     qV, qF = decimate(V, F, params.proxy_vertices)
     _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
-    return qV, qF, near, _PROXY_NOTE.format(len(qV), n0)
+    return qV, qF, near, _PROXY_NOTE.format(len(qV), n0), bool(rough)
 
 
 def rebuild_proxy(prep, params):
@@ -745,11 +752,12 @@ def rebuild_proxy(prep, params):
     """
     if not prep.decimated or prep.body_V is None:
         raise SkelexError("prepare: only a decimated body's proxy can be built again.")
-    qV, qF, near, note = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
+    qV, qF, near, note, smoothed = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
     head = _PROXY_NOTE.split("{")[0]
     warnings = [w for w in prep.warnings if not w.startswith(head)] + [note]
     return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
-                   proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings)
+                   proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings,
+                   cells_smoothed=smoothed)
 
 
 def fine_surface(prep):
@@ -772,6 +780,15 @@ def uniform_target(n, params=PrepareParams()):
     return target if n > target > params.proxy_vertices else 0
 
 
+def _umbrella_operator(F, n):
+    """Uniform umbrella averaging: ``W (n, n)`` sparse, row ``i`` the mean over the
+    neighbours of vertex ``i``, and ``has (n, 1)`` bool, the vertices with neighbours."""
+    A = vertex_adjacency(F, n).astype(np.float64)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
+    return W, (deg > 0)[:, None]
+
+
 def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):
     """Taubin lambda/mu smoothing (uniform umbrella weights): removes high-frequency
     noise while keeping the volume (Taubin 1995).
@@ -790,10 +807,7 @@ def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):
     (n, 3) float
         Smoothed copy of ``V`` (isolated vertices unchanged).
     """
-    A = vertex_adjacency(F, len(V)).astype(np.float64)
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
-    has = (deg > 0)[:, None]
+    W, has = _umbrella_operator(F, len(V))
     X = np.asarray(V, dtype=np.float64).copy()
     for _ in range(int(iterations)):
         for f in (lam, mu):
@@ -906,10 +920,7 @@ def surface_roughness(V, F, sample=50_000):
 def _umbrella_smooth(V, F, iterations):
     """``iterations`` passes of half-step uniform Laplacian smoothing of ``V (n, 3)``
     (isolated vertices unchanged)."""
-    A = vertex_adjacency(F, len(V)).astype(np.float64)
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    W = sp.diags(np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)) @ A
-    has = (deg > 0)[:, None]
+    W, has = _umbrella_operator(F, len(V))
     P = np.asarray(V, dtype=np.float64)
     for _ in range(int(iterations)):
         P = np.where(has, 0.5 * (P + W @ P), P)

@@ -68,6 +68,7 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again():
         J = dict(zip(r.skeleton.names, r.skeleton.positions))
         limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
         assert np.mean(limb) < 2.0, (change, np.round(limb, 1))
+        assert r.prepared.cells_smoothed == (change.get("cluster_smoothing", 2) > 0), change
         again = [w for w in r.warnings if "analysed again" in w]
         assert (retried in again[0]) if retried else not again, (change, r.warnings)
 
