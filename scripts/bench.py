@@ -3,14 +3,17 @@
 
     python scripts/bench.py [--runs N] [--mesh MESH ...] [--sizes 20000,100000,300000,1000000]
     python scripts/bench.py --scale 20000,100000,300000,1000000 [--runs 3]
-    python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2]
+    python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2] [--shuffle]
 
 Default: the bundled sample body and the 100K-vertex dev scan.  ``--sizes``
 adds bodies made by subdividing the sample (for the growth table).
 ``--scale-bodies`` remakes dev bodies (default: the clean ones) at each size of
 ``--scale`` (default 20000,1000000) by subdivision and uniform re-clustering, and
 prints, per body, the joint shifts against the first size and the limb-joint error
-against the body's ground truth at each size.
+against the body's ground truth at each size.  The remakes of one body come out of
+the same clustering of the same subdivided mesh, so they share their vertex and face
+order; ``--shuffle`` gives each its own random order, as scans of one person written by
+different tools would have.
 """
 import argparse
 import os
@@ -164,13 +167,22 @@ def _resized(V, F, s):
     return V, F
 
 
+def _shuffled(V, F, seed):
+    """The same mesh with its vertices and faces in a seeded random order."""
+    rng = np.random.default_rng(seed)
+    pv = rng.permutation(len(V))
+    new = np.empty(len(V), np.int64)
+    new[pv] = np.arange(len(V))
+    return V[pv], new[F[rng.permutation(len(F))]]
+
+
 def _body_scale_row(args):
     """Joints of one dev body remade at each size: ``(id, {size: (n, joints)}, truth)``."""
     import json
 
     from core import mesh_io, pipeline
 
-    path, sizes = args
+    path, sizes, shuffle = args
     V0, F0 = mesh_io.load_mesh(path)
     gt = os.path.splitext(path)[0] + ".joints.json"
     truth = json.load(open(gt)) if os.path.exists(gt) else None
@@ -179,6 +191,8 @@ def _body_scale_row(args):
     out = {}
     for s in sizes:
         V, F = _resized(V0, F0, s)
+        if shuffle:  # (the remakes of one body otherwise share their vertex and face order)
+            V, F = _shuffled(V, F, s)
         try:
             r = pipeline.extract(V, F)
             pipeline.require_complete(r)
@@ -188,9 +202,10 @@ def _body_scale_row(args):
     return os.path.basename(os.path.splitext(path)[0]), out, truth
 
 
-def scale_bodies_table(ids, sizes, jobs=1):
+def scale_bodies_table(ids, sizes, jobs=1, shuffle=False):
     """Per dev body: worst and mean joint shift of each size against the first size, and
-    the limb-joint error against ground truth at each size."""
+    the limb-joint error against ground truth at each size; ``shuffle``: each remake's
+    vertices and faces in a random order of its own (seeded by the size)."""
     import glob
     from concurrent.futures import ProcessPoolExecutor
 
@@ -199,7 +214,7 @@ def scale_bodies_table(ids, sizes, jobs=1):
         hits = [p for p in glob.glob(os.path.join(_common.DEFAULT_BODIES, i + "*"))
                 if p.endswith((".ply", ".obj"))] if not os.path.exists(i) else [i]
         paths += hits[:1]
-    tasks = [(p, sizes) for p in paths]
+    tasks = [(p, sizes, shuffle) for p in paths]
     if jobs > 1:
         with ProcessPoolExecutor(jobs) as ex:
             rows = list(ex.map(_body_scale_row, tasks))
@@ -259,6 +274,9 @@ def main(argv=None):
     ap.add_argument("--scale-bodies", nargs="*", default=None, metavar="ID",
                     help="per-body joint shifts across sizes (default: the clean dev bodies)")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--shuffle", action="store_true",
+                    help="with --scale-bodies: each remake's vertices and faces in a random order of its own "
+                         "(the subdivided and re-clustered remakes of one body otherwise share their order)")
     ap.add_argument("--worker", nargs=2, metavar=("MESH", "OUT_DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from core import mesh_io
@@ -271,7 +289,7 @@ def main(argv=None):
     if args.scale_bodies is not None:
         ids = args.scale_bodies or _common.clean_body_ids()
         sizes = [int(x) for x in (args.scale or "20000,1000000").split(",") if x]
-        scale_bodies_table(ids, sizes, jobs=args.jobs)
+        scale_bodies_table(ids, sizes, jobs=args.jobs, shuffle=args.shuffle)
         return 0
     if args.scale:
         scale_table([int(x) for x in args.scale.split(",") if x], runs=max(1, min(args.runs, 3)))
