@@ -412,6 +412,16 @@ class JointParams:
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
     not necessarily symmetric")."""
 
+    pair_temperature: float = 0.2
+    """Knee/elbow pairs whose cost (ratio-tolerance units) is within a few of this of the
+    least share the joint (:func:`_pair_mean`, softmin weights): when a narrowing above
+    the elbow and the bony prominence at it cost nearly the same, the choice between
+    them flipped with the triangulation and moved both elbows by 4 cm (dev10 remade at
+    288K vertices; 1.8-2.0 cm off with the shared place, 3.8-4.1 with the choice).
+    On the 19 dev bodies with three 0.2 mm noise draws each: limb error 1.054 -> 1.042
+    cm, worst joint shift per draw 0.51 -> 0.47 cm on average, 4.86 -> 2.36 at most.
+    0 = the least-cost pair alone."""
+
     mirror_cost: float = 1.0
     """Cost (ratio-tolerance units) of placing a knee/elbow by mirroring the other
     side's segment proportion, for a limb none of whose own candidates is plausible
@@ -1342,27 +1352,24 @@ def _mirror(c, own, other):
                  cost=float(c.ratio_term), ratio_term=float(c.ratio_term))
 
 
-def _choose_mids(pools, lens, p):
-    """Integrity check of the knee/elbow choice (section 4.2) over both sides at once:
-    each side's cost plus the left/right mismatch of the segment lengths (upper and
-    lower; lengths match even when a pose is asymmetric).  A side may instead take the
-    other side's candidate mirrored by its segment proportion (``mirror_cost`` added)
-    when all its own narrowing, bend and Tailor candidates are clearly implausible
-    (``mirror_min_ratio_term``).  ``pools``: side ->
-    list of candidates; ``lens``: side -> (root_s, s_end).  Returns side ->
-    (candidate, chosen-by-symmetry flag)."""
+def _mid_pairs(pools, lens, p):
+    """Every left/right knee (elbow) pair the integrity check weighs (section 4.2):
+    ``[(cost, left candidate, right candidate)]``.  The cost is each side's own cost
+    plus the left/right mismatch of the segment lengths (upper and lower; lengths match
+    even when a pose is asymmetric).  A side may instead take the other side's
+    candidate mirrored by its segment proportion (``mirror_cost`` added) when all its
+    own narrowing, bend and Tailor candidates are clearly implausible
+    (``mirror_min_ratio_term``).  ``pools``: side -> list of candidates; ``lens``: side
+    -> (root_s, s_end)."""
     L, R = pools["l"], pools["r"]
-    if not L and not R:
-        return {"l": (None, False), "r": (None, False)}
-    best = None
+    pairs = []
     (rl, el), (rr, er) = lens["l"], lens["r"]
     for a in L:
         for b in R:
             ul, ll, ur, lr_ = a.s - rl, el - a.s, b.s - rr, er - b.s
             mis = abs(ul - ur) / max(0.5 * (ul + ur), 1e-6) + abs(ll - lr_) / max(0.5 * (ll + lr_), 1e-6)
-            c = a.cost + b.cost + p.symmetry_weight * mis / p.symmetry_tolerance
-            if best is None or c < best[0]:
-                best = (c, a, b)
+            pairs.append((a.cost + b.cost + p.symmetry_weight * mis / p.symmetry_tolerance, a, b))
+
     def needs_mirror(pool):
         # only a side all of whose own primary cues (narrowing, bend, Tailor) are clearly
         # implausible: a borderline candidate of its own is kept (real ratios vary)
@@ -1374,12 +1381,35 @@ def _choose_mids(pools, lens, p):
         for a in pools[src]:
             m = _mirror(a, lens[dst], lens[src])
             c = a.cost + m.cost + p.mirror_cost
-            if best is None or c < best[0]:
-                best = (c, a, m) if src == "l" else (c, m, a)
-    _, a, b = best
+            pairs.append((c, a, m) if src == "l" else (c, m, a))
+    return pairs
+
+
+def _choose_mids(pools, lens, p, pairs=None):
+    """Integrity check of the knee/elbow choice (section 4.2) over both sides at once:
+    the pair of :func:`_mid_pairs` (given as ``pairs``, or built) of least cost.
+    Returns side -> (candidate, chosen-by-symmetry flag)."""
+    L, R = pools["l"], pools["r"]
+    if pairs is None:
+        pairs = _mid_pairs(pools, lens, p)
+    if not pairs:
+        return {"l": (None, False), "r": (None, False)}
+    _, a, b = min(pairs, key=lambda x: x[0])
     la = min(L, key=lambda c: c.cost) if L else None
     lb = min(R, key=lambda c: c.cost) if R else None
     return {"l": (a, a is not la), "r": (b, b is not lb)}
+
+
+def _pair_mean(pairs, side, position, temperature):
+    """Softmin-weighted mean, over the candidate pairs ``[(cost, left, right)]``, of the
+    ``position(candidate)`` of one side (0 left, 1 right): pairs within a few
+    ``temperature`` of the least cost share the joint, so that two pairs of nearly
+    equal cost a few centimetres apart give a place between them rather than a choice
+    that jumps from one to the other with the triangulation."""
+    c = np.array([x[0] for x in pairs], dtype=np.float64)
+    w = np.exp(-(c - c.min()) / temperature)
+    x = np.array([position(q[1 + side]) for q in pairs], dtype=np.float64)
+    return float(np.sum(w * x) / np.sum(w))
 
 
 def _pool_proportions(placed, lens, p):
@@ -1795,7 +1825,8 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
             limb.joints["pool"] = pool
             limb.joints["end_s"] = s_end
-        chosen = _choose_mids(pools, lens, p)
+        pairs = _mid_pairs(pools, lens, p)
+        chosen = _choose_mids(pools, lens, p, pairs)
         placed = {}
         for s in "lr":
             name = f"{s}_{kind}"
@@ -1821,14 +1852,21 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
                 corr.append(msg)
                 conf, src = 0.2, "control-skeleton proportion (no cue)"
             else:
-                s_mid = c.s
-                if c.cue != "mirror":
+                def merged(c, pool=pools[s]):
+                    if c.cue == "mirror":
+                        return c.s
                     # cues that agree to within cue_merge_radius are one observation of
                     # the joint: their cost-weighted mean (a choice between two agreeing
                     # cues a centimetre or two apart flipped with the scan noise)
-                    near = [q for q in pools[s] if abs(q.s - c.s) <= p.cue_merge_radius]
+                    near = [q for q in pool if abs(q.s - c.s) <= p.cue_merge_radius]
                     wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
-                    s_mid = float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
+                    return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
+
+                s_mid = merged(c)
+                if p.pair_temperature > 0:
+                    # near-ties between pairs (the narrowing above the elbow against the
+                    # bony prominence at it, 4 cm apart) share the joint
+                    s_mid = _pair_mean(pairs, 0 if s == "l" else 1, merged, p.pair_temperature)
                 cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
                                   and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
                 src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",

@@ -169,6 +169,37 @@ def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     assert not ch["l"][1] and not ch["r"][1]
 
 
+def test_near_tie_pairs_share_the_joint_instead_of_jumping():
+    """Two knee/elbow places 4 cm apart (a narrowing above the elbow, the bony prominence
+    at it) whose costs cross: the least-cost choice jumps the whole 4 cm between cost
+    differences of -0.02 and +0.02; the softmin-weighted place of the pairs moves by
+    under a centimetre there, sits half-way at the tie, and stays on the clear winner
+    (within 1 mm) when one place costs a whole tolerance less."""
+    from dataclasses import replace
+
+    from core.joints import JointParams, _Cand, _choose_mids, _mid_pairs, _pair_mean
+
+    lens = {"l": (0.0, 0.5), "r": (0.0, 0.5)}
+
+    def place(delta, T):
+        def pool():
+            return [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.3, ratio_term=0.5),
+                    _Cand(s=0.29, cue="bulge", strength=1.0, cost=0.3 + delta, ratio_term=0.5)]
+        pools = {"l": pool(), "r": pool()}
+        p = replace(JointParams(), pair_temperature=T)
+        pairs = _mid_pairs(pools, lens, p)
+        if T == 0:
+            return _choose_mids(pools, lens, p, pairs)["l"][0].s
+        return _pair_mean(pairs, 0, lambda c: c.s, T)
+
+    T = JointParams().pair_temperature
+    assert T > 0
+    assert abs(place(-0.02, 0) - place(0.02, 0)) > 0.039          # the choice jumps
+    assert abs(place(-0.02, T) - place(0.02, T)) < 0.01           # the shared place moves
+    assert abs(place(0.0, T) - 0.27) < 1e-9
+    assert abs(place(-1.0, T) - 0.29) < 1e-3 and abs(place(1.0, T) - 0.25) < 1e-3
+
+
 def test_missing_parts_raise_a_clear_error():
     from core.errors import SkelexError
     from core.joints import find_joints
