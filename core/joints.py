@@ -36,9 +36,12 @@ How the limbs follow section 4.2
    ground truth, measured the same way: 1.03 and 1.0), by its own stability (Tailor: pair
    displacement across scales and number of scales; narrowing: depth) and by the
    agreement of independent cues at the same place (a Tailor cluster on a narrowing
-   is strong evidence).  Both sides are chosen together (:func:`_choose_mids`): the
-   left / right mismatch of the *segment lengths* is added (lengths match even when
-   an asymmetric pose bends one side only).  Implausible detections are corrected by
+   is strong evidence).  Both sides are chosen together (:func:`_mid_pairs`,
+   :func:`_choose_mids`): the left / right mismatch of the *segment lengths* is added
+   (lengths match even when an asymmetric pose bends one side only).  Pairs of nearly
+   equal cost share the joint (:func:`_pair_mean`, softmin weights): a near tie
+   between two places a few centimetres apart gives a place between them, not a
+   choice that jumps with the triangulation.  Implausible detections are corrected by
    the most plausible candidates, and every correction (symmetry re-choice,
    proportion outside range, fallback) is recorded on the joint and as a warning.
    A confidence per joint comes from the ratio term, the cue strength and agreement.
