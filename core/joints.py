@@ -244,9 +244,24 @@ class JointParams:
     ground-truth ankle, i.e. 1.1-2.6 radii below the narrowest section)."""
 
     wrist_offset: float = 0.45
-    """The wrist centre lies this many section radii distal of the narrowest forearm
+    """Where the forearm section never widens by ``wrist_widening`` towards the hand:
+    the wrist centre lies this many section radii distal of the narrowest forearm
     section (dev bodies: 0.2-0.85; the narrowest section is the distal end of the
     forearm, the radiocarpal joint just beyond it)."""
+
+    wrist_widening: float = 1.08
+    """The wrist centre is ``wrist_before`` section radii before the place where the
+    section, past the narrowest forearm section, has widened by this factor into the
+    hand (interpolated between stations).  The forearm ends in a long flat minimum
+    whose middle is ill-defined (a 1M remake of dev05: perimeters within 0.5 cm over
+    4.5 cm, the wrist 2 cm short of the 20K version's), while the widening into the
+    palm is steep.  Along the arm, on the 19 dev bodies' 38 wrists, the wrist error
+    was 0.40 cm on average (sd 0.45) from the narrowest section, 0.16 (sd 0.2) from
+    the widening.  0 = from the narrowest section."""
+
+    wrist_before: float = 0.4
+    """See ``wrist_widening`` (dev bodies: the ground-truth wrist 0.41 radii, sd 0.11,
+    before the widening by 1.08)."""
 
     knee_offset: float = 0.6
     """The knee centre lies this many section radii proximal of the narrowest section
@@ -1163,11 +1178,29 @@ def _end_joint(prof, kind, s_bound, p):
         i_end = int(grow[0]) if grow.size else i_min
         i_end = min(i_end, max(i_turn, i_min))
         return float(s[i_end]), 0.7, "narrowest shank section, then where it widens into the foot", i_min, notes
+    if p.wrist_widening > 0:
+        s_w = _widening(s, per, i_min, p.wrist_widening)
+        if s_w is not None:
+            return s_w - p.wrist_before * r_min, 0.8, \
+                "narrowest forearm section, then where it widens into the hand", i_min, notes
     s_min = float(s[i_min])
     if p.wrist_min_tol > 0:
         s_min = _soft_extremum(s, per / per[i_min], i_min, -1, p.wrist_min_tol)
     return s_min + p.wrist_offset * r_min, 0.8, "narrowest forearm section before the hand", \
         i_min, notes
+
+
+def _widening(s, per, i_min, factor):
+    """Arc length where the perimeter profile ``per (k,)`` at stations ``s (k,)`` first
+    reaches ``factor`` times its value at station ``i_min``, past it (linear between
+    the two stations around the crossing), or None when it never does."""
+    level = factor * per[i_min]
+    k = np.flatnonzero((np.arange(len(per)) > i_min) & (per >= level))
+    if k.size == 0:
+        return None
+    k = int(k[0])
+    f = (level - per[k - 1]) / max(float(per[k] - per[k - 1]), 1e-12)
+    return float(s[k - 1] + np.clip(f, 0.0, 1.0) * (s[k] - s[k - 1]))
 
 
 @dataclass

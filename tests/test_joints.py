@@ -612,12 +612,12 @@ def test_open_top_of_the_head_is_a_hole_in_its_cap_only():
     assert not _open_top(V, F[cy > 1.52], head, p)
 
 
-def test_wrist_follows_a_shallow_forearm_minimum_continuously():
-    """A forearm whose perimeter tapers into a shallow minimum before the hand: as the
-    minimum slides by 1 mm steps across one 5 mm station, the wrist follows it in
-    steps of less than 2.5 mm (the lowest station alone jumps by a whole station), and
-    stays within 1 cm of the minimum plus the wrist offset (the run of near-least
-    sections reaches farther up the gently tapering forearm than into the hand)."""
+def test_wrist_follows_the_widening_into_the_hand_continuously():
+    """A forearm whose perimeter tapers into a shallow minimum, then widens steeply into
+    the hand: as the minimum slides by 1 mm steps across one 5 mm station, the wrist
+    follows it in steps of less than 2.5 mm (the lowest station alone jumps by a whole
+    station), at ``wrist_before`` radii before the place where the section has widened
+    by ``wrist_widening`` (to 2 mm)."""
     from core.joints import JointParams, _end_joint, _Profile
 
     p = JointParams()
@@ -630,9 +630,38 @@ def test_wrist_follows_a_shallow_forearm_minimum_continuously():
         per = 0.13 + np.where(s < m, 1.5, 30.0) * (s - m) ** 2
         prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
         s_end, _, _, _, _ = _end_joint(prof, "arm", 0.5, p)
-        assert abs(s_end - (m + p.wrist_offset * 0.025)) < 0.01, (m, s_end)
+        cross = m + np.sqrt((p.wrist_widening - 1.0) * 0.13 / 30.0)
+        assert abs(s_end - (cross - p.wrist_before * 0.025)) < 0.002, (m, s_end)
         got.append(s_end)
     assert np.all(np.diff(got) >= -1e-9) and np.max(np.diff(got)) < 0.0025, np.diff(got)
+
+
+def test_wrist_on_a_long_flat_forearm_minimum_stays_at_the_hand():
+    """A forearm that stays within 0.5 % of its narrowest perimeter over 2 to 6 cm
+    before the hand: the middle of that plateau moves by 2 cm as it lengthens, the
+    wrist (from the widening into the hand) by under 2 mm; without the widening rule
+    (``wrist_widening`` 0) it follows the plateau."""
+    from dataclasses import replace
+
+    from core.joints import JointParams, _end_joint, _Profile
+
+    p = JointParams()
+    s = np.arange(0.0, 0.6, p.profile_step)
+    r = np.full(len(s), 0.025)
+    P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
+    T = np.tile([0.0, -1.0, 0.0], (len(s), 1))
+    hand = 0.50
+    out = {}
+    for q in (p, replace(p, wrist_widening=0.0)):
+        got = []
+        for length in (0.02, 0.04, 0.06):
+            a = hand - length
+            per = np.where(s < a, 0.15 + 0.2 * (a - s), 0.15 + 0.0004 * np.sin(40 * s))
+            per = np.where(s > hand, 0.15 + 1.5 * (s - hand), per)
+            prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+            got.append(_end_joint(prof, "arm", hand, q)[0])
+        out[q.wrist_widening] = np.ptp(got)
+    assert out[p.wrist_widening] < 0.002 and out[0.0] > 0.01, out
 
 
 def test_soft_extremum_spans_a_notched_plateau():
