@@ -26,10 +26,11 @@ How the limbs follow section 4.2
    and, with a lower weight, the weak bony prominence of a thin limb, each located
    between the profile stations (:func:`_extremum_centre`).  The upper segment
    starts at the root joint's projection on the straight line of the limb's first
-   10 cm (:func:`_root_s`).  The wrist is the narrowest forearm section at the hand
-   boundary; the ankle the narrowest shank section above the foot turn (the leg axis
-   turning horizontal, or turning from the shank direction for a lifted foot), moved
-   to where the section widens into the heel.
+   10 cm (:func:`_root_s`).  The wrist lies a little before the place where the
+   section, past the narrowest forearm section at the hand boundary, widens into the
+   hand; the ankle starts from the narrowest shank section above the foot turn (the
+   leg axis turning horizontal, or turning from the shank direction for a lifted
+   foot) and moves to where the section widens into the heel.
 3. **Integrity check (section 4.2).**  Every knee / elbow candidate (Tailor cluster,
    narrowing, bend) is scored by the proportion of its lower / upper segment along
    the limb's centre line (the paper's control skeleton: 0.95 legs, 0.90 arms; the
