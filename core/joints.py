@@ -254,11 +254,12 @@ class JointParams:
     """The wrist centre is ``wrist_before`` section radii before the place where the
     section, past the narrowest forearm section, has widened by this factor into the
     hand (interpolated between stations).  The forearm ends in a long flat minimum
-    whose middle is ill-defined (a 1M remake of dev05: perimeters within 0.5 cm over
-    4.5 cm, the wrist 2 cm short of the 20K version's), while the widening into the
-    palm is steep.  Along the arm, on the 19 dev bodies' 38 wrists, the wrist error
-    was 0.40 cm on average (sd 0.45) from the narrowest section, 0.16 (sd 0.2) from
-    the widening.  0 = from the narrowest section."""
+    whose middle is ill-defined (a 1M remake of dev05: perimeters within 0.5 cm of the
+    least over 3.5 cm, the wrist 2.0 cm short of the ground truth, the 20K version's
+    0.3 cm), while the widening into the palm is steep.  Along the arm, on the 19 dev
+    bodies' 38 wrists, the wrist error was 0.40 cm on average (sd 0.45) from the
+    narrowest section, 0.16 (sd 0.2) from the widening.  0 = from the narrowest
+    section."""
 
     wrist_before: float = 0.4
     """See ``wrist_widening`` (dev bodies: the ground-truth wrist 0.41 radii, sd 0.11,
