@@ -1176,8 +1176,8 @@ def _end_joint(prof, kind, s_bound, p):
     if kind == "leg":
         # the ankle: the axis leaves the narrowest shank section and the section
         # widens into the heel and instep
-        grow = np.flatnonzero((np.arange(n) > i_min) & (per >= p.ankle_widening * per[i_min]))
-        i_end = int(grow[0]) if grow.size else i_min
+        k = _first_widened(per, i_min, p.ankle_widening)
+        i_end = i_min if k is None else k
         i_end = min(i_end, max(i_turn, i_min))
         return float(s[i_end]), 0.7, "narrowest shank section, then where it widens into the foot", i_min, notes
     if p.wrist_widening > 0:
@@ -1192,15 +1192,22 @@ def _end_joint(prof, kind, s_bound, p):
         i_min, notes
 
 
+def _first_widened(per, i_min, factor):
+    """First station past ``i_min`` where the perimeter profile ``per (k,)`` reaches
+    ``factor`` times its value at ``i_min``, or None when it never does."""
+    k = np.flatnonzero((np.arange(len(per)) > i_min) & (per >= factor * per[i_min]))
+    return int(k[0]) if k.size else None
+
+
 def _widening(s, per, i_min, factor):
     """Arc length where the perimeter profile ``per (k,)`` at stations ``s (k,)`` first
     reaches ``factor`` times its value at station ``i_min``, past it (linear between
-    the two stations around the crossing), or None when it never does."""
-    level = factor * per[i_min]
-    k = np.flatnonzero((np.arange(len(per)) > i_min) & (per >= level))
-    if k.size == 0:
+    the two stations around the crossing, :func:`_first_widened`), or None when it
+    never does."""
+    k = _first_widened(per, i_min, factor)
+    if k is None:
         return None
-    k = int(k[0])
+    level = factor * per[i_min]
     f = (level - per[k - 1]) / max(float(per[k] - per[k - 1]), 1e-12)
     return float(s[k - 1] + np.clip(f, 0.0, 1.0) * (s[k] - s[k - 1]))
 
@@ -1436,6 +1443,19 @@ def _choose_mids(pools, lens, p, pairs=None):
     la = min(L, key=lambda c: c.cost) if L else None
     lb = min(R, key=lambda c: c.cost) if R else None
     return {"l": (a, a is not la), "r": (b, b is not lb)}
+
+
+def _cue_merged(c, pool, p):
+    """Arc length of the knee/elbow candidate ``c`` merged with the candidates of its
+    ``pool`` within ``cue_merge_radius``: cues that agree that closely are one
+    observation of the joint, placed at their cost-weighted mean (a choice between two
+    agreeing cues a centimetre or two apart flipped with the scan noise).  A mirrored
+    candidate keeps its own place."""
+    if c.cue == "mirror":
+        return c.s
+    near = [q for q in pool if abs(q.s - c.s) <= p.cue_merge_radius]
+    wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
+    return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
 
 
 def _pair_mean(pairs, side, position, temperature):
@@ -1890,21 +1910,13 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
                 corr.append(msg)
                 conf, src = 0.2, "control-skeleton proportion (no cue)"
             else:
-                def merged(c, pool=pools[s]):
-                    if c.cue == "mirror":
-                        return c.s
-                    # cues that agree to within cue_merge_radius are one observation of
-                    # the joint: their cost-weighted mean (a choice between two agreeing
-                    # cues a centimetre or two apart flipped with the scan noise)
-                    near = [q for q in pool if abs(q.s - c.s) <= p.cue_merge_radius]
-                    wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
-                    return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
-
-                s_mid = merged(c)
                 if p.pair_temperature > 0:
                     # near-ties between pairs (the narrowing above the elbow against the
                     # bony prominence at it, 4 cm apart) share the joint
-                    s_mid = _pair_mean(pairs, 0 if s == "l" else 1, merged, p.pair_temperature)
+                    s_mid = _pair_mean(pairs, 0 if s == "l" else 1,
+                                       lambda q, pool=pools[s]: _cue_merged(q, pool, p), p.pair_temperature)
+                else:
+                    s_mid = _cue_merged(c, pools[s], p)
                 cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
                                   and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
                 src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
