@@ -603,16 +603,25 @@ def orient_faces(V, F):
         return _outward(V, F.copy(), comp, n_comp, np.zeros(m, bool))
     T = csgraph.minimum_spanning_tree(G + G.T)
     T = (T + T.T).tocsr()
-    flip = np.zeros(m, np.int8)
-    pred = np.arange(m)
+    # one breadth-first search over the whole forest, from a virtual face m joined to the
+    # first face of every component (one search per component cost O(m) each: minutes
+    # for a re-clustered 1M-vertex scan whose non-manifold edges split it into thousands)
     roots = np.unique(comp, return_index=True)[1]
-    for r in roots:
-        # breadth-first tree of this component
-        nodes, p = csgraph.breadth_first_order(T, r, directed=False, return_predecessors=True)
-        sel = nodes[1:]
-        pred[sel] = p[sel]
-    w = np.asarray(T[np.arange(m), pred]).reshape(-1)
-    x = np.where(pred != np.arange(m), (w > 1.5).astype(np.int8), 0).astype(np.int8)
+    k = len(roots)
+    T = sp.bmat([[T, sp.csr_matrix((np.ones(k), (roots, np.zeros(k, np.int64))), shape=(m, 1))],
+                 [sp.csr_matrix((np.ones(k), (np.zeros(k, np.int64), roots)), shape=(1, m)), None]],
+                format="csr")
+    _, pred = csgraph.breadth_first_order(T, m, directed=False, return_predecessors=True)
+    pred = pred[:m]
+    pred[roots] = roots
+    # the parity of each face's tree edge to its predecessor, looked up in the sorted
+    # face-pair keys (a pair sharing two edges counts once, not as their summed weight)
+    pair = np.minimum(f1, f2) * m + np.maximum(f1, f2)
+    po = np.argsort(pair, kind="stable")
+    i = np.arange(m)
+    q = np.minimum(i, pred) * m + np.maximum(i, pred)
+    at = np.minimum(np.searchsorted(pair[po], q), len(po) - 1)
+    x = np.where(pred != i, parity[po[at]], 0).astype(np.int8)
     p = pred.copy()
     for _ in range(64):
         x = x ^ x[p]

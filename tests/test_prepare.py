@@ -209,3 +209,33 @@ def test_surface_roughness_separates_a_smooth_dense_mesh_from_a_noisy_one():
     noisy = surface_roughness(W, F)
     assert clean < 0.02 < PrepareParams().cluster_noise_ratio < noisy, (clean, noisy)
     assert abs(surface_roughness(W, F, sample=len(V) // 20) - noisy) < 0.01
+
+
+def test_orient_faces_rewinds_flipped_triangles_outward_on_a_large_mesh():
+    """Randomly flipped triangles of a 1.3M-face sphere and of a second, inside-out
+    sphere: every face ends outward (normal along the position), in seconds (the tree
+    parity lookup once took minutes at this size)."""
+    import time
+
+    from core.prepare import orient_faces
+    from shapes import icosphere
+
+    V, F = icosphere(subdiv=8)
+    V2, F2 = icosphere(subdiv=3)
+    V = np.vstack([V, V2 * 0.3 + 3.0])
+    F = np.vstack([F, F2[:, ::-1] + len(V) - len(V2)])  # second shell inside out
+    rng = np.random.default_rng(0)
+    flip = rng.random(len(F)) < 0.1
+    Fb = F.copy()
+    Fb[flip] = Fb[flip][:, ::-1]
+    t = time.perf_counter()
+    Fo, n_flipped = orient_faces(V, Fb)
+    dt = time.perf_counter() - t
+    n = np.cross(V[Fo[:, 1]] - V[Fo[:, 0]], V[Fo[:, 2]] - V[Fo[:, 0]])
+    c = V[Fo].mean(1) - np.where(np.arange(len(Fo))[:, None] < len(F) - len(F2), 0.0, 3.0)
+    assert (np.einsum("ij,ij->i", n, c) > 0).all()
+    m1 = len(F) - len(F2)
+    expected = int(flip[:m1].sum()) + len(F2) - int(flip[m1:].sum())
+    assert n_flipped == min(expected, len(F) - expected)
+    assert ((Fo != Fb).any(1)).sum() == expected
+    assert dt < 20.0, dt
