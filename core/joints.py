@@ -427,6 +427,15 @@ class JointParams:
     cue_merge_temperature: float = 0.3
     """Temperature of that weighting (cost units)."""
 
+    tailor_place_weight: float = 0.25
+    """Relative weight of a Tailor cluster's place in that average: a Tailor cluster
+    vouches for the place (its stability lowers the cost) but its centroid is a coarse
+    measure of it (a K-means centre of labelled vertices, which moved 1-4 cm along the
+    leg between triangulations of one body while the narrowing moved 0.5 cm).  On 14
+    clean dev bodies remade at 20K vertices in four vertex orders, the largest knee
+    move between the orders: 0.78 -> 0.56 cm on average, the knee error 1.00 -> 0.96 cm;
+    elbows 0.72 -> 0.62 cm."""
+
     symmetry_weight: float = 1.0
     """Weight of the left/right segment-length mismatch (in ``symmetry_tolerance``
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
@@ -536,6 +545,15 @@ class JointParams:
 
     shoulder_chest_band: tuple = (0.06, 0.10)
     """Height band (metres below the armpit) where the chest wall is measured."""
+
+    shoulder_front: float = 0.08
+    """Front to back, the shoulder centre of a lowered arm lies on the upper-arm centre
+    line (a line fitted to the upper-arm sections, extended into the junction), this
+    many upper-arm radii in front of it (14 clean dev bodies: the ground-truth joint
+    lies 0.05 (sd 0.12) radii, 0.5 cm (sd 0.65), in front of the line, the muscular
+    bodies 1.2-1.6 cm).  The centroid of the armpit junction loop, used before, moved
+    0.4-2.7 cm front to back between triangulations of one body: the label boundary it
+    follows runs 1-2 cm differently round the arm."""
 
     shoulder_elevation: tuple = (55.0, 85.0)
     """Arm elevation (degrees from hanging) over which the shoulder moves from the
@@ -1455,6 +1473,7 @@ def _cue_merged(c, pool, p):
         return c.s
     near = [q for q in pool if abs(q.s - c.s) <= p.cue_merge_radius]
     wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
+    wq = wq * np.array([p.tailor_place_weight if q.cue == "tailor" else 1.0 for q in near])
     return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
 
 
@@ -1646,7 +1665,8 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
       upward direction perpendicular to the upper-arm line elbow -> loop centre) is
       where the top of the upper arm meets the shoulder.  The gleno-humeral joint lies
       ``shoulder_drop`` upper-arm radii under it, ``shoulder_along_arm`` radii up the
-      arm from the loop's centroid.
+      arm from the loop's centroid, and front to back ``shoulder_front`` radii in front
+      of the upper-arm centre line (a line fitted to the upper-arm sections).
     * **Chest wall** (T pose, raised arm).  With the arm elevated the arm tube ends
       lateral of the joint and the loop top slides onto the trapezius; the joint is the
       point of the upper-arm centre line (a line fitted to the upper-arm sections)
@@ -1673,14 +1693,24 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     if np.linalg.norm(up) >= 0.2:
         up /= np.linalg.norm(up)
         # the loop's top (its highest vertex above the upper-arm line) gives the
-        # height only; along the arm and front to back the joint is placed from the
-        # whole loop (its centroid, shoulder_along_arm radii up the arm): the top of a
-        # loop that runs flat over the shoulder slid 1-3 cm along the arm and front to
-        # back between triangulations
+        # height only; along the arm the joint is placed from the whole loop (its
+        # centroid, shoulder_along_arm radii up the arm): the top of a loop that runs
+        # flat over the shoulder slid 1-3 cm along the arm and front to back between
+        # triangulations
         h = (V[loop] - j0) @ up
         lc = V[loop].mean(0)
         q_loop = (lc + (h.max() - (lc - j0) @ up - p.shoulder_drop * r) * up
                   + p.shoulder_along_arm * r * u)
+        line = _upper_arm_line(prof, k, elbow, 1.0)
+        if line is not None:
+            # front to back: onto the upper-arm line (the loop centroid's depth follows
+            # the label boundary), shoulder_front radii forward
+            m, d = line
+            w = np.cross(u, up)
+            w /= max(float(np.linalg.norm(w)), 1e-12)
+            front = np.array([0.0, 0.0, 1.0]) - d[2] * d
+            pt = m + ((q_loop - m) @ d) * d + p.shoulder_front * r * front
+            q_loop = q_loop + ((pt - q_loop) @ w) * w
     else:
         q_loop = j0 + p.shoulder_inset * r * u
     # arm elevation: 0 hanging, 90 horizontal, > 90 raised
@@ -1696,10 +1726,10 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     return q, 0.6, src + (f" (blend {w:.2f}, arm elevation {elev:.0f} deg)" if 0 < w < 1 else "")
 
 
-def _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p):
-    """Point of the upper-arm centre line ``shoulder_chest_offset`` lateral of the chest
-    wall below the armpit, or None where the line or the wall is not measurable."""
-    sg = 1.0 if arm.startswith("l") else -1.0
+def _upper_arm_line(prof, k, elbow, sg):
+    """Straight line ``(point (3,), unit direction (3,))`` fitted to the upper arm's
+    section centres (from the first measured station ``k`` over 60 % of the way to the
+    ``elbow``), the direction's x of sign ``sg``; None with under three sections."""
     s_el = prof.s[int(np.argmin(np.linalg.norm(prof.P - elbow, axis=1)))]
     ok = np.isfinite(prof.c).all(1) & (prof.s >= prof.s[k]) & (prof.s <= s_el)
     C = prof.c[ok]
@@ -1710,6 +1740,17 @@ def _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p):
     d = np.linalg.svd(C - m)[2][0]
     if d[0] * sg < 0:
         d = -d
+    return m, d
+
+
+def _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p):
+    """Point of the upper-arm centre line ``shoulder_chest_offset`` lateral of the chest
+    wall below the armpit, or None where the line or the wall is not measurable."""
+    sg = 1.0 if arm.startswith("l") else -1.0
+    line = _upper_arm_line(prof, k, elbow, sg)
+    if line is None:
+        return None
+    m, d = line
     if abs(d[0]) < 0.2:
         return None
     yb = float(V[loop, 1].min())

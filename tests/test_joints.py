@@ -365,6 +365,57 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     assert got["l"][0] == 0.4 and got["r"][0] == strong.s
 
 
+def test_a_tailor_cluster_vouches_for_the_knee_but_the_narrowing_places_it():
+    """A narrowing and a Tailor cluster of equal cost 1.5 cm apart: the merged place
+    sits 1/(1 + tailor_place_weight) of the way to the narrowing, so a 2 cm move of
+    the cluster's centroid moves the knee by tailor_place_weight/(1 + weight) of it
+    (0.4 cm) and the same move of the narrowing by 1.6 cm; a mirrored candidate keeps
+    its own place."""
+    from core.joints import JointParams, _Cand, _cue_merged
+
+    p = JointParams()
+    w = p.tailor_place_weight
+    assert 0 < w < 1
+
+    def place(s_n, s_t):
+        n = _Cand(s=s_n, cue="narrowing", strength=0.5, cost=0.2, ratio_term=0.3)
+        t = _Cand(s=s_t, cue="tailor", strength=0.5, cost=0.2, ratio_term=0.3)
+        return _cue_merged(n, [n, t], p), _cue_merged(t, [n, t], p)
+
+    a, b = place(0.400, 0.415)
+    assert abs(a - (0.400 + 0.015 * w / (1 + w))) < 1e-12 and abs(a - b) < 1e-12
+    moved_t = place(0.400, 0.425)[0] - place(0.400, 0.405)[0]
+    moved_n = place(0.420, 0.405)[0] - place(0.400, 0.405)[0]
+    assert abs(moved_t - 0.02 * w / (1 + w)) < 1e-12 and abs(moved_n - 0.02 / (1 + w)) < 1e-12
+    m = _Cand(s=0.43, cue="mirror", strength=0.0, cost=0.0, ratio_term=0.3)
+    assert _cue_merged(m, [m, _Cand(s=0.41, cue="narrowing", strength=1.0, cost=-1.0)], p) == 0.43
+
+
+def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
+    """Section centres on a straight upper arm (with a curved start into the armpit
+    beyond the fitted stretch): the fitted line is the arm's line, pointing along +x
+    for the left side, with at least three sections, else None."""
+    from core.joints import _upper_arm_line
+
+    class Prof:
+        pass
+
+    d = np.array([0.8, -0.6, 0.0])
+    s = np.linspace(0.0, 0.30, 31)
+    prof = Prof()
+    prof.s = s
+    prof.P = np.array([0.2, 1.4, 0.0]) + s[:, None] * d
+    prof.c = prof.P + np.array([0.0, 0.0, 0.01])
+    prof.c[:2] = np.nan  # no sections at the junction
+    elbow = prof.P[-1]
+    m, e = _upper_arm_line(prof, 2, elbow, 1.0)
+    assert np.allclose(e, d) and np.allclose(np.cross(m - prof.c[2], d), 0.0, atol=1e-12)
+    m2, e2 = _upper_arm_line(prof, 2, elbow, -1.0)
+    assert np.allclose(e2, -d)
+    prof.c[4:] = np.nan
+    assert _upper_arm_line(prof, 2, elbow, 1.0) is None
+
+
 def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
     """Arms held alike (directions within shoulder_pool_deg, one mirrored): the two
     shoulders become mirror images across the mid-plane x = x0, each the mean of itself
