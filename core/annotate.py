@@ -101,6 +101,17 @@ class AnnotateParams:
     to the arm; dev bodies: ground truth 0-0.3 radii beyond, more on scans with holes
     in the armpits; reconstructed)."""
 
+    junction_lag: float = 1.0
+    """The limb/trunk boundary lies this many profile levels (``level_step``) beyond the
+    place where the section growth crosses ``junction_slope``, interpolated between the
+    levels, before the margins below.  (The boundary used to be the first level over
+    the threshold, rounded up to a level again after the margin: on average about one
+    level beyond the crossing, as the margins were set; but it moved by whole levels,
+    1-2 cm, between triangulations of one body, and the shoulder, hip and elbow placed
+    from the boundary moved with it.  14 clean dev bodies remade at 20K vertices in
+    four vertex orders: the largest joint move between the orders 1.12 -> 0.86 cm on
+    average per body, the shoulders' 0.67 -> 0.48 cm, the elbows' 0.62 -> 0.39.)"""
+
     crotch_margin: float = 0.3
     """Leg/trunk boundary this many leg radii before the junction (the buttock belongs
     to the trunk; dev bodies: ground truth 0.1-0.5 radii before; reconstructed)."""
@@ -800,14 +811,16 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         d_mid = 0.5 * at_d
         d_tube_lo = 0.25 * at_d
     i_mid = max(int(np.searchsorted(lev, d_mid)), 2)
-    # limb end.  Limbs: the first level beyond mid-limb where the section grows faster than
-    # ``junction_slope`` per unit of distance, measured over one limb radius (the iso-line
-    # runs from the limb onto the trunk: armpit, crotch); a bent elbow or a muscle widens
-    # the section slowly.  The neck: below a narrowing, the section widens by
+    # limb end.  Limbs: the first place beyond mid-limb where the section grows faster
+    # than ``junction_slope`` per unit of distance, measured over one limb radius (the
+    # iso-line runs from the limb onto the trunk: armpit, crotch; :func:`_junction_level`,
+    # between the levels), ``junction_lag`` levels and the margin beyond it; a bent elbow
+    # or a muscle widens the section slowly.  The neck: below a narrowing, the section widens by
     # ``merge_ratio`` at or beyond the trunk (the trapezius slope widens it slowly into the
     # shoulders); its boundaries are refined by planar slices later.
     win = max(int(p.merge_window * H / step), 2)
     i_end = len(lev) - 1
+    d_interp = None
     found = False
     if limb == "neck":
         # the neck ends where the section, having narrowed below the head (the neck),
@@ -825,20 +838,18 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
                 break
             i0 += i_w
     else:
-        for i in range(i_mid, len(lev)):
-            w = max(int(round(Ls[i] / (2 * np.pi) / step)), 2)
-            if i - w < i_mid:
-                continue
-            if (Ls[i] - Ls[i - w]) / (lev[i] - lev[i - w]) > p.junction_slope:
-                r_j = Ls[i - w] / (2 * np.pi)
-                margin = p.shoulder_margin if limb == "arm" else -p.crotch_margin
-                d_j = lev[i] + margin * r_j
-                i_end = max(min(int(np.searchsorted(lev, d_j)), len(lev) - 1), i_mid)
-                found = True
-                break
+        j = _junction_level(lev, Ls, i_mid, step, p.junction_slope)
+        if j is not None:
+            lev_j, r_j = j
+            margin = p.shoulder_margin if limb == "arm" else -p.crotch_margin
+            d_j = lev_j + p.junction_lag * step + margin * r_j
+            i_end = max(min(int(np.searchsorted(lev, d_j)), len(lev) - 1), i_mid)
+            if i_end > i_mid:
+                d_interp = float(min(d_j, lev[-1]))
+            found = True
     if not found:
         warnings.append(f"{limb}: the limb/trunk junction was not seen in the section profile")
-    d_end = float(lev[i_end])
+    d_end = float(lev[i_end]) if d_interp is None else d_interp
     # extremity boundary
     if limb == "neck":
         # coming down from the head: the neck minimum between the head's widest section and
@@ -859,6 +870,43 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         warnings.append(f"{limb}: the extremity boundary was found beyond the limb/trunk junction")
         d_ext = 0.5 * d_end
     return dist, d_ext, d_end, lev, L, C
+
+
+def _junction_level(lev, Ls, i_mid, step, slope_max):
+    """Where a limb meets the trunk on its section profile: the first place beyond
+    mid-limb where the section grows faster than ``slope_max`` per unit of distance,
+    measured over one limb radius, interpolated between the levels.
+
+    Parameters
+    ----------
+    lev : (k,) float
+        Profile levels (geodesic distance from the tip), increasing, ``step`` apart.
+    Ls : (k,) float
+        Smoothed section length at each level.
+    i_mid : int
+        Level index of mid-limb (the search starts there).
+
+    Returns
+    -------
+    (level, radius) or None
+        The crossing's distance and the limb radius just before it; None if the
+        section never grows that fast.
+    """
+    prev = None
+    for i in range(i_mid, len(lev)):
+        # the window: one limb radius (at least two levels), back from this level
+        W = max(float(Ls[i]) / (2 * np.pi), 2 * step)
+        if lev[i] - W < lev[i_mid]:
+            continue
+        L0 = float(np.interp(lev[i] - W, lev, Ls))
+        slope = (Ls[i] - L0) / W
+        if slope > slope_max:
+            lev_j = float(lev[i])
+            if prev is not None and prev < slope_max:  # the crossing between the levels
+                lev_j = float(lev[i - 1] + (slope_max - prev) / (slope - prev) * (lev[i] - lev[i - 1]))
+            return lev_j, L0 / (2 * np.pi)
+        prev = slope
+    return None
 
 
 def planar_profile(V, F, mask, origin, u, h_lo, h_hi, step):

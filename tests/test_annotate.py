@@ -235,3 +235,27 @@ def test_touching_thighs_and_a_foot_without_terminal_segment_still_give_two_feet
     m = gt >= 0
     mapping = np.array([A.part_names.index(n) for n in PART_NAMES])
     assert np.mean(mapping[gt[m]] == lab[m]) >= 0.9
+
+
+def test_limb_trunk_junction_moves_with_the_shape_not_by_whole_levels():
+    """A limb of radius 4 cm whose section starts to grow (slope 4 per unit of
+    distance, a cone into the trunk) at d0: as d0 slides by a tenth of a level at a
+    time, the junction level found slides with it, never jumping by a whole level, and
+    sits a fixed distance beyond d0 (the slope is measured over one limb radius); no
+    growth, no junction."""
+    from core.annotate import _junction_level
+
+    step = 0.01
+    lev = np.arange(0.0, 0.6, step)
+    found = []
+    d0s = 0.30 + step * np.arange(0, 21) / 10.0
+    for d0 in d0s:
+        L = 2 * np.pi * 0.04 + 4.0 * np.clip(lev - d0, 0.0, None)
+        lev_j, r_j = _junction_level(lev, L, 10, step, 2.0)
+        assert abs(r_j - 0.04) < 0.02
+        found.append(lev_j)
+    found = np.array(found)
+    assert np.all(np.diff(found) > 0) and np.all(np.diff(found) < 0.5 * step)
+    lag = found - d0s
+    assert np.ptp(lag) < 0.3 * step, lag
+    assert _junction_level(lev, np.full(len(lev), 0.25), 10, step, 2.0) is None
