@@ -109,8 +109,8 @@ class AnnotateParams:
     level beyond the crossing, as the margins were set; but it moved by whole levels,
     1-2 cm, between triangulations of one body, and the shoulder, hip and elbow placed
     from the boundary moved with it.  14 clean dev bodies remade at 20K vertices in
-    four vertex orders: the largest joint move between the orders 1.12 -> 0.86 cm on
-    average per body, the shoulders' 0.67 -> 0.48 cm, the elbows' 0.62 -> 0.39.)"""
+    four vertex orders: the largest joint move between the orders 1.12 -> 1.01 cm on
+    average per body, the shoulders' 0.67 -> 0.45 cm, the elbows' 0.62 -> 0.56.)"""
 
     crotch_margin: float = 0.3
     """Leg/trunk boundary this many leg radii before the junction (the buttock belongs
