@@ -3,7 +3,7 @@
 
     python scripts/bench.py [--runs N] [--mesh MESH ...] [--sizes 20000,100000,300000,1000000]
     python scripts/bench.py --scale 20000,100000,300000,1000000 [--runs 3]
-    python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2] [--shuffle]
+    python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2] [--no-shuffle]
 
 Default: the bundled sample body and the 100K-vertex dev scan.  ``--sizes``
 adds bodies made by subdividing the sample (for the growth table).
@@ -11,9 +11,10 @@ adds bodies made by subdividing the sample (for the growth table).
 ``--scale`` (default 20000,1000000) by subdivision and uniform re-clustering, and
 prints, per body, the joint shifts against the first size and the limb-joint error
 against the body's ground truth at each size.  The remakes of one body come out of
-the same clustering of the same subdivided mesh, so they share their vertex and face
-order; ``--shuffle`` gives each its own random order, as scans of one person written by
-different tools would have.
+the same clustering of the same subdivided mesh, so they would share their vertex and
+face order, which flatters the shift (the decimation collapses edges in face order);
+each gets a seeded random order of its own, as two scans of one person would have
+(``--no-shuffle``: the shared order).
 """
 import argparse
 import os
@@ -202,7 +203,7 @@ def _body_scale_row(args):
     return os.path.basename(os.path.splitext(path)[0]), out, truth
 
 
-def scale_bodies_table(ids, sizes, jobs=1, shuffle=False):
+def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
     """Per dev body: worst and mean joint shift of each size against the first size, and
     the limb-joint error against ground truth at each size; ``shuffle``: each remake's
     vertices and faces in a random order of its own (seeded by the size)."""
@@ -274,9 +275,10 @@ def main(argv=None):
     ap.add_argument("--scale-bodies", nargs="*", default=None, metavar="ID",
                     help="per-body joint shifts across sizes (default: the clean dev bodies)")
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--shuffle", action="store_true",
-                    help="with --scale-bodies: each remake's vertices and faces in a random order of its own "
-                         "(the subdivided and re-clustered remakes of one body otherwise share their order)")
+    ap.add_argument("--no-shuffle", dest="shuffle", action="store_false",
+                    help="with --scale-bodies: keep the remakes' own vertex and face order (the subdivided and "
+                         "re-clustered remakes of one body then share their order, which flatters the shift; by "
+                         "default each remake gets a seeded random order of its own, as two scans would)")
     ap.add_argument("--worker", nargs=2, metavar=("MESH", "OUT_DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from core import mesh_io
