@@ -815,12 +815,12 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
     # than ``junction_slope`` per unit of distance, measured over one limb radius (the
     # iso-line runs from the limb onto the trunk: armpit, crotch; :func:`_junction_level`,
     # between the levels), ``junction_lag`` levels and the margin beyond it; a bent elbow
-    # or a muscle widens the section slowly.  The neck: below a narrowing, the section widens by
-    # ``merge_ratio`` at or beyond the trunk (the trapezius slope widens it slowly into the
-    # shoulders); its boundaries are refined by planar slices later.
+    # or a muscle widens the section slowly.  The neck: below a narrowing, the section
+    # widens by ``merge_ratio`` at or beyond the trunk (the trapezius slope widens it
+    # slowly into the shoulders); its boundaries are refined by planar slices later.
     win = max(int(p.merge_window * H / step), 2)
     i_end = len(lev) - 1
-    d_interp = None
+    d_junction = None
     found = False
     if limb == "neck":
         # the neck ends where the section, having narrowed below the head (the neck),
@@ -842,14 +842,12 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         if j is not None:
             lev_j, r_j = j
             margin = p.shoulder_margin if limb == "arm" else -p.crotch_margin
-            d_j = lev_j + p.junction_lag * step + margin * r_j
-            i_end = max(min(int(np.searchsorted(lev, d_j)), len(lev) - 1), i_mid)
-            if i_end > i_mid:
-                d_interp = float(min(d_j, lev[-1]))
+            # (not rounded to a level: the boundary then moved by whole levels)
+            d_junction = float(np.clip(lev_j + p.junction_lag * step + margin * r_j, lev[i_mid], lev[-1]))
             found = True
     if not found:
         warnings.append(f"{limb}: the limb/trunk junction was not seen in the section profile")
-    d_end = float(lev[i_end]) if d_interp is None else d_interp
+    d_end = float(lev[i_end]) if d_junction is None else d_junction
     # extremity boundary
     if limb == "neck":
         # coming down from the head: the neck minimum between the head's widest section and

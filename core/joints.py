@@ -1683,6 +1683,8 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
         return j0, 0.2, "arm junction"
     u /= L
     r = float(np.median(prof.r[k:prof.index(prof.s[k] + 0.1)]))
+    # the upper-arm centre line, fitted once: the loop point's depth and the chest rule
+    line = _upper_arm_line(prof, k, elbow, 1.0 if arm.startswith("l") else -1.0)
     E = _edges(F)
     A = masks[arm]
     loop = np.unique(E[A[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
@@ -1701,7 +1703,6 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
         lc = V[loop].mean(0)
         q_loop = (lc + (h.max() - (lc - j0) @ up - p.shoulder_drop * r) * up
                   + p.shoulder_along_arm * r * u)
-        line = _upper_arm_line(prof, k, elbow, 1.0)
         if line is not None:
             # front to back: onto the upper-arm line (the loop centroid's depth follows
             # the label boundary), shoulder_front radii forward
@@ -1718,7 +1719,7 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     e0, e1 = p.shoulder_elevation
     t = float(np.clip((elev - e0) / max(e1 - e0, 1e-6), 0.0, 1.0))
     w = t * t * (3.0 - 2.0 * t)
-    q_chest = _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p) if w > 0 else None
+    q_chest = _shoulder_from_chest(V, masks, arm, line, loop, p) if w > 0 else None
     if q_chest is None:
         return q_loop, 0.6, "under the top of the armpit junction loop"
     q = (1.0 - w) * q_loop + w * q_chest
@@ -1743,11 +1744,11 @@ def _upper_arm_line(prof, k, elbow, sg):
     return m, d
 
 
-def _shoulder_from_chest(V, masks, arm, prof, k, elbow, loop, p):
-    """Point of the upper-arm centre line ``shoulder_chest_offset`` lateral of the chest
-    wall below the armpit, or None where the line or the wall is not measurable."""
+def _shoulder_from_chest(V, masks, arm, line, loop, p):
+    """Point of the upper-arm centre ``line`` (:func:`_upper_arm_line`)
+    ``shoulder_chest_offset`` lateral of the chest wall below the armpit, or None where
+    the line or the wall is not measurable."""
     sg = 1.0 if arm.startswith("l") else -1.0
-    line = _upper_arm_line(prof, k, elbow, sg)
     if line is None:
         return None
     m, d = line
