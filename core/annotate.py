@@ -49,7 +49,7 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import face_areas
+from .mesh import chord_graph, face_areas
 from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
@@ -194,14 +194,16 @@ class Annotation:
 # --------------------------------------------------------------------------- #
 
 class _Graph:
-    """The mesh edge graph with edge lengths as a CSR adjacency (built once per call).
+    """The mesh's edge graph (built once per call) and its shortest-path distances.
 
     Attributes
     ----------
     E : (e, 2) int64
     w : (e,) float
         Edge lengths.
-    ptr, nbr, wt : CSR rows (vertex -> neighbours, edge lengths)
+    ptr, nbr : CSR rows of the edge neighbours (vertex -> neighbours)
+    gptr, gnbr, gwt : CSR rows of :func:`core.mesh.chord_graph` (the edges and, across
+        each edge, the chord of its two opposite vertices), on which distances run
     """
 
     def __init__(self, V, F):
@@ -210,11 +212,17 @@ class _Graph:
         self.E = E = topo[0]
         self.w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
         self.ptr, self.nbr = topo[3], topo[4]
-        self.wt = self.w[topo[5]]
+        G = chord_graph(V, F)
+        self.gptr = G.indptr.astype(np.int64)
+        self.gnbr = G.indices.astype(np.int64)
+        self.gwt = G.data
 
     def dijkstra(self, sources):
-        """Shortest edge-path distance from the nearest of ``sources`` to every vertex (inf if unreached)."""
-        return _dijkstra(self.ptr, self.nbr, self.wt, np.atleast_1d(np.asarray(sources, np.int64)))
+        """Shortest-path distance over edges and chords from the nearest of ``sources``
+        to every vertex ``(n,) float`` (inf if unreached): within 1.5 % of the geodesic,
+        where edge paths alone are 8 % longer by an amount that varies with the
+        triangulation (the limb/trunk junctions moved with it between remeshings)."""
+        return _dijkstra(self.gptr, self.gnbr, self.gwt, np.atleast_1d(np.asarray(sources, np.int64)))
 
 
 @njit(cache=True)
@@ -771,6 +779,42 @@ def _cluster_tips(V, cand, d_trunk, radius):
     return tips
 
 
+def _extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
+    """Level index of the wrist or ankle on a limb's section profile from its tip: the
+    deepest narrowing ``max(Ls[:j+1]) - Ls[i]`` (``j = min(i, i_lo)``) up to ``i_hi``,
+    the narrowest section after the widest section of the hand or foot.  Without a
+    narrowing of ``min_drop`` of the widest section, the narrowest section after the
+    widest one.
+
+    Parameters
+    ----------
+    Ls : (K,) float
+        Smoothed section lengths, from the tip.
+    i_lo : int
+        Last level where the hand/foot's widest section may lie (the main tube's start).
+    i_hi : int
+        Last level of the search (mid-limb).
+
+    min_drop : float
+
+    Returns
+    -------
+    int
+    """
+    i_hi = min(int(i_hi), len(Ls) - 1)
+    i_lo = min(int(i_lo), i_hi)
+    if i_hi < 0:
+        return int(i_lo)
+    upto = np.where(np.arange(i_hi + 1) <= i_lo, Ls[: i_hi + 1], -np.inf)
+    drop = np.maximum.accumulate(upto) - Ls[: i_hi + 1]
+    i = int(np.argmax(drop))
+    if drop[i] >= min_drop * float(np.max(Ls[: i_lo + 1])):
+        return i
+    # no narrowing (a capsule limb): the narrowest section after the widest one
+    i_top = int(np.argmax(Ls[: i_lo + 1]))
+    return i_top + int(np.argmin(Ls[i_top: i_hi + 1]))
+
+
 def _split_tips(V, tips, y_mid):
     """Legs (the two lowest tips), the rest, and the rest above ``y_mid`` (head candidates)."""
     tips_by_y = sorted(tips, key=lambda v: V[v, 1])
@@ -857,12 +901,13 @@ def _limb_parts(V, F, dist, tubes, tmask, step, H, p, limb, warnings):
         i_min = i_top + int(np.argmin(seg_)) if seg_.size else i_end
         i_ext = i_top + int(np.argmax(Ls[i_top: i_min + 1] <= p.neck_ratio * Ls[i_min]))
     else:
-        # wrist / ankle: the narrowest section between the widest section of the hand/foot and mid-limb
+        # wrist / ankle: the narrowest section after the widest section of the hand/foot,
+        # before mid-limb: the level of the deepest narrowing below the widest section
+        # before it (up to the main tube's start).  The widest section alone, searched up
+        # to the main tube's start, was a muscular calf's as often as the heel's when the
+        # main tube was the thigh, and the ankle then went to the knee.
         i_lo = max(int(np.searchsorted(lev, d_tube_lo)), 1)
-        i_hi = max(i_mid, i_lo + 1)
-        i_top = int(np.argmax(Ls[: i_lo + 1]))
-        seg_ = Ls[i_top: i_hi + 1]
-        i_ext = i_top + int(np.argmin(seg_)) if seg_.size else i_lo
+        i_ext = _extremity_level(Ls, i_lo, max(i_mid, i_lo + 1))
     d_ext = float(lev[min(i_ext, len(lev) - 1)])
     if d_ext >= d_end:
         warnings.append(f"{limb}: the extremity boundary was found beyond the limb/trunk junction")

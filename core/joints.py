@@ -929,12 +929,16 @@ def _edges(F):
 
 
 def _geodesic_from(V, F, chain, sources):
-    E = _edges(F)
+    """Shortest edge-path distance ``(n,) float`` within the ``chain (n,) bool``
+    vertices from the nearest of ``sources``; inf off the chain.  (Edge paths, not
+    :func:`core.mesh.chord_graph`: the chords moved the centre lines of 20K and 1M
+    remakes of a body no closer together and the joints 0.02 cm further from the
+    ground truth.)"""
+    E = edge_topology(F, len(V))[0]
     Ek = E[chain[E[:, 0]] & chain[E[:, 1]]]
     w = np.linalg.norm(V[Ek[:, 0]] - V[Ek[:, 1]], axis=1)
     G = sp.coo_matrix((w, (Ek[:, 0], Ek[:, 1])), shape=(len(V), len(V))).tocsr()
-    G = G + G.T
-    dist = csgraph.dijkstra(G, indices=sources, min_only=True)
+    dist = csgraph.dijkstra(G + G.T, indices=sources, min_only=True)
     dist[~chain] = np.inf
     return dist
 
@@ -1060,7 +1064,9 @@ def _limb_profile(V, F, masks, limb, distal, p):
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
                           f"its joints cannot be located.")
     step = p.profile_step
-    C, L = _iso_centres(V, F, dist, step)
+    # iso-lines every half step: the centre line through their barycentres is then
+    # smoothed and resampled every step
+    C, L = _iso_centres(V, F, dist, 0.5 * step)
     if len(C) < 10:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is too short to be profiled.")
     C = _running_mean(C, 3)

@@ -30,8 +30,9 @@ def test_capsule_body_parts_and_sides():
     assert P["head"][:, 1].min() > 1.5  # the head is on top, the feet at the bottom
     # a capsule leg has no ankle: the foot is only required to be the lowest part of the leg
     assert P["l_foot"][:, 1].mean() < P["l_leg"][:, 1].mean()
-    # arm axis runs from the trunk outwards, down the 45 deg capsule
-    ax = A.axes["l_arm"]
+    # arm axis runs from the trunk outwards, down the 45 deg capsule (with the hand's:
+    # a capsule arm has no wrist, the hand may start anywhere along it)
+    ax = np.vstack([A.axes["l_arm"], A.axes["l_hand"]])
     d = ax[-1] - ax[0]
     assert d[0] > 0 and d[1] < 0
     assert abs(np.degrees(np.arctan2(-d[1], d[0])) - 45) < 12
@@ -104,9 +105,11 @@ def test_geodesic_distances_match_scipy():
     import scipy.sparse as sp
     from scipy.sparse import csgraph
     from core.annotate import _Graph
+    from core.mesh import chord_graph
     V, F = ps.y_branch(h=0.03)
     g = _Graph(V, F)
-    W = sp.coo_matrix((g.w, (g.E[:, 0], g.E[:, 1])), shape=(len(V),) * 2)
+    # the numba Dijkstra over the edges and chords (core.mesh.chord_graph) is scipy's
+    W = chord_graph(V, F)
     for src in ([0], [len(V) // 2, len(V) - 1]):
         ref = csgraph.dijkstra(W, directed=False, indices=src, min_only=True)
         assert np.allclose(g.dijkstra(src), ref, rtol=1e-12, atol=1e-12)
@@ -259,3 +262,22 @@ def test_limb_trunk_junction_moves_with_the_shape_not_by_whole_levels():
     lag = found - d0s
     assert np.ptp(lag) < 0.3 * step, lag
     assert _junction_level(lev, np.full(len(lev), 0.25), 10, step, 2.0) is None
+
+
+def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
+    """A leg profile from the toe tip: the foot widens to the heel (42 cm), narrows at
+    the ankle (28 cm), widens through a muscular calf to a knee a little wider than the
+    heel (43 cm), then the thigh.  With the main tube the thigh, the search for the
+    foot's widest section runs up to the knee; the ankle is still the narrowing after
+    the heel.  A hand (fingers 25, palm 21, wrist 16, forearm 22) gives the wrist."""
+    from core.annotate import _extremity_level
+
+    d = np.arange(0.0, 1.0, 0.01)
+    bumps = [(0.0, 0.08), (0.25, 0.42), (0.33, 0.28), (0.50, 0.39), (0.70, 0.43), (0.75, 0.41), (0.95, 0.57)]
+    L = np.interp(d, [b[0] for b in bumps], [b[1] for b in bumps])
+    i = _extremity_level(L, i_lo=72, i_hi=85)
+    assert abs(d[i] - 0.33) < 0.015
+    # the widest section alone (the knee, 43 cm) would have put the ankle above the knee
+    assert int(np.argmin(L[int(np.argmax(L[:73])):86])) + int(np.argmax(L[:73])) > 70
+    h = np.interp(d, [0.0, 0.06, 0.12, 0.18, 0.40], [0.06, 0.25, 0.21, 0.16, 0.22])
+    assert abs(d[_extremity_level(h, i_lo=20, i_hi=30)] - 0.18) < 0.015

@@ -36,15 +36,15 @@ def test_units_up_axis_and_yaw_do_not_move_joints(figures):
     assert figures["frame_shift_cm"] <= 1.0
 
 
-def test_a_scan_whose_first_proxy_fails_is_analysed_again():
-    """The 100K thin scan re-clustered to 60K vertices.  With the clustering's cells
-    assigned on the raw positions (``cluster_smoothing`` 0) its first proxy (clustered by
-    a factor barely above one, then decimated four times) put the head on an arm; the
-    final plausibility check sees it and the scan is analysed again on a proxy clustered
-    to a third of its vertices: limb joints back near their clean error.  With the cells
-    assigned on the smoothed copy (the default: the scan measures rough) the first proxy
-    is already right; when the roughness test does not ask for it, the second try is the
-    smoothed assignment."""
+def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
+    """The 100K thin scan re-clustered to 60K vertices.  Its first proxy, clustered by a
+    factor barely above one and then decimated four times, is right whether the
+    clustering's cells are assigned on the raw positions (``cluster_smoothing`` 0) or on
+    the smoothed copy.  (With edge-path distances in the annotation the raw cells put the
+    head on an arm.)  When the final plausibility check refuses the first analysis, the
+    scan is analysed again: on a proxy clustered to a third of its vertices (raw cells
+    without smoothing), or first on the smoothed assignment when the roughness test did
+    not ask for it; the limb joints are then near their clean error."""
     import json
     from dataclasses import replace
 
@@ -59,18 +59,36 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again():
     V, F = load_mesh(bodies.body_path(bid))
     V, F = cluster_decimate(V, F, 60000)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
-    cases = (({"cluster_smoothing": 0}, "clustered to at most 0.33"),  # raw cells, then fewer
-             ({}, None),  # the default: rough enough for the smoothed cells, right at once
-             ({"cluster_noise_ratio": 1.0}, "smoothed copy"))  # raw cells, then the smoothed ones
-    for change, retried in cases:
+    real_problems = pipeline._problems
+    calls = []
+
+    def refuse_first(result):  # the first analysis of each extraction is refused
+        calls.append(1)
+        return ["refused for the test"] if len(calls) == 1 else real_problems(result)
+
+    # (change, the retry's proxy, cells smoothed at first, and on the retry)
+    cases = (({"cluster_smoothing": 0}, "clustered to at most 0.33", False, False),  # raw cells, then fewer
+             ({}, None, True, None),  # the default: rough enough for the smoothed cells
+             ({"cluster_noise_ratio": 1.0}, "smoothed copy", False, True))  # raw cells, then the smoothed ones
+    for change, retried, smoothed, smoothed_again in cases:
         params = pipeline.Params(prepare=replace(PrepareParams(), **change))
-        r = pipeline.extract(V, F, params)
-        J = dict(zip(r.skeleton.names, r.skeleton.positions))
-        limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
-        assert np.mean(limb) < 2.0, (change, np.round(limb, 1))
-        assert r.prepared.cells_smoothed == (change.get("cluster_smoothing", 2) > 0), change
-        again = [w for w in r.warnings if "analysed again" in w]
-        assert (retried in again[0]) if retried else not again, (change, r.warnings)
+        runs = [(pipeline.extract(V, F, params), None)]
+        if retried:
+            calls.clear()
+            monkeypatch.setattr(pipeline, "_problems", refuse_first)
+            runs.append((pipeline.extract(V, F, params), retried))
+            monkeypatch.setattr(pipeline, "_problems", real_problems)
+        for r, how in runs:
+            J = dict(zip(r.skeleton.names, r.skeleton.positions))
+            limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+            assert np.mean(limb) < 2.0, (change, how, np.round(limb, 1))
+            again = [w for w in r.warnings if "analysed again" in w]
+            if how is None:
+                assert not again, (change, r.warnings)
+                assert r.prepared.cells_smoothed == smoothed, change
+            else:
+                assert how in again[0], (change, r.warnings)
+                assert r.prepared.cells_smoothed == smoothed_again, change
 
 
 def test_sub_millimetre_noise_does_not_flip_a_knee():
