@@ -66,6 +66,18 @@ class PrepareParams:
         Refuse meshes larger than this (memory safety on small machines).
     symmetry_samples : int
         Points used for the left/right mirror-symmetry test of the frame.
+    symmetry_quantile : float
+    symmetry_median_weight : float
+        The mirror error of a plane: this quantile of the distances from the mirrored
+        samples to the surface (the part of the body that is symmetric: trunk, head),
+        plus ``symmetry_median_weight`` of the median (weights ``1 - w`` and ``w``).
+        With the median alone the swung legs and arms of a walking body and the pose of
+        an asymmetric scan decided: over six vertex orders of each dev body the front
+        was up to 21 (walk) and 12 (asymmetric scan) degrees off, and one order of the
+        walk turned 55 degrees and swapped its legs.  With the 0.4 quantile alone, at
+        most 2.6 degrees, but the objective is flat about a long cylindrical trunk (a
+        four-legged animal's plane ended 9 degrees off); with a fifth of the median,
+        at most 3.4 degrees on the bodies, 3.2 on the animal.
     canonical_decimals : int
         Canonical coordinates (metres) are rounded to this many decimals (6: one
         micrometre), so that a body given in other units, up axis or yaw gives
@@ -89,6 +101,8 @@ class PrepareParams:
     cluster_noise_ratio: float = 0.08
     max_vertices: int = 3_000_000
     symmetry_samples: int = 800
+    symmetry_quantile: float = 0.4
+    symmetry_median_weight: float = 0.2
     canonical_decimals: int = 6
     smooth_iterations: int = 5
 
@@ -301,8 +315,9 @@ def _sample(P, k):
     return P[idx]
 
 
-def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf):
-    """Median distance from the mirror image of P to the surface samples in ``tree``.
+def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)):
+    """Weighted sum (weights ``w``) of the quantiles ``q`` of the distances from the
+    mirror image of P to the surface samples in ``tree``.
 
     The mirror plane has normal ``n`` and passes near ``c``; its offset along
     ``n`` is refined by a few closest-point iterations, so the error measures
@@ -319,10 +334,10 @@ def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf):
         shift = np.median((tree.data[idx[hit]] - Q[hit]) @ n)
         offset += 0.5 * shift
     dist = np.minimum(dist, bound)
-    return float(np.median(dist))
+    return float(np.dot(w, np.quantile(dist, q)))
 
 
-def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf):
+def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)):
     """:func:`_mirror_error` for many plane normals ``N (k, 3)`` at once: ``(k,)`` errors.
 
     The mirror images of ``P`` across all planes go to the tree in one query.
@@ -345,7 +360,7 @@ def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf):
         with np.errstate(all="ignore"):
             shift = np.nanmedian(proj, axis=1) if hit.any() else np.zeros(k)
         offset += 0.5 * np.where(alive, np.nan_to_num(shift), 0.0)
-    med[alive] = np.median(np.minimum(dist[alive], bound), axis=1)
+    med[alive] = np.asarray(w) @ np.quantile(np.minimum(dist[alive], bound), q, axis=1)
     return med
 
 
@@ -412,11 +427,13 @@ def detect_frame(V, F=None, params=PrepareParams()):
     phi = np.pi * (1 + 5 ** 0.5) * i
     rc = np.sqrt(1 - zc ** 2)
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
-    coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound)
+    mw = params.symmetry_median_weight
+    qs = dict(q=(params.symmetry_quantile, 0.5), w=(1.0 - mw, mw))
+    coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound, **qs)
     cands = dirs[np.argsort(coarse)[:2]]
     best = (np.inf, None)
     for n0 in cands:
-        cur = (_mirror_error(S, tree, c, n0, bound=bound), n0)
+        cur = (_mirror_error(S, tree, c, n0, bound=bound, **qs), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
         for step in (np.radians(2.5), np.radians(0.6)):
@@ -425,7 +442,7 @@ def detect_frame(V, F=None, params=PrepareParams()):
                 improved = False
                 for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1)):
                     cand = _unit(cur[1] + np.tan(step) * (a * o1 + b * o2))
-                    e = _mirror_error(S, tree, c, cand, bound=bound)
+                    e = _mirror_error(S, tree, c, cand, bound=bound, **qs)
                     if e < cur[0] - 1e-12:
                         cur = (e, cand)
                         improved = True

@@ -51,6 +51,23 @@ def test_frame_recovered_under_units_up_axis_and_yaw(body, R, scale, t):
     assert abs(fr.stature_m - J["height_m"]) < 0.12 * J["height_m"]
 
 
+def test_walking_body_frame_does_not_depend_on_the_vertex_order():
+    """The walking body's mirror plane in five vertex and face orders (the area samples
+    follow the face order): the swung legs and arms are not mirror-symmetric, so with
+    the median mirror error the plane of one order (seed 67930) turned 55 degrees and
+    the legs swapped sides.  Every order now gives the true front within 3 degrees."""
+    V, F, J, _ = load_body("dev17_f_thin_walk")
+    up, front, left = _expected(J)
+    for seed in (67930, 1, 2, 3, 4):
+        rng = np.random.default_rng(seed)
+        pv = rng.permutation(len(V))
+        new = np.empty(len(V), np.int64)
+        new[pv] = np.arange(len(V))
+        fr = detect_frame(V[pv], new[F[rng.permutation(len(F))]])
+        assert fr.front @ front > np.cos(np.radians(3.0)), (seed, fr.front)
+        assert fr.up @ up > np.cos(np.radians(3.0)), (seed, fr.up)
+
+
 def test_canonical_round_trip_and_frame_axes():
     V, F, J, _ = load_body("dev15_f_avg_T_mm_zup")
     prep = prepare(V, F)
