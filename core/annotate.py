@@ -551,7 +551,11 @@ def annotate(V, F, segmentation, params=None):
                         "the farthest from the trunk is the crown")
         rest = [v for v in rest if v not in same or v == far]
         rest = [v for v in rest if v != head_tip]
+        # (the head's distances from its new tip: from the bump's, the crown search below
+        # ran over the bump's neighbourhood and put a thin scan's head on its shoulder)
         head_tip = far
+        d_head = graph.dijkstra(head_tip)
+        d_head_src = head_tip
     # the crown: the point of the head farthest from where the neck meets the trunk (a
     # scan's cavities or a hole's rim can hold points farther from the trunk along the surface)
     tv = np.flatnonzero(tmask)

@@ -281,3 +281,32 @@ def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
     assert int(np.argmin(L[int(np.argmax(L[:73])):86])) + int(np.argmax(L[:73])) > 70
     h = np.interp(d, [0.0, 0.06, 0.12, 0.18, 0.40], [0.06, 0.25, 0.21, 0.16, 0.22])
     assert abs(d[_extremity_level(h, i_lo=20, i_hi=30)] - 0.18) < 0.015
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
+def test_head_with_two_tips_is_measured_from_the_crown_tip():
+    """The thin 100K scan on its first proxy (as the pipeline analyses it): its head has
+    two tips (a bump at 1.46 m and the top at 1.61 m).  The head is then measured from
+    the farther tip; its distances were still the bump's, and the crown search put the
+    head on the left shoulder (parts agreement 73 %, the left arm 56 vertices)."""
+    from core.mesh_io import load_mesh
+    from core.pipeline import TAILOR_SAMPLE_SPACING, TAILOR_SAMPLE_TIERS
+    from core.prepare import prepare
+    from core.tailor import TailorParams
+
+    man = {b["id"]: b for b in json.load(open(os.path.join(BODIES, "manifest.json")))["bodies"]}
+    b = man["dev13_f_thin_A_scan100k"]
+    V, F = load_mesh(os.path.join(BODIES, b["file"]))
+    gt = np.load(os.path.join(BODIES, b["parts"])).astype(int)
+    P = prepare(V, F)
+    T = tailor(P.proxy_V_smooth, P.proxy_F,
+               params=TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS))
+    A = annotate(P.proxy_V, P.proxy_F, segment(P.proxy_V_smooth, P.proxy_F, T))
+    assert any("several tips" in w for w in A.warnings), A.warnings
+    lab = A.parts[P.proxy_of_input[:len(gt)]].astype(int)
+    mapping = np.array([A.part_names.index(n) for n in PART_NAMES])
+    m = gt >= 0
+    assert np.mean(mapping[gt[m]] == lab[m]) > 0.9
+    head = gt == PART_NAMES.index("head")
+    assert np.mean(lab[head] == A.part_names.index("head")) > 0.85
+    assert np.mean(P.proxy_V[A.parts == A.part_names.index("head"), 1]) > 1.5
