@@ -216,13 +216,21 @@ class _Graph:
         self.gptr = G.indptr.astype(np.int64)
         self.gnbr = G.indices.astype(np.int64)
         self.gwt = G.data
+        self._from_vertex = {}
 
     def dijkstra(self, sources):
         """Shortest-path distance over edges and chords from the nearest of ``sources``
         to every vertex ``(n,) float`` (inf if unreached): within 1.5 % of the geodesic,
         where edge paths alone are 8 % longer by an amount that varies with the
-        triangulation (the limb/trunk junctions moved with it between remeshings)."""
-        return _dijkstra(self.gptr, self.gnbr, self.gwt, np.atleast_1d(np.asarray(sources, np.int64)))
+        triangulation (the limb/trunk junctions moved with it between remeshings).
+        Distances from one vertex are kept (the tips are asked for several times)."""
+        src = np.atleast_1d(np.asarray(sources, np.int64))
+        if src.size != 1:
+            return _dijkstra(self.gptr, self.gnbr, self.gwt, src)
+        key = int(src[0])
+        if key not in self._from_vertex:
+            self._from_vertex[key] = _dijkstra(self.gptr, self.gnbr, self.gwt, src)
+        return self._from_vertex[key].copy()
 
 
 @njit(cache=True)
@@ -798,8 +806,9 @@ def _extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
         Last level where the hand/foot's widest section may lie (the main tube's start).
     i_hi : int
         Last level of the search (mid-limb).
-
     min_drop : float
+        Smallest narrowing, as a fraction of the widest section, taken as the wrist or
+        ankle.
 
     Returns
     -------

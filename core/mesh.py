@@ -55,7 +55,7 @@ def chord_graph(V, F):
         Symmetric, one entry per connected vertex pair, the Euclidean distance.
     """
     V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
     n = V.shape[0]
     a = F.reshape(-1)
     b = np.roll(F, -1, axis=1).reshape(-1)
@@ -66,19 +66,15 @@ def chord_graph(V, F):
     same = np.flatnonzero(ks[1:] == ks[:-1])  # the two faces of an interior edge
     p, q = cs[same], cs[same + 1]
     p, q = p[p != q], q[p != q]
-    first = np.r_[True, ks[1:] != ks[:-1]]
-    ea, eb = ks[first] // n, ks[first] % n
-    i = np.concatenate([ea, p])
-    j = np.concatenate([eb, q])
-    i, j = np.concatenate([i, j]), np.concatenate([j, i])
-    w = np.linalg.norm(V[i] - V[j], axis=1)
-    k2 = i * np.int64(n) + j
-    o = np.argsort(k2, kind="stable")
-    k2, i, j, w = k2[o], i[o], j[o], w[o]
-    keep = np.r_[True, k2[1:] != k2[:-1]]  # equal pairs have equal lengths: keep one
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(ptr, i[keep] + 1, 1)
-    return sp.csr_matrix((w[keep], j[keep], np.cumsum(ptr)), shape=(n, n))
+    i = np.concatenate([a, b, p, q])
+    j = np.concatenate([b, a, q, p])
+    # (a pair listed twice, an edge of two faces or a chord that is also an edge, is
+    # summed by the conversion; every entry is then set to its pair's distance)
+    G = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    G.sum_duplicates()
+    r = np.repeat(np.arange(n), np.diff(G.indptr))
+    G.data = np.linalg.norm(V[r] - V[G.indices], axis=1)
+    return G
 
 
 def vertex_adjacency(F, n_vertices):

@@ -52,3 +52,8 @@ def test_chord_graph_of_an_open_strip():
     G = chord_graph(V, F).toarray()
     assert G[0, 3] == pytest.approx(np.sqrt(2.0)) and G[3, 0] == G[0, 3]
     assert np.count_nonzero(G) == 2 * 6
+
+
+def test_chord_graph_of_no_faces_is_empty():
+    G = chord_graph(np.zeros((4, 3)), np.zeros((0, 3), dtype=np.int64))
+    assert G.shape == (4, 4) and G.nnz == 0
