@@ -106,6 +106,12 @@ def _stage(result, name, fn, progress, frac):
 #: mesh), then decimated four times: on one 58K-vertex scan the head was found on an arm.
 RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
 
+#: A decimated body of at most this many times ``proxy_vertices`` whose analysis failed
+#: is last tried on itself, undecimated (its quadric proxy has no other: it is not
+#: clustered).  The thin 100K scan remade at 15K vertices lost its neck on the 12K proxy
+#: of one vertex order ("the back of the trunk could not be traced").
+RETRY_UNDECIMATED_FACTOR = 2.5
+
 
 def extract(V, F, params=None, progress=None):
     """Extract the H-ANIM control skeleton and body parts of a standing body scan.
@@ -172,7 +178,7 @@ def _retry_proxies(prep, pp):
     description)]``.  First, when its clustering assigned the cells on the raw positions
     (the body did not measure rough), the same clustering on the smoothed copy (a tear the
     roughness test missed); then the clusterings to ``RETRY_UNIFORM_FRACTIONS`` of its
-    vertices."""
+    vertices; a small body (``RETRY_UNDECIMATED_FACTOR``) last on itself."""
     if prep is None or not prep.decimated or prep.body_V is None:
         return []
     out = []
@@ -184,6 +190,8 @@ def _retry_proxies(prep, pp):
         alt = replace(pp, uniform_max_fraction=frac)
         if uniform_target(n, alt):  # (else not clustered either way: no other proxy)
             out.append((alt, f"clustered to at most {frac:.2f} of its vertices"))
+    if n <= RETRY_UNDECIMATED_FACTOR * pp.proxy_vertices:
+        out.append((replace(pp, proxy_margin=float("inf")), "that is the body itself, not decimated"))
     return out
 
 

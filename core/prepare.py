@@ -763,8 +763,9 @@ def _decimated_proxy(V, F, Vc, params):
 
 def rebuild_proxy(prep, params):
     """The same prepared body with its analysis proxy built again with ``params``
-    (another ``uniform_max_fraction``): the frame, the shells and the canonical
-    vertices are kept, so only the decimation is redone.
+    (another ``uniform_max_fraction``; or a ``proxy_margin`` that leaves the body
+    undecimated, when the proxy is the body shell itself): the frame, the shells and
+    the canonical vertices are kept, so only the decimation is redone.
 
     Parameters
     ----------
@@ -778,11 +779,21 @@ def rebuild_proxy(prep, params):
     """
     if not prep.decimated or prep.body_V is None:
         raise SkelexError("prepare: only a decimated body's proxy can be built again.")
-    qV, qF, near, note, smoothed = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
     head = _PROXY_NOTE.split("{")[0]
-    warnings = [w for w in prep.warnings if not w.startswith(head)] + [note]
+    warnings = [w for w in prep.warnings if not w.startswith(head)]
+    if len(prep.body_V) <= params.proxy_margin * params.proxy_vertices:
+        # not decimated with these params: the body shell itself (nearest for debris)
+        qV, qF = prep.body_V, prep.body_F
+        near = prep.body_of_input.copy()
+        off = near < 0
+        if off.any():
+            _, near[off] = cKDTree(qV).query(prep.V[off], k=1)
+        return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
+                       proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings,
+                       decimated=False, cells_smoothed=False)
+    qV, qF, near, note, smoothed = _decimated_proxy(prep.body_V, prep.body_F, prep.V, params)
     return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
-                   proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings,
+                   proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings + [note],
                    cells_smoothed=smoothed)
 
 

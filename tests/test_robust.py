@@ -118,3 +118,30 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
         B = joints(V + np.random.default_rng(seed).normal(0.0, 0.0002 / m, V.shape))
         d = {n: 100 * m * float(np.linalg.norm(A[n] - B[n])) for n in A}
         assert max(d.values()) < 2.5, (seed, max(d, key=d.get), max(d.values()))
+
+
+def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
+    """The thin 100K scan remade at 15K vertices (as ``bench.py`` remakes bodies) in one
+    vertex order: its 12K quadric proxy loses the neck and the back cannot be traced.
+    A 15K body is not clustered, so no other proxy exists: it is analysed again on
+    itself, and every limb joint is within 3 cm of the ground truth."""
+    import json
+
+    import numpy as np
+
+    import bench
+    import bodies
+    from core import pipeline
+    from core.mesh_io import load_mesh
+
+    bid = "dev13_f_thin_A_scan100k"
+    V, F = load_mesh(bodies.body_path(bid))
+    V, F = bench._shuffled(*bench._resized(V, F, 15000), 15011)
+    gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
+    r = pipeline.extract(V, F)
+    again = [w for w in r.warnings if "analysed again" in w]
+    assert again and "not decimated" in again[0], r.warnings
+    assert not r.prepared.decimated and len(r.prepared.proxy_V) == len(r.prepared.body_V)
+    J = dict(zip(r.skeleton.names, r.skeleton.positions))
+    limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+    assert max(limb) < 3.0, np.round(limb, 1)
