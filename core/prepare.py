@@ -719,21 +719,34 @@ def prepare(V, F, params=PrepareParams()):
     pF, n_flipped = orient_faces(pV, pF)
     if n_flipped:
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
-    decimated = len(pV) > params.proxy_margin * params.proxy_vertices
+    decimated = _decimates(len(pV), params)
     if decimated:
         qV, qF, proxy_of_input, note, smoothed = _decimated_proxy(pV, pF, Vc, params)
         warnings.append(note)
-    else:  # the proxy is the welded body shell: its own copy, nearest for debris
+    else:  # the proxy is the welded body shell
         qV, qF, smoothed = pV, pF, False
-        proxy_of_input = remap[inv]
-        off = proxy_of_input < 0
-        if off.any():
-            _, proxy_of_input[off] = cKDTree(pV).query(Vc[off], k=1)
+        proxy_of_input = _shell_of_input(pV, remap[inv], Vc)
     return PreparedMesh(V_input=V, F=F, V=Vc, frame=frame, shell=shell, body_mask=body_mask,
                         proxy_V=qV, proxy_F=qF, proxy_of_input=proxy_of_input.astype(np.int64),
                         proxy_V_smooth=_smoothed(qV, qF, params), decimated=bool(decimated),
                         warnings=warnings, body_V=pV, body_F=pF, body_of_input=remap[inv],
                         cells_smoothed=smoothed)
+
+
+def _decimates(n, params):
+    """Whether a body shell of ``n`` vertices is analysed on a decimated proxy."""
+    return n > params.proxy_margin * params.proxy_vertices
+
+
+def _shell_of_input(body_V, body_of_input, Vc):
+    """Shell vertex of every input vertex ``(n,) int64`` when the proxy is the body shell
+    ``body_V (b, 3)``: ``body_of_input (n,)`` (-1 off the shell), debris to its nearest
+    shell vertex (``Vc (n, 3)``, canonical input vertices)."""
+    near = np.array(body_of_input, dtype=np.int64)
+    off = near < 0
+    if off.any():
+        _, near[off] = cKDTree(body_V).query(Vc[off], k=1)
+    return near
 
 
 def _smoothed(V, F, params):
@@ -781,13 +794,9 @@ def rebuild_proxy(prep, params):
         raise SkelexError("prepare: only a decimated body's proxy can be built again.")
     head = _PROXY_NOTE.split("{")[0]
     warnings = [w for w in prep.warnings if not w.startswith(head)]
-    if len(prep.body_V) <= params.proxy_margin * params.proxy_vertices:
-        # not decimated with these params: the body shell itself (nearest for debris)
+    if not _decimates(len(prep.body_V), params):  # the body shell itself
         qV, qF = prep.body_V, prep.body_F
-        near = prep.body_of_input.copy()
-        off = near < 0
-        if off.any():
-            _, near[off] = cKDTree(qV).query(prep.V[off], k=1)
+        near = _shell_of_input(qV, prep.body_of_input, prep.V)
         return replace(prep, proxy_V=qV, proxy_F=qF, proxy_of_input=near.astype(np.int64),
                        proxy_V_smooth=_smoothed(qV, qF, params), warnings=warnings,
                        decimated=False, cells_smoothed=False)
