@@ -315,32 +315,14 @@ def _sample(P, k):
     return P[idx]
 
 
-def _mirror_error(P, tree, c, n, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)):
-    """Weighted sum (weights ``w``) of the quantiles ``q`` of the distances from the
-    mirror image of P to the surface samples in ``tree``.
-
-    The mirror plane has normal ``n`` and passes near ``c``; its offset along
-    ``n`` is refined by a few closest-point iterations, so the error measures
-    the symmetry of the shape, not where its centroid happens to lie.
-    """
-    offset = 0.0
-    for _ in range(iterations + 1):
-        d = (P - c) @ n - offset
-        Q = P - 2.0 * d[:, None] * n[None, :]
-        dist, idx = tree.query(Q, k=1, distance_upper_bound=bound)
-        hit = idx < tree.n
-        if not hit.any():
-            return float(bound)
-        shift = np.median((tree.data[idx[hit]] - Q[hit]) @ n)
-        offset += 0.5 * shift
-    dist = np.minimum(dist, bound)
-    return float(np.dot(w, np.quantile(dist, q)))
-
-
 def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)):
-    """:func:`_mirror_error` for many plane normals ``N (k, 3)`` at once: ``(k,)`` errors.
+    """Mirror errors of the samples ``P (p, 3)`` across the planes of normals ``N (k, 3)``
+    through ``c (3,)``: ``(k,)`` weighted sums (weights ``w``) of the quantiles ``q`` of
+    the distances from each mirror image of ``P`` to the surface samples in ``tree``.
 
-    The mirror images of ``P`` across all planes go to the tree in one query.
+    Each plane's offset along its normal is refined by ``iterations`` closest-point
+    steps, so the error measures the symmetry of the shape, not where its centroid
+    happens to lie.  The mirror images across all planes go to the tree in one query.
     """
     k, p = len(N), len(P)
     d0 = (P - c) @ N.T  # (p, k)
@@ -432,20 +414,22 @@ def detect_frame(V, F=None, params=PrepareParams()):
     coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound, **qs)
     cands = dirs[np.argsort(coarse)[:2]]
     best = (np.inf, None)
+    moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
     for n0 in cands:
-        cur = (_mirror_error(S, tree, c, n0, bound=bound, **qs), n0)
+        cur = (float(_mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)[0]), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
         for step in (np.radians(2.5), np.radians(0.6)):
-            improved = True
-            while improved:
-                improved = False
-                for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                    cand = _unit(cur[1] + np.tan(step) * (a * o1 + b * o2))
-                    e = _mirror_error(S, tree, c, cand, bound=bound, **qs)
-                    if e < cur[0] - 1e-12:
-                        cur = (e, cand)
-                        improved = True
+            # steepest descent: the four tilts of the current normal are measured in one
+            # batched query; the best one is taken while it lowers the error
+            for _ in range(60):
+                N = cur[1][None, :] + np.tan(step) * (moves[:, :1] * o1 + moves[:, 1:] * o2)
+                N /= np.linalg.norm(N, axis=1, keepdims=True)
+                e = _mirror_errors(S, tree, c, N, bound=bound, **qs)
+                j = int(np.argmin(e))
+                if not e[j] < cur[0] - 1e-12:
+                    break
+                cur = (float(e[j]), N[j])
             o1 = _unit(np.cross(cur[1], o2))
             o2 = _unit(np.cross(cur[1], o1))
         if cur[0] < best[0]:
