@@ -434,7 +434,13 @@ class JointParams:
     leg between triangulations of one body while the narrowing moved 0.5 cm).  On 14
     clean dev bodies remade at 20K vertices in four vertex orders, the largest knee
     move between the orders: 0.78 -> 0.56 cm on average, the knee error 1.00 -> 0.96 cm;
-    elbows 0.72 -> 0.62 cm."""
+    elbows 0.72 -> 0.62 cm (1 -> 0.25).  0.25 -> 0.05 (with ``pair_temperature`` 0.2 ->
+    0.4), same bodies: the largest joint move per body between the four orders 0.83 ->
+    0.75 cm on average, between a 20K and a 1M remake 0.83 -> 0.69 (2.76 -> 1.60 at
+    most: dev05's elbows, whose Tailor cluster came and went between the narrowing and
+    the bony prominence 5 cm below); the 19-body evaluation unchanged (limb mean 1.00
+    -> 1.01 cm, worst body 1.48 -> 1.42).  0: a Tailor cluster places a joint only
+    where no other cue lies within ``cue_merge_radius``."""
 
     symmetry_weight: float = 1.0
     """Weight of the left/right segment-length mismatch (in ``symmetry_tolerance``
@@ -449,7 +455,8 @@ class JointParams:
     288K vertices; 1.8-2.0 cm off with the shared place, 3.8-4.1 with the choice).
     On the 19 dev bodies with three 0.2 mm noise draws each: limb error 1.054 -> 1.042
     cm, worst joint shift per draw 0.51 -> 0.47 cm on average, 4.86 -> 2.36 at most.
-    0 = the least-cost pair alone."""
+    0.2 -> 0.4 with ``tailor_place_weight`` 0.05 (see there; 0.4 alone: worst body of the
+    evaluation 1.48 -> 1.42 cm, limb mean unchanged).  0 = the least-cost pair alone."""
 
     mirror_cost: float = 1.0
     """Cost (ratio-tolerance units) of placing a knee/elbow by mirroring the other
@@ -864,6 +871,19 @@ def _stable_pair(cand, pos, idx):
     return 0.5 * (P[i] + P[j]), float(D[i, j]), int(np.unique(sc).size)
 
 
+_THREADPOOLS = []
+
+
+def _threadpools():
+    """The process's threadpoolctl controller, made once: listing the loaded BLAS and
+    OpenMP libraries took 4 ms, which ``threadpool_limits`` paid on every K-means."""
+    if not _THREADPOOLS:
+        from threadpoolctl import ThreadpoolController
+
+        _THREADPOOLS.append(ThreadpoolController())
+    return _THREADPOOLS[0]
+
+
 def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     """K-means (k = 2: elbow/wrist or knee/ankle) on the candidates' axis parameter;
     the stable pair of each cluster re-projected onto the axis (section 4.2)."""
@@ -874,10 +894,8 @@ def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     if len(cand) < n_joints:
         return out
     t = cand[:, 0:1]
-    from threadpoolctl import threadpool_limits
-
     # a few dozen 1-D points: one thread (OpenMP start-up dominates otherwise)
-    with threadpool_limits(limits=1):
+    with _threadpools().limit(limits=1):
         km = KMeans(n_clusters=n_joints, random_state=p.kmeans_seed, n_init=p.kmeans_n_init).fit(t)
     for c in range(n_joints):
         idx = np.flatnonzero(km.labels_ == c)
@@ -1480,6 +1498,8 @@ def _cue_merged(c, pool, p):
     near = [q for q in pool if abs(q.s - c.s) <= p.cue_merge_radius]
     wq = np.exp(-(np.array([q.cost for q in near]) - c.cost) / p.cue_merge_temperature)
     wq = wq * np.array([p.tailor_place_weight if q.cue == "tailor" else 1.0 for q in near])
+    if not np.sum(wq) > 0:  # (Tailor clusters alone with tailor_place_weight 0)
+        return c.s
     return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
 
 
@@ -2101,6 +2121,8 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     follows the surface, not where its vertices happen to lie.  Returns ``ys, zs``
     (lists of the heights with a cut and their depths)."""
     fm = vmask[F].all(1)
+    xs = V[F, 0]
+    fm &= (xs.max(1) >= x0 - band) & (xs.min(1) <= x0 + band)  # faces the strip can cut
     T = V[F[fm]]                                               # (f, 3, 3)
     yq = y_bot + (np.arange(nb) + 0.5) * (y_top - y_bot) / nb
     zbest = np.full(nb, np.inf)
