@@ -427,7 +427,7 @@ class JointParams:
     cue_merge_temperature: float = 0.3
     """Temperature of that weighting (cost units)."""
 
-    tailor_place_weight: float = 0.25
+    tailor_place_weight: float = 0.05
     """Relative weight of a Tailor cluster's place in that average: a Tailor cluster
     vouches for the place (its stability lowers the cost) but its centroid is a coarse
     measure of it (a K-means centre of labelled vertices, which moved 1-4 cm along the
@@ -447,7 +447,7 @@ class JointParams:
     units) when the knee/elbow pair is chosen (section 4.2: the first skeleton "is
     not necessarily symmetric")."""
 
-    pair_temperature: float = 0.2
+    pair_temperature: float = 0.4
     """Knee/elbow pairs whose cost (ratio-tolerance units) is within a few of this of the
     least share the joint (:func:`_pair_mean`, softmin weights): when a narrowing above
     the elbow and the bony prominence at it cost nearly the same, the choice between
