@@ -559,50 +559,6 @@ def weld(V, F, tol):
     return Vw, Fw, inv
 
 
-def canonical_order(V, F):
-    """An order of the vertices and faces of a mesh that depends on its geometry alone.
-
-    Vertices go along a Z-order (Morton) curve of a 1024-cell grid over the bounding box
-    (neighbours on the surface stay near in memory), ties in a cell by their coordinates;
-    each face starts at its smallest new index (its winding kept) and the faces are
-    sorted by their three indices.  Two files of one scan that list its vertices or faces
-    in different orders (another exporter, a re-save) become the same arrays.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-        Vertices, no two at the same position (welded).
-    F : (m, 3) int
-
-    Returns
-    -------
-    order : (n,) int64
-        Old index of each new vertex (``V[order]`` is the new vertex array).
-    rank : (n,) int64
-        New index of each old vertex (the inverse of ``order``).
-    F_new : (m, 3) int64
-        The faces on the new indices, in their new order.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    n = len(V)
-    lo = V.min(axis=0) if n else np.zeros(3)
-    ext = float(np.ptp(V, axis=0).max()) if n else 1.0
-    q = np.clip(((V - lo) / max(ext, 1e-300) * 1023.0).astype(np.int64), 0, 1023)
-    code = np.zeros(n, np.int64)
-    for b in range(10):
-        for d in range(3):
-            code |= ((q[:, d] >> b) & 1) << (3 * b + d)
-    order = np.lexsort((V[:, 2], V[:, 1], V[:, 0], code))
-    rank = np.empty(n, np.int64)
-    rank[order] = np.arange(n)
-    Fn = rank[np.asarray(F, dtype=np.int64)]
-    if len(Fn):
-        k = np.argmin(Fn, axis=1)
-        Fn = np.take_along_axis(Fn, (k[:, None] + np.arange(3)[None, :]) % 3, axis=1)
-        Fn = Fn[np.lexsort((Fn[:, 2], Fn[:, 1], Fn[:, 0]))]
-    return order, rank, Fn
-
-
 def orient_faces(V, F):
     """Make the winding consistent across manifold edges and outward per shell.
 
@@ -714,10 +670,6 @@ def prepare(V, F, params=PrepareParams()):
     Vw, Fw, inv = weld(V, F, scale * 1e-7)
     if len(Vw) < len(V):
         warnings.append(f"merged {len(V) - len(Vw)} duplicate vertices for the analysis.")
-    # the analysis sees the welded mesh in an order of its geometry alone: the same scan
-    # saved with its vertices or faces in another order gives the same skeleton
-    order, rank, Fw = canonical_order(Vw, Fw)
-    Vw, inv = Vw[order], rank[inv]
     shell_w, body_w, shell_area, main = _main_shell(Vw, Fw)
     shell = shell_w[inv]
     body_mask = body_w[inv]

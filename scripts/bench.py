@@ -10,11 +10,11 @@ adds bodies made by subdividing the sample (for the growth table).
 ``--scale-bodies`` remakes dev bodies (default: the clean ones) at each size of
 ``--scale`` (default 20000,1000000) by subdivision and uniform re-clustering, and
 prints, per body, the joint shifts against the first size and the limb-joint error
-against the body's ground truth at each size.  Each remake gets a seeded random vertex
-and face order of its own, as two scans of one person would have (``--no-shuffle``: the
-order the clustering gives).  Since the analysis puts every mesh in an order of its
-geometry alone (``core.prepare.canonical_order``) the order no longer changes the
-result; the shuffle stays to show that it does not.
+against the body's ground truth at each size.  The remakes of one body come out of
+the same clustering of the same subdivided mesh, so they would share their vertex and
+face order, which flatters the shift (the decimation collapses edges in face order);
+each gets a seeded random order of its own, as two scans of one person would have
+(``--no-shuffle``: the shared order).
 """
 import argparse
 import os
@@ -276,9 +276,9 @@ def main(argv=None):
                     help="per-body joint shifts across sizes (default: the clean dev bodies)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--no-shuffle", dest="shuffle", action="store_false",
-                    help="with --scale-bodies: keep the remakes' own vertex and face order (by default each "
-                         "remake gets a seeded random order of its own, as two scans would; the analysis orders "
-                         "every mesh by its geometry, so the result is the same either way)")
+                    help="with --scale-bodies: keep the remakes' own vertex and face order (the subdivided and "
+                         "re-clustered remakes of one body then share their order, which flatters the shift; by "
+                         "default each remake gets a seeded random order of its own, as two scans would)")
     ap.add_argument("--worker", nargs=2, metavar=("MESH", "OUT_DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from core import mesh_io

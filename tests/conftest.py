@@ -2,8 +2,6 @@
 import os
 import sys
 
-import pytest
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
@@ -28,20 +26,3 @@ def pytest_unconfigure(config):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_EXIT["status"])
-
-
-@pytest.fixture
-def file_order(monkeypatch):
-    """Prepare meshes in their files' vertex and face order (``core.prepare.canonical_order``
-    made the identity): the proxies of the earlier versions, on which some shapes showed
-    the cases a test is about (a head with two tips, a foot with no terminal segment) that
-    the canonical order of the same geometry does not happen to show."""
-    import numpy as np
-
-    from core import prepare
-
-    def identity(V, F):
-        n = len(V)
-        return np.arange(n), np.arange(n), np.asarray(F, dtype=np.int64)
-
-    monkeypatch.setattr(prepare, "canonical_order", identity)

@@ -173,55 +173,10 @@ def test_degraded_striding_body():
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
 def test_head_without_neck_tube_is_carved_from_the_trunk():
-    """Plumber may find no tube on the neck or the head (coarse proxies, a bent body;
-    a 7000-vertex proxy of the bent body did, in the vertex order of its file): the head
-    is then part of the trunk blob and must be carved out of it.  The segments of the
-    ground truth's head and neck are merged into the trunk blob here, so the case does
-    not hang on one triangulation."""
-    from scipy.spatial import cKDTree
-
-    from core.plumber import Segment, Segmentation
-    from core.prepare import PrepareParams, prepare
-    from core.mesh_io import load_mesh
-
-    bid = "dev18_m_muscular_bent"
-    man = {b["id"]: b for b in json.load(open(os.path.join(BODIES, "manifest.json")))["bodies"]}
-    V, F = load_mesh(os.path.join(BODIES, man[bid]["file"]))
-    gt = np.load(os.path.join(BODIES, man[bid]["parts"])).astype(int)
-    prep = prepare(V, F, PrepareParams(proxy_vertices=7000))
-    pV, pF = prep.proxy_V, prep.proxy_F
-    seg = segment(pV, pF, tailor(pV, pF))
-    # ground-truth part of every proxy vertex (that of its nearest input vertex)
-    _, near = cKDTree(prep.V[:len(gt)]).query(pV)
-    gp = gt[near]
-    hn = np.isin(gp, [PART_NAMES.index("head"), PART_NAMES.index("neck")])
-    sv = seg.segment_of_vertex
-    trunk = int(np.bincount(sv[gp == PART_NAMES.index("trunk")], minlength=len(seg.segments)).argmax())
-    merged = {s.id for s in seg.segments if s.id != trunk and hn[s.vertices].mean() > 0.5}
-    assert merged, "the head and neck should have segments of their own to merge"
-    keep = [s for s in seg.segments if s.id not in merged]
-    new_id = {s.id: i for i, s in enumerate(keep)}
-    sv2 = np.array([new_id[trunk] if v in merged else new_id[v] for v in sv])
-    segs = []
-    for s in keep:
-        if s.id == trunk:
-            vs = np.flatnonzero(sv2 == new_id[trunk])
-            segs.append(Segment(new_id[trunk], "blob", vs, None, None, 0.0,
-                                s.volume + sum(seg.segments[j].volume for j in merged), 0.0))
-        else:
-            segs.append(Segment(new_id[s.id], s.kind, s.vertices, s.axis, s.sections, s.length, s.volume,
-                                s.scale, s.end_reasons))
-    E = np.concatenate([pF[:, [0, 1]], pF[:, [1, 2]], pF[:, [2, 0]]])
-    a, b = sv2[E[:, 0]], sv2[E[:, 1]]
-    adj = tuple(sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(a, b) if x != y}))
-    A = annotate(pV, pF, Segmentation(sv2, tuple(segs), adj, seg.warnings))
+    # on a 7000-vertex proxy of the bent body Plumber sees no neck or head tube
+    A, agree = _gt_agreement("dev18_m_muscular_bent", proxy=7000)
     assert any("not a segment of its own" in w for w in A.warnings)
-    mapping = np.array([A.part_names.index(n) for n in PART_NAMES])
-    n = len(gt)
-    lab = A.parts[prep.proxy_of_input[:n]].astype(int)
-    lab[~prep.body_mask[:n]] = -1
-    m = gt >= 0
-    assert np.mean(mapping[gt[m]] == lab[m]) >= 0.90
+    assert agree >= 0.90
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
@@ -257,10 +212,9 @@ def test_scan_with_crown_hole_and_noisy_face_finds_the_head():
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
-def test_touching_thighs_and_a_foot_without_terminal_segment_still_give_two_feet(file_order):
+def test_touching_thighs_and_a_foot_without_terminal_segment_still_give_two_feet():
     # dev01 remade at ~14K vertices (subdivided, uniformly re-clustered: not decimated by
-    # prepare), in its vertex order (file_order): Plumber's thigh tubes touch, so both legs
-    # are one piece of the shape graph,
+    # prepare): Plumber's thigh tubes touch, so both legs are one piece of the shape graph,
     # and the right foot's tube and blob form a cycle with the shin (no terminal segment).
     # The segments' extremities still give the second foot; the parts agree with the
     # ground truth carried over from the original vertices.
@@ -330,9 +284,9 @@ def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
-def test_head_with_two_tips_is_measured_from_the_crown_tip(file_order):
-    """The thin 100K scan on its first proxy in its file's vertex order (file_order): its
-    head has two tips (a bump at 1.46 m and the top at 1.61 m).  The head is then measured from
+def test_head_with_two_tips_is_measured_from_the_crown_tip():
+    """The thin 100K scan on its first proxy (as the pipeline analyses it): its head has
+    two tips (a bump at 1.46 m and the top at 1.61 m).  The head is then measured from
     the farther tip; its distances were still the bump's, and the crown search put the
     head on the left shoulder (parts agreement 73 %, the left arm 56 vertices)."""
     from core.mesh_io import load_mesh

@@ -135,28 +135,3 @@ def load_sample():
     from core.mesh_io import load_mesh
 
     return load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
-
-
-def test_the_same_scan_in_another_vertex_and_face_order_gives_the_same_rig():
-    """Two files of one scan that list its vertices and faces in different orders (another
-    exporter, a re-save) give the same skeleton, bit for bit, and the same part of every
-    vertex: the analysis runs on the welded mesh in an order of its geometry alone
-    (``core.prepare.canonical_order``).  Before, the choices that follow the vertex order
-    (Tailor's greedy analysed subset, the body frame's area samples) moved some joint of
-    a body by 0.75 cm on average, 1.57 at most, between four orders of 20K remakes of 14
-    dev bodies."""
-    from core import pipeline
-    from core.mesh_io import load_mesh
-
-    V, F = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
-    r0 = pipeline.extract(V, F)
-    rng = np.random.default_rng(5)
-    pv = rng.permutation(len(V))
-    new = np.empty(len(V), np.int64)
-    new[pv] = np.arange(len(V))
-    F1 = new[F[rng.permutation(len(F))]]
-    F1 = np.roll(F1, 1, axis=1)  # each face starting at another corner, same winding
-    r1 = pipeline.extract(V[pv], F1)
-    assert np.array_equal(np.asarray(r1.skeleton.positions), np.asarray(r0.skeleton.positions))
-    assert np.array_equal(r1.parts, r0.parts[pv])
-    assert r1.warnings == r0.warnings

@@ -256,34 +256,3 @@ def test_orient_faces_rewinds_flipped_triangles_outward_on_a_large_mesh():
     assert n_flipped == min(expected, len(F) - expected)
     assert ((Fo != Fb).any(1)).sum() == expected
     assert dt < 20.0, dt
-
-
-def test_canonical_order_depends_on_the_geometry_alone():
-    """A sphere in two vertex and face orders (faces also starting at other corners) gives
-    the same vertex and face arrays; the order is a permutation, each face keeps its
-    winding, and vertices near on the surface stay near in the order (Z-order curve)."""
-    from shapes import icosphere
-    from core.prepare import canonical_order
-
-    V, F = icosphere(4)
-    out = []
-    for seed in (1, 2):
-        rng = np.random.default_rng(seed)
-        pv = rng.permutation(len(V))
-        new = np.empty(len(V), np.int64)
-        new[pv] = np.arange(len(V))
-        Vs, Fs = V[pv], np.roll(new[F[rng.permutation(len(F))]], seed, axis=1)
-        order, rank, Fn = canonical_order(Vs, Fs)
-        assert np.array_equal(np.sort(order), np.arange(len(V)))
-        assert np.array_equal(rank[order], np.arange(len(V)))
-        # the same faces with the same windings: every new face is a rotation of an old one
-        old = {tuple(np.roll(f, -int(np.argmin(f)))) for f in rank[Fs]}
-        assert {tuple(f) for f in Fn} == old and len(Fn) == len(Fs)
-        assert np.all(Fn[:, 0] < Fn[:, 1]) and np.all(Fn[:, 0] < Fn[:, 2])
-        out.append((Vs[order], Fn))
-    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
-    # locality: consecutive vertices of the order lie closer than random pairs by far
-    W = out[0][0]
-    step = np.linalg.norm(np.diff(W, axis=0), axis=1)
-    rnd = np.linalg.norm(W - W[np.random.default_rng(0).permutation(len(W))], axis=1)
-    assert np.median(step) < 0.2 * np.median(rnd)

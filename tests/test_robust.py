@@ -120,10 +120,9 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
         assert max(d.values()) < 2.5, (seed, max(d, key=d.get), max(d.values()))
 
 
-def test_a_small_body_whose_proxy_fails_is_analysed_undecimated(file_order):
+def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
     """The thin 100K scan remade at 15K vertices (as ``bench.py`` remakes bodies) in one
-    vertex order, kept (file_order): its 12K quadric proxy loses the neck and the back
-    cannot be traced.
+    vertex order: its 12K quadric proxy loses the neck and the back cannot be traced.
     A 15K body is not clustered, so no other proxy exists: it is analysed again on
     itself, and every limb joint is within 3 cm of the ground truth."""
     import json
