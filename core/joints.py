@@ -79,6 +79,7 @@ Roots, spine and head
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
 """
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -871,17 +872,13 @@ def _stable_pair(cand, pos, idx):
     return 0.5 * (P[i] + P[j]), float(D[i, j]), int(np.unique(sc).size)
 
 
-_THREADPOOLS = []
-
-
+@functools.lru_cache(maxsize=None)
 def _threadpools():
     """The process's threadpoolctl controller, made once: listing the loaded BLAS and
     OpenMP libraries took 4 ms, which ``threadpool_limits`` paid on every K-means."""
-    if not _THREADPOOLS:
-        from threadpoolctl import ThreadpoolController
+    from threadpoolctl import ThreadpoolController
 
-        _THREADPOOLS.append(ThreadpoolController())
-    return _THREADPOOLS[0]
+    return ThreadpoolController()
 
 
 def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
