@@ -315,27 +315,31 @@ def _sample(P, k):
     return P[idx]
 
 
-def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)):
+def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,), offset=None):
     """Mirror errors of the samples ``P (p, 3)`` across the planes of normals ``N (k, 3)``
     through ``c (3,)``: ``(k,)`` weighted sums (weights ``w``) of the quantiles ``q`` of
-    the distances from each mirror image of ``P`` to the surface samples in ``tree``.
+    the distances from each mirror image of ``P`` to the surface samples in ``tree``,
+    and the planes' ``(k,)`` offsets from ``c`` along their normals.
 
-    Each plane's offset along its normal is refined by ``iterations`` closest-point
-    steps, so the error measures the symmetry of the shape, not where its centroid
-    happens to lie.  The mirror images across all planes go to the tree in one query.
+    Each plane's offset (from ``offset (k,)``, default 0) is refined by ``iterations``
+    closest-point steps, so the error measures the symmetry of the shape, not where its
+    centroid happens to lie.  The mirror images across all planes go to the tree in one
+    query.
     """
     k, p = len(N), len(P)
     d0 = (P - c) @ N.T  # (p, k)
-    offset = np.zeros(k)
+    offset = np.zeros(k) if offset is None else np.array(offset, dtype=np.float64)
     med = np.full(k, float(bound))
     alive = np.ones(k, bool)
-    for _ in range(iterations + 1):
+    for it in range(iterations + 1):
         d = d0 - offset[None, :]
         Q = P[None, :, :] - 2.0 * d.T[:, :, None] * N[:, None, :]  # (k, p, 3)
         dist, idx = tree.query(Q.reshape(-1, 3), k=1, distance_upper_bound=bound, workers=-1)
         dist, idx = dist.reshape(k, p), idx.reshape(k, p)
         hit = idx < tree.n
         alive &= hit.any(axis=1)
+        if it == iterations:
+            break
         ii = np.where(hit, idx, 0)
         proj = np.einsum("kpj,kj->kp", tree.data[ii] - Q, N)
         proj = np.where(hit, proj, np.nan)
@@ -343,7 +347,7 @@ def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)
             shift = np.nanmedian(proj, axis=1) if hit.any() else np.zeros(k)
         offset += 0.5 * np.where(alive, np.nan_to_num(shift), 0.0)
     med[alive] = np.asarray(w) @ np.quantile(np.minimum(dist[alive], bound), q, axis=1)
-    return med
+    return med, offset
 
 
 def _surface_samples(V, F, k, seed=0):
@@ -411,12 +415,18 @@ def detect_frame(V, F=None, params=PrepareParams()):
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
     mw = params.symmetry_median_weight
     qs = dict(q=(params.symmetry_quantile, 0.5), w=(1.0 - mw, mw))
-    coarse = _mirror_errors(S0, tree, c, dirs, iterations=1, bound=bound, **qs)
+    # The coarse ranking takes every plane through the centroid (refining each offset
+    # tripled its cost and changed no frame of the dev bodies by more than 0.24 degrees).
+    coarse, _ = _mirror_errors(S0, tree, c, dirs, iterations=0, bound=bound, **qs)
     cands = dirs[np.argsort(coarse)[:2]]
     best = (np.inf, None)
     moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
     for n0 in cands:
-        cur = (float(_mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)[0]), n0)
+        # the candidate's offset is refined once; the tilts of the descent keep it, so
+        # the plane turns about a point of the candidate's plane (one query per step)
+        e0, off0 = _mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)
+        off = np.full(len(moves), off0[0])
+        cur = (float(e0[0]), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
         for step in (np.radians(2.5), np.radians(0.6)):
@@ -425,7 +435,7 @@ def detect_frame(V, F=None, params=PrepareParams()):
             for _ in range(60):
                 N = cur[1][None, :] + np.tan(step) * (moves[:, :1] * o1 + moves[:, 1:] * o2)
                 N /= np.linalg.norm(N, axis=1, keepdims=True)
-                e = _mirror_errors(S, tree, c, N, bound=bound, **qs)
+                e, _ = _mirror_errors(S, tree, c, N, iterations=0, bound=bound, offset=off, **qs)
                 j = int(np.argmin(e))
                 if not e[j] < cur[0] - 1e-12:
                     break
