@@ -79,7 +79,6 @@ Roots, spine and head
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
 """
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -128,11 +127,6 @@ class JointParams:
 
     min_track_scales: int = 2
     """A candidate must be seen at this many scales at least."""
-
-    kmeans_seed: int = 0
-    """K-means seed (deterministic; section 4.2 "a K-mean algorithm")."""
-
-    kmeans_n_init: int = 4
 
     leg_ratio: float = 1.03
     """Expected lower/upper leg ratio, measured as the joints measure it: along the leg's
@@ -872,30 +866,67 @@ def _stable_pair(cand, pos, idx):
     return 0.5 * (P[i] + P[j]), float(D[i, j]), int(np.unique(sc).size)
 
 
-@functools.lru_cache(maxsize=None)
-def _threadpools():
-    """The process's threadpoolctl controller, made once: listing the loaded BLAS and
-    OpenMP libraries took 4 ms, which ``threadpool_limits`` paid on every K-means."""
-    from threadpoolctl import ThreadpoolController
+def kmeans_1d(x, k):
+    """Exact K-means of scalars: the partition of ``x (n,)`` into ``k`` clusters of least
+    within-cluster sum of squares.
 
-    return ThreadpoolController()
+    In one dimension the clusters of an optimal partition are intervals of the sorted
+    values, so dynamic programming over the split points finds the global optimum
+    (``O(k n^2)``; the limbs have 8-65 candidates).  Lloyd's iterations
+    (scikit-learn's ``KMeans``, 4 seeded starts) stopped at a local optimum in 7 of the
+    152 fits of the 19 dev bodies and cost 8-15 ms per fit, against well under 1 ms.
+
+    Parameters
+    ----------
+    x : (n,) float
+    k : int
+        ``1 <= k <= n``.
+
+    Returns
+    -------
+    labels : (n,) int
+        Cluster of each value, numbered by increasing value.
+    inertia : float
+        The within-cluster sum of squares of the partition.
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    n = x.size
+    if not 1 <= k <= n:
+        raise SkelexError(f"joints: K-means needs 1 <= k <= {n} values, got k = {k}.")
+    order = np.argsort(x, kind="stable")
+    xs = x[order] - x[order].mean()
+    c1 = np.r_[0.0, np.cumsum(xs)]
+    c2 = np.r_[0.0, np.cumsum(xs * xs)]
+    i, j = np.arange(n + 1)[:, None], np.arange(n + 1)[None, :]
+    # C[i, j]: sum of squares of the sorted values i .. j-1 about their mean (inf: empty)
+    sse = (c2[j] - c2[i]) - (c1[j] - c1[i]) ** 2 / np.maximum(j - i, 1)
+    C = np.where(j > i, np.maximum(sse, 0.0), np.inf)
+    D = C[0].copy()              # D[j]: best cost of the first j values in q clusters
+    back = np.zeros((k, n + 1), dtype=np.int64)
+    for q in range(1, k):
+        T = D[:, None] + C        # last cluster = values i .. j-1
+        back[q] = np.argmin(T, axis=0)
+        D = T[back[q], np.arange(n + 1)]
+    labels = np.empty(n, dtype=np.int64)
+    end = n
+    for q in range(k - 1, 0, -1):
+        start = int(back[q, end])
+        labels[order[start:end]] = q
+        end = start
+    labels[order[:end]] = 0
+    return labels, float(D[n])
 
 
 def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     """K-means (k = 2: elbow/wrist or knee/ankle) on the candidates' axis parameter;
     the stable pair of each cluster re-projected onto the axis (section 4.2)."""
-    from sklearn.cluster import KMeans
-
     cand, pos = limb.candidates, limb.cand_pos
     out = []
     if len(cand) < n_joints:
         return out
-    t = cand[:, 0:1]
-    # a few dozen 1-D points: one thread (OpenMP start-up dominates otherwise)
-    with _threadpools().limit(limits=1):
-        km = KMeans(n_clusters=n_joints, random_state=p.kmeans_seed, n_init=p.kmeans_n_init).fit(t)
+    labels, _ = kmeans_1d(cand[:, 0], n_joints)
     for c in range(n_joints):
-        idx = np.flatnonzero(km.labels_ == c)
+        idx = np.flatnonzero(labels == c)
         sp_ = _stable_pair(cand, pos, idx)
         if sp_ is None:
             continue

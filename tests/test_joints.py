@@ -150,6 +150,40 @@ def test_plane_sections_of_a_cylinder_give_its_perimeter_and_axis():
     assert per2[0] == 0 and np.isnan(c2[0]).all()
 
 
+def test_exact_1d_kmeans_is_the_optimum_and_never_worse_than_lloyd():
+    from itertools import combinations
+
+    from sklearn.cluster import KMeans
+
+    from core.errors import SkelexError
+    from core.joints import kmeans_1d
+
+    rng = np.random.default_rng(3)
+    for trial in range(60):
+        n = int(rng.integers(2, 12))
+        k = int(rng.integers(1, min(4, n) + 1))
+        x = np.round(rng.normal(size=n) * 3, 1)  # ties included
+        labels, inertia = kmeans_1d(x, k)
+        assert sorted(np.unique(labels)) == list(range(k))
+        got = sum(((x[labels == c] - x[labels == c].mean()) ** 2).sum() for c in range(k))
+        assert got == pytest.approx(inertia, abs=1e-9)
+        # brute force over the splits of the sorted values (optimal clusters are intervals)
+        xs = np.sort(x)
+        best = min(sum(((g - g.mean()) ** 2).sum() for g in np.split(xs, cut))
+                   for cut in combinations(range(1, n), k - 1))
+        assert inertia == pytest.approx(best, abs=1e-9)
+        lloyd = KMeans(n_clusters=k, random_state=trial, n_init=4).fit(x[:, None]).inertia_
+        assert inertia <= lloyd + 1e-9
+        # clusters are numbered by increasing value
+        means = [x[labels == c].mean() for c in range(k)]
+        assert means == sorted(means)
+    # two well-separated groups
+    labels, _ = kmeans_1d(np.array([0.0, 0.1, 0.2, 5.0, 5.1]), 2)
+    assert labels.tolist() == [0, 0, 0, 1, 1]
+    with pytest.raises(SkelexError):
+        kmeans_1d(np.array([1.0]), 2)
+
+
 def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     """Integrity check (section 4.2): the left arm's best-alone candidate (a strong
     narrowing at a wrong place) is replaced by the candidate whose segment lengths
