@@ -974,17 +974,19 @@ def _edges(F):
     return np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
 
 
-def _geodesic_from(V, F, chain, sources):
+def _geodesic_from(V, F, chain, sources, E=None):
     """Shortest edge-path distance ``(n,) float`` within the ``chain (n,) bool``
     vertices from the nearest of ``sources``; inf off the chain.  (Edge paths, not
     :func:`core.mesh.chord_graph`: the chords moved the centre lines of 20K and 1M
     remakes of a body no closer together and the joints 0.02 cm further from the
-    ground truth.)"""
-    E = edge_topology(F, len(V))[0]
+    ground truth.)  ``E (e, 2)``: the unique edges of ``F`` when the caller has them.
+    """
+    E = edge_topology(F, len(V))[0] if E is None else E
     Ek = E[chain[E[:, 0]] & chain[E[:, 1]]]
     w = np.linalg.norm(V[Ek[:, 0]] - V[Ek[:, 1]], axis=1)
-    G = sp.coo_matrix((w, (Ek[:, 0], Ek[:, 1])), shape=(len(V), len(V))).tocsr()
-    dist = csgraph.dijkstra(G + G.T, indices=sources, min_only=True)
+    G = sp.csr_matrix((np.r_[w, w], (np.r_[Ek[:, 0], Ek[:, 1]], np.r_[Ek[:, 1], Ek[:, 0]])),
+                      shape=(len(V), len(V)))
+    dist = csgraph.dijkstra(G, indices=sources, min_only=True)
     dist[~chain] = np.inf
     return dist
 
@@ -1093,9 +1095,10 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     return cen, per, rad
 
 
-def _limb_profile(V, F, masks, limb, distal, p):
+def _limb_profile(V, F, masks, limb, distal, p, edges=None):
     """Centre line (iso-line barycentres of the geodesic distance from the trunk
-    junction) and planar cross-sections of a limb chain (limb + hand/foot)."""
+    junction) and planar cross-sections of a limb chain (limb + hand/foot); ``edges
+    (e, 2)``: the unique edges of ``F`` (:func:`core.mesh.edge_topology`), if known."""
     from scipy.spatial import cKDTree
 
     chain = masks[limb] | masks[distal]
@@ -1105,7 +1108,7 @@ def _limb_profile(V, F, masks, limb, distal, p):
         # no shared edge with the trunk (gap in the annotation): the chain vertices nearest the trunk
         d, _ = cKDTree(V[masks["trunk"]]).query(V[chain])
         sources = np.flatnonzero(chain)[d <= np.percentile(d, 2)]
-    dist = _geodesic_from(V, F, chain, sources)
+    dist = _geodesic_from(V, F, chain, sources, E=edges)
     if not np.isfinite(dist).sum() > 20:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
                           f"its joints cannot be located.")
@@ -1912,13 +1915,14 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
     n_scales = labels.shape[1]
 
     masks = {n: _part_mask(annotation, n) for n in PART_NAMES}
+    edges = edge_topology(F, len(V))[0]  # shared by the limbs' geodesic distances
 
     # ---- limbs: section profiles and Tailor candidates ------------------------
     limbs, profs, axes = {}, {}, {}
     for s in "lr":
         for kind, distal in (("arm", "hand"), ("leg", "foot")):
             name = f"{s}_{kind}"
-            prof = _limb_profile(V, F, masks, name, f"{s}_{distal}", p)
+            prof = _limb_profile(V, F, masks, name, f"{s}_{distal}", p, edges=edges)
             profs[name] = prof
             poly = _Polyline(prof.P)
             axes[name] = poly
