@@ -73,8 +73,9 @@ Roots, spine and head
   axis (where the neck sections widen into the shoulders), in the mid-plane.
 * **Skull base**: on the head/neck midline profile at the chin height, in the
   posterior part of the head depth (the atlanto-occipital joint is behind the jaw);
-  the neck/head junction on the neck axis is the fallback.  Tips: extremal points
-  of the hand, foot and head caps.
+  the neck/head junction on the neck axis is the fallback.  Tips: the ends of the
+  hand and foot caps (the centre of the cap's last ``tip_cap_depth``), the apex of the
+  head's.
 
 All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 +Z front, +X the body's own left).
@@ -573,6 +574,17 @@ class JointParams:
     foot_tip_halfwidth: float = 0.015
     """The forefoot tip is sought among the foot vertices within this distance
     (metres) of the foot's long axis (ankle -> ball of the foot)."""
+
+    tip_cap_depth: float = 0.005
+    """The hand and forefoot tips: the surface points within this depth (metres) of the
+    farthest one along the hand (foot) direction form the cap whose centre, carried
+    to the farthest depth, is the tip (:func:`_cap_tip`).  The farthest vertex alone
+    lies anywhere across the cap within half an edge of the true end: between a 20K
+    and a 1M remake of 14 dev bodies the hand tips moved 0.34 cm on average, 0.20-0.22
+    with the cap (foot tips 0.26 -> 0.19-0.20), and came nearer the ground truth
+    (hand 0.55 -> 0.38-0.44 cm, foot 0.28-0.32 -> 0.26-0.27).  Deeper caps take in the
+    neighbouring fingers and toes (12 mm: foot tips 0.62 cm from the ground truth);
+    0 = the farthest vertex."""
 
     skull_cap_fraction: float = 0.4
     """Top part of the head's height fitted by a sphere (the skull dome) when the crown
@@ -1891,7 +1903,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
         ``(V_fine (N, 3) float, F_fine (M, 3) int, proxy_of_fine (N,) int)``: the
         full-resolution body surface in the same frame and, per vertex, its nearest
         vertex of ``V`` (the decimated proxy's).  When given, the tips (crown, hand and
-        toe tips) are the extremal points of the full-resolution surface and the ball
+        toe tips) are the ends of the full-resolution surface's caps and the ball
         of the foot its widest section: an extremal vertex or a section of a proxy is
         wherever the decimation happened to leave its few vertices (1M vs 20K versions
         of a body: tips up to 2 cm apart on the flat crown).
@@ -2489,6 +2501,20 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     return an + cen
 
 
+def _cap_tip(P, origin, d, depth):
+    """The end ``(3,)`` of the points ``P (k, 3)`` along the unit direction ``d (3,)``
+    from ``origin (3,)``: the centroid of the points within ``depth`` of the farthest
+    one, moved along ``d`` to the farthest one's depth (``depth <= 0``: the farthest
+    point itself).  Across the direction the cap's centre does not depend on which
+    vertex of the triangulation happens to lie nearest the end."""
+    h = (P - origin) @ d
+    top = float(h.max())
+    if depth <= 0:
+        return P[int(np.argmax(h))]
+    c = P[h >= top - depth].mean(0)
+    return c + (top - float((c - origin) @ d)) * d
+
+
 def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None):
     def points(part):
         # a part's points: the full-resolution surface's when given (see find_joints)
@@ -2496,7 +2522,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
             return V[masks[part]]
         return fine[0][masks[part][fine[2]]]
 
-    # hand and foot tips: extremal points of the cap along the limb direction
+    # hand and foot tips: the ends of the caps along the limb direction
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
         H = points(f"{s}_hand")
@@ -2504,8 +2530,8 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
         # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
         d = _unit(_unit(wr - joints[f"{s}_elbow"].position) + _unit(H.mean(0) - wr))
-        tip = H[np.argmax((H - wr) @ d)]
-        joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: extremal point")
+        tip = _cap_tip(H, wr, d, p.tip_cap_depth)
+        joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: centre of its end")
         an = joints[f"{s}_talocrural"].position
         Ft = points(f"{s}_foot")
         d = Ft.mean(0) - an
@@ -2530,8 +2556,8 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
             cand = Ft[near] if near.sum() >= 3 else Ft
         else:
             cand = Ft
-        tip = cand[np.argmax((cand - an) @ d)]
-        joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: extremal point along the foot axis")
+        tip = _cap_tip(cand, an, d, p.tip_cap_depth)
+        joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: centre of its end along the foot axis")
         if mtp is None:
             mtp = an + 0.7 * (tip - an)
         joints[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")

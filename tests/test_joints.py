@@ -184,6 +184,31 @@ def test_exact_1d_kmeans_is_the_optimum_and_never_worse_than_lloyd():
         kmeans_1d(np.array([1.0]), 2)
 
 
+def test_cap_tip_is_the_end_of_a_fingertip_whatever_vertex_lies_nearest_it():
+    from core.joints import _cap_tip
+
+    # a fingertip (8 mm hemisphere pointing along d) sampled as a coarse scan would,
+    # by a 3 mm grid of points across it, shifted at random: the farthest point lies up
+    # to half a grid step across from the end, the cap's centre on the axis
+    rng = np.random.default_rng(5)
+    d = np.array([0.0, 0.0, 1.0])
+    R, h = 0.008, 0.003
+    g = np.arange(-3, 4) * h
+    worst_vertex, worst_cap = 0.0, 0.0
+    for _ in range(20):
+        x, y = (a.ravel() + o for a, o in zip(np.meshgrid(g, g), rng.uniform(-h / 2, h / 2, 2)))
+        keep = x ** 2 + y ** 2 < R ** 2
+        P = np.stack([x[keep], y[keep], 0.1 + np.sqrt(R ** 2 - x[keep] ** 2 - y[keep] ** 2)], 1)
+        far = _cap_tip(P, np.zeros(3), d, 0.0)
+        tip = _cap_tip(P, np.zeros(3), d, 0.005)
+        assert any(np.array_equal(far, q) for q in P)          # depth 0: the farthest point
+        assert tip[2] == pytest.approx(far[2])                 # at the farthest depth
+        worst_vertex = max(worst_vertex, float(np.hypot(*far[:2])))
+        worst_cap = max(worst_cap, float(np.hypot(*tip[:2])))
+    assert worst_vertex > 0.001                                # up to ~h / sqrt(2) across
+    assert worst_cap < 0.5 * worst_vertex
+
+
 def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     """Integrity check (section 4.2): the left arm's best-alone candidate (a strong
     narrowing at a wrong place) is replaced by the candidate whose segment lengths

@@ -84,12 +84,13 @@ def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatc
     assert any("plausibility check" in w and "a test says it is wrong" in w for w in r.warnings)
 
 
-def test_tips_of_a_decimated_body_are_its_own_extremal_vertices(large_sample):
+def test_tips_of_a_decimated_body_are_taken_on_its_own_surface(large_sample):
     """The subdivided sample is analysed on a decimated proxy, the sample itself is not:
-    the hand and toe tips are still vertices of the input (the full-resolution surface's
-    extremal points, not the proxy's), and every tip, the crown included, and the balls
-    of the feet (the widest foot sections, cut through the input) lie within 2.5 mm of
-    the undecimated body's (the proxy's own extremal vertices were up to 4 mm away)."""
+    the hand and toe tips are still on the input's surface (the ends of the
+    full-resolution caps, within 1.2 mm of an input vertex), and every tip, the crown
+    included, and the balls of the feet (the widest foot sections, cut through the
+    input) lie within 2.5 mm of the undecimated body's (the proxy's own extremal
+    vertices were up to 4 mm away)."""
     from core import pipeline
     from core.mesh_io import load_mesh
 
@@ -101,7 +102,7 @@ def test_tips_of_a_decimated_body_are_its_own_extremal_vertices(large_sample):
     A = dict(zip(a.skeleton.names, a.skeleton.positions))
     B = dict(zip(b.skeleton.names, b.skeleton.positions))
     for n in ("l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"):
-        assert np.min(np.linalg.norm(V - B[n], axis=1)) < 1e-6, n
+        assert np.min(np.linalg.norm(V - B[n], axis=1)) < 0.0012, n
     for n in ("skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip",
               "l_metatarsophalangeal", "r_metatarsophalangeal"):
         assert np.linalg.norm(A[n] - B[n]) < 0.0025, (n, np.linalg.norm(A[n] - B[n]))
