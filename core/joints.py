@@ -878,6 +878,10 @@ def _stable_pair(cand, pos, idx):
     return 0.5 * (P[i] + P[j]), float(D[i, j]), int(np.unique(sc).size)
 
 
+#: Largest number of values whose K-means costs are tabulated at once (memory ``n^2``).
+_KMEANS_MATRIX_MAX = 1500
+
+
 def kmeans_1d(x, k):
     """Exact K-means of scalars: the partition of ``x (n,)`` into ``k`` clusters of least
     within-cluster sum of squares.
@@ -909,16 +913,29 @@ def kmeans_1d(x, k):
     xs = x[order] - x[order].mean()
     c1 = np.r_[0.0, np.cumsum(xs)]
     c2 = np.r_[0.0, np.cumsum(xs * xs)]
-    i, j = np.arange(n + 1)[:, None], np.arange(n + 1)[None, :]
-    # C[i, j]: sum of squares of the sorted values i .. j-1 about their mean (inf: empty)
-    sse = (c2[j] - c2[i]) - (c1[j] - c1[i]) ** 2 / np.maximum(j - i, 1)
-    C = np.where(j > i, np.maximum(sse, 0.0), np.inf)
-    D = C[0].copy()              # D[j]: best cost of the first j values in q clusters
+    idx = np.arange(n + 1)
+
+    def cost(i, j):
+        # sum of squares of the sorted values i .. j-1 about their mean (inf: empty)
+        sse = (c2[j] - c2[i]) - (c1[j] - c1[i]) ** 2 / np.maximum(j - i, 1)
+        return np.where(j > i, np.maximum(sse, 0.0), np.inf)
+
+    # (n+1, n+1) costs at once for the usual few dozen values; a column at a time beyond
+    C = cost(idx[:, None], idx[None, :]) if n <= _KMEANS_MATRIX_MAX else None
+    D = cost(0, idx)             # D[j]: best cost of the first j values in q clusters
     back = np.zeros((k, n + 1), dtype=np.int64)
     for q in range(1, k):
-        T = D[:, None] + C        # last cluster = values i .. j-1
-        back[q] = np.argmin(T, axis=0)
-        D = T[back[q], np.arange(n + 1)]
+        if C is not None:
+            T = D[:, None] + C    # last cluster = values i .. j-1
+            back[q] = np.argmin(T, axis=0)
+            D = T[back[q], idx]
+        else:
+            Dn = np.empty(n + 1)
+            for j in range(n + 1):
+                t = D + cost(idx, j)
+                back[q, j] = int(np.argmin(t))
+                Dn[j] = t[back[q, j]]
+            D = Dn
     labels = np.empty(n, dtype=np.int64)
     end = n
     for q in range(k - 1, 0, -1):

@@ -184,6 +184,17 @@ def test_exact_1d_kmeans_is_the_optimum_and_never_worse_than_lloyd():
         kmeans_1d(np.array([1.0]), 2)
 
 
+def test_exact_1d_kmeans_column_by_column_for_many_values(monkeypatch):
+    import core.joints as J
+
+    x = np.random.default_rng(8).normal(size=120)
+    want = J.kmeans_1d(x, 3)
+    monkeypatch.setattr(J, "_KMEANS_MATRIX_MAX", 10)  # the path of more than 1500 values
+    got = J.kmeans_1d(x, 3)
+    assert got[0].tolist() == want[0].tolist()
+    assert got[1] == pytest.approx(want[1], rel=1e-12)
+
+
 def test_cap_tip_is_the_end_of_a_fingertip_whatever_vertex_lies_nearest_it():
     from core.joints import _cap_tip
 
