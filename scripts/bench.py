@@ -5,7 +5,8 @@
     python scripts/bench.py --scale 20000,100000,300000,1000000 [--runs 3]
     python scripts/bench.py --scale-bodies [ID ...] [--scale 20000,1000000] [--jobs 2] [--no-shuffle]
 
-Default: the bundled sample body and the 100K-vertex dev scan.  ``--sizes``
+Default: the bundled sample body (13.4K vertices, analysed without a proxy), the
+20K-vertex dev scan (on its 12K proxy) and the 100K-vertex dev scan.  ``--sizes``
 adds bodies made by subdividing the sample (for the growth table).
 ``--scale-bodies`` remakes dev bodies (default: the clean ones) at each size of
 ``--scale`` (default 20000,1000000) by subdivision and uniform re-clustering, and
@@ -298,6 +299,7 @@ def main(argv=None):
         return 0
 
     meshes = args.mesh or [_common.SAMPLE,
+                           os.path.join(_common.DEFAULT_BODIES, "dev12_m_muscular_A_scan20k.ply"),
                            os.path.join(_common.DEFAULT_BODIES, "dev11_m_avg_armslow_scan100k.ply")]
     cases = []
     for m in meshes:
