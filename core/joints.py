@@ -2187,31 +2187,33 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     T = V[F[fm]]                                               # (f, 3, 3)
     yq = y_bot + (np.arange(nb) + 0.5) * (y_top - y_bot) / nb
     zbest = np.full(nb, np.inf)
-    for xc in x0 + band * np.linspace(-1.0, 1.0, n_planes):
-        d = T[:, :, 0] - xc                                    # (f, 3) corners' side
-        da, db = d, np.roll(d, -1, axis=1)                     # edge k joins corners k, k+1
-        cr = da * db < 0                                       # (f, 3) edges crossing the plane
-        u = da / np.where(cr, da - db, 1.0)
-        E = T[:, :, 1:] + u[:, :, None] * (np.roll(T, -1, axis=1)[:, :, 1:] - T[:, :, 1:])
-        # a face cut by the plane crosses it on two of its edges: its segment (y, z)-(y, z),
-        # the two crossing edges in edge order
-        two = cr.sum(1) == 2
-        first = np.argsort(~cr[two], axis=1, kind="stable")[:, :2]
-        S = np.take_along_axis(E[two], first[:, :, None], axis=1)  # (s, 2, [y, z])
-        if not len(S):
-            continue
+    if not len(T):
+        return [], []
+    # all the cuts at once: (plane, face, corner)
+    xc = x0 + band * np.linspace(-1.0, 1.0, n_planes)
+    d = T[None, :, :, 0] - xc[:, None, None]                   # corners' side of each plane
+    da, db = d, np.roll(d, -1, axis=2)                         # edge k joins corners k, k+1
+    cr = da * db < 0                                           # edges crossing the plane
+    u = da / np.where(cr, da - db, 1.0)
+    Tn = np.roll(T, -1, axis=1)[None, :, :, 1:]
+    E = T[None, :, :, 1:] + u[..., None] * (Tn - T[None, :, :, 1:])   # (planes, f, 3, [y, z])
+    # a face cut by a plane crosses it on two of its edges: its segment (y, z)-(y, z),
+    # the two crossing edges in edge order
+    two = cr.sum(2) == 2
+    first = np.argsort(~cr[two], axis=1, kind="stable")[:, :2]
+    S = np.take_along_axis(E[two], first[:, :, None], axis=1)  # (s, 2, [y, z])
+    if len(S):
         y0, y1 = S[:, 0, 0], S[:, 1, 0]
         lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
         i0 = np.clip(np.ceil((lo - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), 0, nb)
         i1 = np.clip(np.floor((hi - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), -1, nb - 1)
         cnt = np.maximum(i1 - i0 + 1, 0)
-        if not cnt.sum():
-            continue
-        si = np.repeat(np.arange(len(S)), cnt)
-        qi = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + i0[si]
-        t = (yq[qi] - y0[si]) / np.where(y1[si] != y0[si], y1[si] - y0[si], 1.0)
-        zq = S[si, 0, 1] + t * (S[si, 1, 1] - S[si, 0, 1])
-        np.minimum.at(zbest, qi, zq)
+        if cnt.sum():
+            si = np.repeat(np.arange(len(S)), cnt)
+            qi = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + i0[si]
+            t = (yq[qi] - y0[si]) / np.where(y1[si] != y0[si], y1[si] - y0[si], 1.0)
+            zq = S[si, 0, 1] + t * (S[si, 1, 1] - S[si, 0, 1])
+            np.minimum.at(zbest, qi, zq)
     ok = np.isfinite(zbest)
     return list(yq[ok]), list(zbest[ok])
 
