@@ -1003,14 +1003,13 @@ def _edges(F):
     return np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
 
 
-def _geodesic_from(V, F, chain, sources, E=None):
+def _geodesic_from(V, E, chain, sources):
     """Shortest edge-path distance ``(n,) float`` within the ``chain (n,) bool``
     vertices from the nearest of ``sources``; inf off the chain.  (Edge paths, not
     :func:`core.mesh.chord_graph`: the chords moved the centre lines of 20K and 1M
     remakes of a body no closer together and the joints 0.02 cm further from the
-    ground truth.)  ``E (e, 2)``: the unique edges of ``F`` when the caller has them.
+    ground truth.)  ``E (e, 2)``: the mesh's unique edges (:func:`core.mesh.edge_topology`).
     """
-    E = edge_topology(F, len(V))[0] if E is None else E
     Ek = E[chain[E[:, 0]] & chain[E[:, 1]]]
     w = np.linalg.norm(V[Ek[:, 0]] - V[Ek[:, 1]], axis=1)
     G = sp.csr_matrix((np.r_[w, w], (np.r_[Ek[:, 0], Ek[:, 1]], np.r_[Ek[:, 1], Ek[:, 0]])),
@@ -1124,10 +1123,10 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     return cen, per, rad
 
 
-def _limb_profile(V, F, masks, limb, distal, p, edges=None):
+def _limb_profile(V, F, edges, masks, limb, distal, p):
     """Centre line (iso-line barycentres of the geodesic distance from the trunk
     junction) and planar cross-sections of a limb chain (limb + hand/foot); ``edges
-    (e, 2)``: the unique edges of ``F`` (:func:`core.mesh.edge_topology`), if known."""
+    (e, 2)``: the unique edges of ``F`` (:func:`core.mesh.edge_topology`)."""
     from scipy.spatial import cKDTree
 
     chain = masks[limb] | masks[distal]
@@ -1137,7 +1136,7 @@ def _limb_profile(V, F, masks, limb, distal, p, edges=None):
         # no shared edge with the trunk (gap in the annotation): the chain vertices nearest the trunk
         d, _ = cKDTree(V[masks["trunk"]]).query(V[chain])
         sources = np.flatnonzero(chain)[d <= np.percentile(d, 2)]
-    dist = _geodesic_from(V, F, chain, sources, E=edges)
+    dist = _geodesic_from(V, edges, chain, sources)
     if not np.isfinite(dist).sum() > 20:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
                           f"its joints cannot be located.")
@@ -1951,7 +1950,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
     for s in "lr":
         for kind, distal in (("arm", "hand"), ("leg", "foot")):
             name = f"{s}_{kind}"
-            prof = _limb_profile(V, F, masks, name, f"{s}_{distal}", p, edges=edges)
+            prof = _limb_profile(V, F, edges, masks, name, f"{s}_{distal}", p)
             profs[name] = prof
             poly = _Polyline(prof.P)
             axes[name] = poly
