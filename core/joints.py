@@ -82,6 +82,7 @@ All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 """
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
@@ -697,6 +698,44 @@ def _unit(v):
     return v / n if n > 0 else v
 
 
+@nb.njit(cache=True)
+def _project_on_segments(P, segs, A, dirs, seg_len, cum, extend):
+    """Kernel of :meth:`_Polyline.project`: each point ``P (m, 3)`` onto the nearest of
+    its candidate segments ``segs (m, c)`` (first on ties); the end segments are lines
+    beyond the ends with ``extend``.  Returns ``t (m,)``, ``Q (m, 3)``, ``d (m,)``."""
+    m, c = segs.shape
+    nseg = seg_len.shape[0]
+    t = np.empty(m)
+    Q = np.empty((m, 3))
+    d = np.empty(m)
+    for i in range(m):
+        best = np.inf
+        for j in range(c):
+            g = segs[i, j]
+            wx = P[i, 0] - A[g, 0]
+            wy = P[i, 1] - A[g, 1]
+            wz = P[i, 2] - A[g, 2]
+            s = wx * dirs[g, 0] + wy * dirs[g, 1] + wz * dirs[g, 2]
+            lo = -np.inf if (g == 0 and extend) else 0.0
+            hi = np.inf if (g == nseg - 1 and extend) else seg_len[g]
+            s = min(max(s, lo), hi)
+            qx = A[g, 0] + s * dirs[g, 0]
+            qy = A[g, 1] + s * dirs[g, 1]
+            qz = A[g, 2] + s * dirs[g, 2]
+            ex = P[i, 0] - qx
+            ey = P[i, 1] - qy
+            ez = P[i, 2] - qz
+            dd = np.sqrt(ex * ex + ey * ey + ez * ez)
+            if dd < best or j == 0:
+                best = dd
+                t[i] = cum[g] + s
+                Q[i, 0] = qx
+                Q[i, 1] = qy
+                Q[i, 2] = qz
+                d[i] = dd
+    return t, Q, d
+
+
 class _Polyline:
     """An axis polyline with arc-length parameter, extended straight beyond its ends."""
 
@@ -721,7 +760,7 @@ class _Polyline:
         """
         from scipy.spatial import cKDTree
 
-        P = np.atleast_2d(np.asarray(P, dtype=np.float64))
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(P, dtype=np.float64)))
         nseg = len(self.seg_len)
         if not hasattr(self, "_tree"):
             self._tree = cKDTree(self.A)
@@ -729,20 +768,8 @@ class _Polyline:
         kq = min(3, len(self.A))
         _, J = self._tree.query(P, k=kq)
         J = np.asarray(J).reshape(len(P), kq)
-        segs = np.clip(np.concatenate([J, J - 1], axis=1), 0, nseg - 1)
-        a = self.A[segs]                       # (m, c, 3)
-        u = self.dirs[segs]
-        L = self.seg_len[segs]
-        sp_ = np.einsum("mcd,mcd->mc", P[:, None, :] - a, u)
-        lo = np.where((segs == 0) & extend, -np.inf, 0.0)
-        hi = np.where((segs == nseg - 1) & extend, np.inf, L)
-        sp_ = np.clip(sp_, lo, hi)
-        Q = a + sp_[..., None] * u
-        d = np.linalg.norm(P[:, None, :] - Q, axis=2)
-        j = np.argmin(d, axis=1)
-        r = np.arange(len(P))
-        best_t = self.cum[segs[r, j]] + sp_[r, j]
-        return best_t, Q[r, j], d[r, j]
+        segs = np.ascontiguousarray(np.clip(np.concatenate([J, J - 1], axis=1), 0, nseg - 1), dtype=np.int64)
+        return _project_on_segments(P, segs, self.A, self.dirs, self.seg_len, self.cum, bool(extend))
 
     def point(self, t):
         """Axis point(s) at arc length ``t`` (extrapolated beyond the ends)."""
@@ -787,6 +814,51 @@ class _Limb:
     joints: dict = field(default_factory=dict)   # 'mid'/'end' -> (t, confidence, source)
 
 
+@nb.njit(cache=True)
+def _uniform_regions(F, good, n_vertices):
+    """Region of each good face, for :func:`_limb_candidates`: ``F (f, 3)`` faces,
+    ``good (c, f)`` bool (face uniform for combination c).  The good faces of one
+    combination that share a vertex are one region (union-find over their corners).
+    Returns ``(g,)`` region ids, in the order of ``np.nonzero(good)``, numbered
+    combination by combination in order of each region's first face."""
+    c, nf = good.shape
+    parent = np.arange(n_vertices)
+    rid = np.full(n_vertices, -1, np.int64)
+    out = np.empty(int(good.sum()), np.int64)
+    nreg = 0
+    pos = 0
+    for ci in range(c):
+        for i in range(nf):
+            if good[ci, i]:
+                for j in range(2):
+                    a = F[i, j]
+                    while parent[a] != a:
+                        parent[a] = parent[parent[a]]
+                        a = parent[a]
+                    b = F[i, j + 1]
+                    while parent[b] != b:
+                        parent[b] = parent[parent[b]]
+                        b = parent[b]
+                    if a != b:
+                        parent[b] = a
+        for i in range(nf):
+            if good[ci, i]:
+                a = F[i, 0]
+                while parent[a] != a:
+                    a = parent[a]
+                if rid[a] < 0:
+                    rid[a] = nreg
+                    nreg += 1
+                out[pos] = rid[a]
+                pos += 1
+        for i in range(nf):
+            if good[ci, i]:
+                for j in range(3):
+                    parent[F[i, j]] = F[i, j]
+                    rid[F[i, j]] = -1
+    return out
+
+
 def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius, p):
     """Centroids of uniform Blend/Dip regions on a limb, at every scale (section 4.2).
 
@@ -800,22 +872,12 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
     nf = len(F)
     combos = [(k, lab) for k in range(tr_labels.shape[1]) for lab in feature_labels]
     if nf and combos:
-        # faces sharing a vertex (computed once), then the connected regions of
-        # uniform-label faces of every (scale, label) in one graph: node = face + nf * combo
-        rows_i = np.repeat(np.arange(nf), 3)
-        inc = sp.csr_matrix((np.ones(rows_i.size), (rows_i, F.ravel())), shape=(nf, len(V)))
-        adj = (inc @ inc.T).tocoo()
-        fa, fb = adj.row, adj.col
+        # the connected regions (faces sharing a vertex) of uniform-label faces of
+        # every (scale, label), numbered combo by combo in order of their first face
         lab_f = tr_labels[F]                                    # (nf, 3 corners, scales)
         good = np.stack([(lab_f[:, :, k] == lab).all(axis=1) for k, lab in combos], 0)   # (c, nf)
         ci, fi_ = np.nonzero(good)
-        e_ok = good[:, fa] & good[:, fb]                          # (c, pairs)
-        ce, pe = np.nonzero(e_ok)
-        N = nf * len(combos)
-        G = sp.coo_matrix((np.ones(ce.size), (fa[pe] + nf * ce, fb[pe] + nf * ce)), shape=(N, N))
-        _, comp = csgraph.connected_components(G, directed=False)
-        node = fi_ + nf * ci
-        _, region = np.unique(comp[node], return_inverse=True)
+        region = _uniform_regions(np.ascontiguousarray(F, dtype=np.int64), good, len(V))
         nreg = int(region.max()) + 1 if region.size else 0
         if nreg:
             cnt = np.bincount(region, minlength=nreg)
@@ -1064,13 +1126,85 @@ def _running_mean(X, w):
     return (c[b] - c[a]) / (b - a).reshape((-1,) + (1,) * (X.ndim - 1))
 
 
+@nb.njit(cache=True)
+def _section_segments(X, P, T, rmax, fill, mid, L, st):
+    """Kernel of :func:`_plane_sections`: the segments cut from the faces ``X (f, 3, 3)``
+    by the planes through ``P (k, 3)`` of unit normals ``T (k, 3)``, face by face and,
+    within a face, station by station.  A face is tried at a station when its barycentre
+    is within a face size of the plane and within ``rmax[station] + 2 cm`` of the
+    station; a segment is kept when the plane crosses exactly two of its sides and the
+    segment's middle is within ``rmax`` of the station.  Returns the number of segments;
+    with ``fill`` their middles (relative to the station) ``mid (s, 3)``, lengths
+    ``L (s,)`` and stations ``st (s,)`` are written."""
+    f = X.shape[0]
+    k = P.shape[0]
+    pt = np.empty(k)
+    for j in range(k):
+        pt[j] = P[j, 0] * T[j, 0] + P[j, 1] * T[j, 1] + P[j, 2] * T[j, 2]
+    q = np.empty((3, 3))
+    dd = np.empty(3)
+    ends = np.empty((2, 3))
+    n = 0
+    for i in range(f):
+        bx = (X[i, 0, 0] + X[i, 1, 0] + X[i, 2, 0]) / 3.0
+        by = (X[i, 0, 1] + X[i, 1, 1] + X[i, 2, 1]) / 3.0
+        bz = (X[i, 0, 2] + X[i, 1, 2] + X[i, 2, 2]) / 3.0
+        reach = 0.0
+        for c in range(3):
+            ex = X[i, c, 0] - bx
+            ey = X[i, c, 1] - by
+            ez = X[i, c, 2] - bz
+            reach = max(reach, np.sqrt(ex * ex + ey * ey + ez * ez))
+        for j in range(k):
+            if abs(bx * T[j, 0] + by * T[j, 1] + bz * T[j, 2] - pt[j]) > reach:
+                continue
+            gx = bx - P[j, 0]
+            gy = by - P[j, 1]
+            gz = bz - P[j, 2]
+            lim = rmax[j] + 0.02
+            if not gx * gx + gy * gy + gz * gz < lim * lim:
+                continue
+            for c in range(3):
+                q[c, 0] = X[i, c, 0] - P[j, 0]
+                q[c, 1] = X[i, c, 1] - P[j, 1]
+                q[c, 2] = X[i, c, 2] - P[j, 2]
+                dd[c] = q[c, 0] * T[j, 0] + q[c, 1] * T[j, 1] + q[c, 2] * T[j, 2]
+            ne = 0
+            for c in range(3):  # sides (0, 1), (1, 2), (2, 0)
+                c1 = (c + 1) % 3
+                if dd[c] * dd[c1] < 0:
+                    if ne < 2:
+                        u = dd[c] / (dd[c] - dd[c1])
+                        for a in range(3):
+                            ends[ne, a] = q[c, a] + u * (q[c1, a] - q[c, a])
+                    ne += 1
+            if ne != 2:
+                continue
+            mx = (ends[0, 0] + ends[1, 0]) / 2.0
+            my = (ends[0, 1] + ends[1, 1]) / 2.0
+            mz = (ends[0, 2] + ends[1, 2]) / 2.0
+            if not np.sqrt(mx * mx + my * my + mz * mz) < rmax[j]:
+                continue
+            if fill:
+                mid[n, 0] = mx
+                mid[n, 1] = my
+                mid[n, 2] = mz
+                lx = ends[1, 0] - ends[0, 0]
+                ly = ends[1, 1] - ends[0, 1]
+                lz = ends[1, 2] - ends[0, 2]
+                L[n] = np.sqrt(lx * lx + ly * ly + lz * lz)
+                st[n] = j
+            n += 1
+    return n
+
+
 def _plane_sections(V, F, fmask, P, T, rmax):
     """Planar sections of the faces ``fmask`` perpendicular to ``T`` at ``P``.
 
     Only intersection segments within ``rmax`` of the station are kept (the loop
     around the limb, not the neighbouring limb or trunk).  Returns centres
     ``(k, 3)`` (NaN where no section), perimeters ``(k,)`` and mean radii ``(k,)``.
-    All stations are cut at once (vectorised over station/face pairs).
+    The segments come from a compiled kernel (:func:`_section_segments`).
     """
     k = len(P)
     cen = np.full((k, 3), np.nan)
@@ -1079,37 +1213,16 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     Fi = F[fmask]
     if len(Fi) == 0 or k == 0:
         return cen, per, rad
-    X = V[Fi]                                   # (f, 3 corners, 3)
-    bary = X.mean(axis=1)
-    rmax = np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,))
-    # station/face pairs: the face's barycentre within a face size of the plane (only
-    # those faces can be cut), then within rmax + 2 cm of the station
-    reach = np.linalg.norm(X - bary[:, None, :], axis=2).max(axis=1)
-    D = np.abs(bary @ T.T - np.einsum("kd,kd->k", P, T)[None, :])
-    fc, st = np.nonzero(D <= reach[:, None])
-    near = ((bary[fc] - P[st]) ** 2).sum(1) < (rmax[st] + 0.02) ** 2
-    fc, st = fc[near], st[near]
-    if st.size == 0:
+    X = np.ascontiguousarray(V[Fi], dtype=np.float64)   # (f, 3 corners, 3)
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    T = np.ascontiguousarray(T, dtype=np.float64)
+    rmax = np.ascontiguousarray(np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,)))
+    e3, e1, ei = np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
+    n = _section_segments(X, P, T, rmax, False, e3, e1, ei)
+    if n == 0:
         return cen, per, rad
-    Q = X[fc] - P[st][:, None, :]               # corners relative to the station
-    dist = np.einsum("mcd,md->mc", Q, T[st])    # signed distances to the plane
-    d0, d1 = dist, np.roll(dist, -1, axis=1)    # edges (0,1), (1,2), (2,0)
-    q0, q1 = Q, np.roll(Q, -1, axis=1)
-    cross = (d0 * d1) < 0
-    two = cross.sum(axis=1) == 2
-    if not two.any():
-        return cen, per, rad
-    d0, d1, q0, q1, cross, st = d0[two], d1[two], q0[two], q1[two], cross[two], st[two]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.where(cross, d0 / np.where(cross, d0 - d1, 1.0), 0.0)
-    pts = q0 + u[..., None] * (q1 - q0)         # (m, 3 edges, 3)
-    order = np.argsort(~cross, axis=1, kind="stable")[:, :2]
-    r_ = np.arange(len(pts))[:, None]
-    ends = pts[r_, order]                       # (m, 2, 3)
-    mid = ends.mean(axis=1)
-    L = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
-    keep = np.linalg.norm(mid, axis=1) < rmax[st]
-    mid, L, st = mid[keep], L[keep], st[keep]
+    mid, L, st = np.empty((n, 3)), np.empty(n), np.empty(n, np.int64)
+    _section_segments(X, P, T, rmax, True, mid, L, st)
     n_seg = np.bincount(st, minlength=k)
     Ls = np.bincount(st, weights=L, minlength=k)
     good = (n_seg >= 4) & (Ls > 0)

@@ -150,6 +150,63 @@ def test_plane_sections_of_a_cylinder_give_its_perimeter_and_axis():
     assert per2[0] == 0 and np.isnan(c2[0]).all()
 
 
+def test_plane_sections_tilted_and_beside_another_tube():
+    """A plane tilted by theta cuts a cylinder in an ellipse (semi-axes rho and
+    rho / cos theta); a second tube beside it, beyond rmax, adds nothing."""
+    from core.joints import _plane_sections
+    from shapes import cylinder
+
+    rho = 0.05
+    V, F = cylinder(rho=rho, length=0.6, n_around=96)
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F)
+    V2 = V + [0.3, 0.0, 0.0]                      # a parallel tube 30 cm away
+    VV, FF = np.vstack([V, V2]), np.vstack([F, F + len(V)])
+    zm = 0.5 * (V[:, 2].min() + V[:, 2].max())
+    th = np.radians([0.0, 20.0, 35.0])
+    T = np.stack([np.sin(th), np.zeros(3), np.cos(th)], 1)
+    P = np.tile([0.0, 0.0, zm], (3, 1))
+    c, per, _ = _plane_sections(VV, FF, np.ones(len(FF), bool), P, T, np.full(3, 0.12))
+    a, b = rho / np.cos(th), rho
+    h = ((a - b) / (a + b)) ** 2
+    ellipse = np.pi * (a + b) * (1 + 3 * h / (10 + np.sqrt(4 - 3 * h)))   # Ramanujan
+    np.testing.assert_allclose(per, ellipse, rtol=0.01)
+    np.testing.assert_allclose(c, P, atol=1e-3)
+    # the far tube alone is found from a station on its own axis
+    c2, per2, _ = _plane_sections(VV, FF, np.ones(len(FF), bool), P[:1] + [0.3, 0, 0], T[:1], [0.12])
+    np.testing.assert_allclose(per2, 2 * np.pi * rho, rtol=0.01)
+    np.testing.assert_allclose(c2[0], [0.3, 0.0, zm], atol=1e-3)
+
+
+def test_uniform_label_regions_are_the_face_components_sharing_a_vertex():
+    """The union-find regions equal the connected components of the good faces under
+    vertex sharing, numbered combination by combination in order of first face."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+    from core.joints import _uniform_regions
+    from shapes import cylinder
+
+    V, F = cylinder(rho=0.05, length=0.4, n_around=24)
+    F = np.asarray(F, dtype=np.int64)
+    rng = np.random.RandomState(3)
+    good = rng.rand(4, len(F)) < np.array([0.2, 0.5, 0.8, 0.0])[:, None]
+    got = _uniform_regions(F, good, len(V))
+    inc = sp.csr_matrix((np.ones(F.size), (np.repeat(np.arange(len(F)), 3), F.ravel())), shape=(len(F), len(V)))
+    adj = (inc @ inc.T).tocoo()
+    want, base = [], 0
+    for g in good:
+        idx = np.flatnonzero(g)
+        ok = g[adj.row] & g[adj.col]
+        G = sp.coo_matrix((np.ones(ok.sum()), (adj.row[ok], adj.col[ok])), shape=(len(F), len(F)))
+        _, comp = csgraph.connected_components(G, directed=False)
+        _, first = np.unique(comp[idx], return_index=True)
+        rank = {c: k for k, c in enumerate(comp[idx][np.sort(first)])}
+        want += [base + rank[c] for c in comp[idx]]
+        base += len(rank)
+    np.testing.assert_array_equal(got, want)
+    assert got.max() + 1 == base and base > 4
+
+
 def test_exact_1d_kmeans_is_the_optimum_and_never_worse_than_lloyd():
     from itertools import combinations
 
