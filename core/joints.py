@@ -1081,35 +1081,60 @@ def _geodesic_from(V, E, chain, sources):
     return dist
 
 
+@nb.njit(cache=True)
+def _iso_segments(V, F, dist, step, K, lengths, cen):
+    """Kernel of :func:`_iso_centres`: adds, face by face, the length ``lengths (K,)``
+    and the length-weighted middle ``cen (K, 3)`` of each segment of the iso-lines
+    ``dist = k * step`` (k = 1..K) across the faces with finite distances."""
+    for i in range(F.shape[0]):
+        o0, o1, o2 = F[i, 0], F[i, 1], F[i, 2]
+        f0, f1, f2 = dist[o0], dist[o1], dist[o2]
+        if not (np.isfinite(f0) and np.isfinite(f1) and np.isfinite(f2)):
+            continue
+        # corners by increasing distance (stable: ties keep the face's order)
+        if f1 < f0:
+            o0, o1, f0, f1 = o1, o0, f1, f0
+        if f2 < f1:
+            o1, o2, f1, f2 = o2, o1, f2, f1
+            if f1 < f0:
+                o0, o1, f0, f1 = o1, o0, f1, f0
+        lo = np.int64(np.floor(f0 / step)) + 1
+        hi = min(np.int64(np.ceil(f2 / step)) - 1, K)
+        for k in range(lo, hi + 1):
+            t = k * step
+            # p1 on side (0, 2); p2 on (0, 1) below the middle corner, else on (1, 2)
+            u = (t - f0) / (f2 - f0) if f2 > f0 else 0.5
+            u = min(max(u, 0.0), 1.0)
+            if t < f1:
+                s0, s1, g0, g1 = o0, o1, f0, f1
+            else:
+                s0, s1, g0, g1 = o1, o2, f1, f2
+            w = (t - g0) / (g1 - g0) if g1 > g0 else 0.5
+            w = min(max(w, 0.0), 1.0)
+            p1x = V[o0, 0] + u * (V[o2, 0] - V[o0, 0])
+            p1y = V[o0, 1] + u * (V[o2, 1] - V[o0, 1])
+            p1z = V[o0, 2] + u * (V[o2, 2] - V[o0, 2])
+            p2x = V[s0, 0] + w * (V[s1, 0] - V[s0, 0])
+            p2y = V[s0, 1] + w * (V[s1, 1] - V[s0, 1])
+            p2z = V[s0, 2] + w * (V[s1, 2] - V[s0, 2])
+            ex = p2x - p1x
+            ey = p2y - p1y
+            ez = p2z - p1z
+            L = np.sqrt(ex * ex + ey * ey + ez * ez)
+            lengths[k - 1] += L
+            cen[k - 1, 0] += L * (0.5 * (p1x + p2x))
+            cen[k - 1, 1] += L * (0.5 * (p1y + p2y))
+            cen[k - 1, 2] += L * (0.5 * (p1z + p2z))
+
+
 def _iso_centres(V, F, dist, step):
     """Barycentres and lengths of the iso-lines ``dist = k * step`` (k = 1..K)."""
     fin = np.isfinite(dist)
     K = max(int(dist[fin].max() / step), 1)
-    f = dist[F]
-    ok = np.isfinite(f).all(1)
-    Fo, f = F[ok], f[ok]
-    order = np.argsort(f, axis=1)
-    Fs = np.take_along_axis(Fo, order, 1)
-    fs = np.take_along_axis(f, order, 1)
-    lo = np.floor(fs[:, 0] / step).astype(np.int64) + 1
-    hi = np.minimum(np.ceil(fs[:, 2] / step).astype(np.int64) - 1, K)
-    cnt = np.maximum(hi - lo + 1, 0)
-    face = np.repeat(np.arange(len(Fs)), cnt)
-    k = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + lo[face]
-    t = k * step
-    a, b, c = (V[Fs[face, j]] for j in range(3))
-    fa, fb, fc = (fs[face, j] for j in range(3))
-
-    def lerp(p0, p1, f0, f1):
-        u = np.where(f1 > f0, (t - f0) / np.where(f1 > f0, f1 - f0, 1.0), 0.5)
-        return p0 + np.clip(u, 0, 1)[:, None] * (p1 - p0)
-
-    p1 = lerp(a, c, fa, fc)
-    p2 = np.where((t < fb)[:, None], lerp(a, b, fa, fb), lerp(b, c, fb, fc))
-    L = np.linalg.norm(p2 - p1, axis=1)
-    mid = 0.5 * (p1 + p2)
-    lengths = np.bincount(k - 1, weights=L, minlength=K)[:K]
-    cen = np.stack([np.bincount(k - 1, weights=L * mid[:, d], minlength=K)[:K] for d in range(3)], 1)
+    lengths = np.zeros(K)
+    cen = np.zeros((K, 3))
+    _iso_segments(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
+                  np.ascontiguousarray(dist, dtype=np.float64), float(step), K, lengths, cen)
     with np.errstate(invalid="ignore", divide="ignore"):
         cen = cen / lengths[:, None]
     ok = np.isfinite(cen).all(1) & (lengths > 0)
@@ -1325,15 +1350,18 @@ def _local_minima(x, lo, hi, half):
     return merged
 
 
-def _bend(prof, i, half):
-    """Turn angle (degrees) of the centre line over +-``half`` stations around ``i``."""
-    a, b = max(0, i - half), min(len(prof.s) - 1, i + half)
-    ta = prof.P[i] - prof.P[a]
-    tb = prof.P[b] - prof.P[i]
-    na, nb = np.linalg.norm(ta), np.linalg.norm(tb)
-    if na < 1e-9 or nb < 1e-9:
-        return 0.0
-    return float(np.degrees(np.arccos(np.clip(ta @ tb / (na * nb), -1, 1))))
+def _bends(prof, idx, half):
+    """Turn angles ``(k,)`` (degrees) of the centre line over +-``half`` stations
+    around each station of ``idx (k,)`` (0 where a side is degenerate)."""
+    idx = np.asarray(idx, dtype=np.int64)
+    a = np.maximum(0, idx - half)
+    b = np.minimum(len(prof.s) - 1, idx + half)
+    ta = prof.P[idx] - prof.P[a]
+    tb = prof.P[b] - prof.P[idx]
+    na, nb = np.sqrt((ta * ta).sum(1)), np.sqrt((tb * tb).sum(1))
+    ok = (na >= 1e-9) & (nb >= 1e-9)
+    c = (ta * tb).sum(1) / np.where(ok, na * nb, 1.0)
+    return np.where(ok, np.degrees(np.arccos(np.clip(c, -1, 1))), 0.0)
 
 
 def _boundary_s(V, masks, prof, limb, distal):
@@ -1514,7 +1542,7 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     lo_b = prof.index(root_s + (p.bend_half_width + 0.3) * r_typ)
     hi_b = prof.index(s_end - (p.bend_half_width + 1.0) * r_typ)
     if hi_b > lo_b + 2:
-        bends = np.array([_bend(prof, i, bh) for i in range(lo_b, hi_b)])
+        bends = _bends(prof, np.arange(lo_b, hi_b), bh)
         j = int(np.argmax(bends))
         if bends[j] >= p.bend_min_deg and 0 < j < len(bends) - 1:
             out.append((lo_b + j, float(s[lo_b + j]), "bend", 1.0))
@@ -2286,13 +2314,52 @@ def _spine(V, F, N, labels, masks, axes, p, warnings):
             "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
 
 
+@nb.njit(cache=True)
+def _back_cuts(T, xc, y_bot, y_top, yq, zbest):
+    """Kernel of :func:`_back_profile`: each face of ``T (f, 3, 3)`` cut by a plane
+    ``x = xc[p]`` on two of its sides gives a segment in the (y, z) plane (its crossing
+    sides in side order); at every height of ``yq (nb,)`` the segment spans, its depth
+    lowers ``zbest (nb,)`` (changed in place)."""
+    nb_ = yq.shape[0]
+    ey = np.empty(2)
+    ez = np.empty(2)
+    for pi in range(xc.shape[0]):
+        x = xc[pi]
+        for i in range(T.shape[0]):
+            ne = 0
+            for c in range(3):
+                c1 = (c + 1) % 3
+                da = T[i, c, 0] - x
+                db = T[i, c1, 0] - x
+                if da * db < 0:
+                    if ne < 2:
+                        u = da / (da - db)
+                        ey[ne] = T[i, c, 1] + u * (T[i, c1, 1] - T[i, c, 1])
+                        ez[ne] = T[i, c, 2] + u * (T[i, c1, 2] - T[i, c, 2])
+                    ne += 1
+            if ne != 2:
+                continue
+            y0, y1 = ey[0], ey[1]
+            lo, hi = min(y0, y1), max(y0, y1)
+            i0 = np.int64(np.ceil((lo - y_bot) / (y_top - y_bot) * nb_ - 0.5))
+            i1 = np.int64(np.floor((hi - y_bot) / (y_top - y_bot) * nb_ - 0.5))
+            i0 = min(max(i0, 0), nb_)
+            i1 = min(max(i1, -1), nb_ - 1)
+            for q in range(i0, i1 + 1):
+                t = (yq[q] - y0) / ((y1 - y0) if y1 != y0 else 1.0)
+                zq = ez[0] + t * (ez[1] - ez[0])
+                if zq < zbest[q]:
+                    zbest[q] = zq
+
+
 def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     """The back's depth profile: at ``nb`` heights from ``y_bot`` to ``y_top`` (bin
     centres) the most posterior point of ``n_planes`` sagittal cuts ``x = const`` across
     the strip ``|x - x0| <= band`` of the faces whose corners are all in ``vmask``.  The
     cuts are exact (edge intersections interpolated at each height), so the profile
     follows the surface, not where its vertices happen to lie.  Returns ``ys, zs``
-    (lists of the heights with a cut and their depths)."""
+    (lists of the heights with a cut and their depths); the cuts run in a compiled
+    kernel (:func:`_back_cuts`)."""
     fm = vmask[F].all(1)
     xs = V[F, 0]
     fm &= (xs.max(1) >= x0 - band) & (xs.min(1) <= x0 + band)  # faces the strip can cut
@@ -2301,31 +2368,8 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     zbest = np.full(nb, np.inf)
     if not len(T):
         return [], []
-    # all the cuts at once: (plane, face, corner)
     xc = x0 + band * np.linspace(-1.0, 1.0, n_planes)
-    d = T[None, :, :, 0] - xc[:, None, None]                   # corners' side of each plane
-    da, db = d, np.roll(d, -1, axis=2)                         # edge k joins corners k, k+1
-    cr = da * db < 0                                           # edges crossing the plane
-    u = da / np.where(cr, da - db, 1.0)
-    Tn = np.roll(T, -1, axis=1)[None, :, :, 1:]
-    E = T[None, :, :, 1:] + u[..., None] * (Tn - T[None, :, :, 1:])   # (planes, f, 3, [y, z])
-    # a face cut by a plane crosses it on two of its edges: its segment (y, z)-(y, z),
-    # the two crossing edges in edge order
-    two = cr.sum(2) == 2
-    first = np.argsort(~cr[two], axis=1, kind="stable")[:, :2]
-    S = np.take_along_axis(E[two], first[:, :, None], axis=1)  # (s, 2, [y, z])
-    if len(S):
-        y0, y1 = S[:, 0, 0], S[:, 1, 0]
-        lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
-        i0 = np.clip(np.ceil((lo - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), 0, nb)
-        i1 = np.clip(np.floor((hi - y_bot) / (y_top - y_bot) * nb - 0.5).astype(np.int64), -1, nb - 1)
-        cnt = np.maximum(i1 - i0 + 1, 0)
-        if cnt.sum():
-            si = np.repeat(np.arange(len(S)), cnt)
-            qi = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + i0[si]
-            t = (yq[qi] - y0[si]) / np.where(y1[si] != y0[si], y1[si] - y0[si], 1.0)
-            zq = S[si, 0, 1] + t * (S[si, 1, 1] - S[si, 0, 1])
-            np.minimum.at(zbest, qi, zq)
+    _back_cuts(np.ascontiguousarray(T), xc, float(y_bot), float(y_top), yq, zbest)
     ok = np.isfinite(zbest)
     return list(yq[ok]), list(zbest[ok])
 
