@@ -178,6 +178,26 @@ def test_plane_sections_tilted_and_beside_another_tube():
     np.testing.assert_allclose(c2[0], [0.3, 0.0, zm], atol=1e-3)
 
 
+def test_iso_lines_of_height_on_a_cylinder_are_its_circles():
+    """The iso-lines of the height above the base of a vertical cylinder are circles:
+    length 2 pi rho, barycentre on the axis at the iso height; no line beyond the top."""
+    from core.joints import _iso_centres
+    from shapes import cylinder
+
+    rho = 0.05
+    V, F = cylinder(rho=rho, length=0.6, n_around=64)
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F)
+    side = np.abs(np.hypot(V[:, 0], V[:, 1]) - rho) < 1e-9     # the tube's wall, not its caps
+    dist = np.where(side, V[:, 2] - V[side, 2].min(), np.inf)
+    step = 0.047                                               # off the rings of vertices
+    C, L = _iso_centres(V, F, dist, step)
+    assert len(C) == int(dist[side].max() / step)
+    np.testing.assert_allclose(L, 2 * np.pi * rho, rtol=0.005)
+    np.testing.assert_allclose(C[:, :2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(C[:, 2] - V[side, 2].min(), step * np.arange(1, len(C) + 1), atol=1e-9)
+
+
 def test_uniform_label_regions_are_the_face_components_sharing_a_vertex():
     """The union-find regions equal the connected components of the good faces under
     vertex sharing, numbered combination by combination in order of first face."""
