@@ -695,10 +695,8 @@ def _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
     dist = graph.dijkstra(crown)
     step = p.level_step * float(np.median(graph.w))
     reach = min(float(d_c[crown]), float(np.max(dist[np.isfinite(dist)])))
-    A = np.zeros(V.shape[0])
     fa = face_areas(V, F) / 3.0
-    for j in range(3):
-        np.add.at(A, F[:, j], fa)
+    A = np.bincount(F.T.reshape(-1), np.tile(fa, 3), minlength=V.shape[0])
     # the neck is looked for on plane slices perpendicular to the head's direction (the
     # trunk's area-weighted centre -> the crown; vertex counts would be dominated by a finely
     # meshed face): the iso-lines of the surface distance from the crown run obliquely over

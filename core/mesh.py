@@ -121,9 +121,9 @@ def vertex_normals(V, F):
     """Area-weighted unit vertex normals, ``(n, 3) float``."""
     V = np.asarray(V, dtype=np.float64)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
+    # sums in the order corner 0 of every face, then 1, then 2 (as np.add.at per corner)
+    corner = np.asarray(F).T.reshape(-1)
+    N = np.stack([np.bincount(corner, np.tile(fn[:, d], 3), minlength=len(V)) for d in range(3)], axis=1)
     norm = np.linalg.norm(N, axis=1, keepdims=True)
     norm[norm == 0] = 1.0
     return N / norm

@@ -118,7 +118,6 @@ def _cotan_laplacian(V, F, n):
     """Clamped cotangent Laplacian ``L (n, n)`` and lumped areas ``(n,)``."""
     V = np.asarray(V, np.float64)
     rows, cols, vals = [], [], []
-    area = np.zeros(n)
     tri = V[F]
     fa = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     for k in range(3):
@@ -130,7 +129,7 @@ def _cotan_laplacian(V, F, n):
         rows.append(i)
         cols.append(j)
         vals.append(np.clip(0.5 * cot, 0.0, 1e3))
-        np.add.at(area, F[:, k], fa / 3.0)
+    area = np.bincount(np.asarray(F).T.reshape(-1), np.tile(fa / 3.0, 3), minlength=n)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     v = np.concatenate(vals)
