@@ -38,6 +38,33 @@ TARGET_1M_GB = 6.0
 TARGET_SHIFT_CM = 0.5
 
 
+#: The host check: seconds of a 10M-step pure-Python loop on this machine type when it
+#: runs at full speed (2026-12-15, when the sample body's extraction took 0.74 s).  Shared
+#: hosts of the type were measured at 0.7 to 1.9 s; the ratio says how far the timings
+#: below stand from a full-speed run (the targets are judged on the raw timings).
+HOST_LOOP_REFERENCE_S = 0.70
+
+
+_HOST_LOOP = compile("s = 0\nfor i in range(10000000): s += i\n", "<host loop>", "exec")
+
+
+def host_loop_s():
+    """Seconds of a 10M-step pure-Python loop at module level (as ``python -c "s=0; for
+    i in range(10000000): s+=i"`` runs it), best of 3: the host's current speed."""
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        exec(_HOST_LOOP, {})
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def _host_line(when):
+    h = host_loop_s()
+    return (f"host ({when}): a 10M-step Python loop took {h:.2f} s, {h / HOST_LOOP_REFERENCE_S:.1f}x the "
+            f"{HOST_LOOP_REFERENCE_S:.2f} s of this machine type at full speed")
+
+
 def _time_extract(V, F, runs):
     from core import pipeline
 
@@ -312,6 +339,7 @@ def main(argv=None):
             V, F = subdivided(V0, F0, s)
             cases.append((f"sample x{len(V) // 1000}K", V, F))
     rows = []
+    host_before = _host_line("before")
     for name, V, F in cases:
         t = time.perf_counter()
         med = _time_extract(V, F, args.runs)
@@ -330,6 +358,8 @@ def main(argv=None):
         if n <= 25_000 and "total" in med:
             print(f"target: {name} ({n:,} vertices) extraction <= {TARGET_20K_S:.0f} s: {med['total']:.3f} s "
                   f"({'met' if med['total'] <= TARGET_20K_S else 'NOT met'})")
+    print(host_before)
+    print(_host_line("after"))
     return 0
 
 
