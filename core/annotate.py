@@ -49,7 +49,7 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import chord_graph, face_areas
+from .mesh import chord_graph, face_areas, iso_line_sums
 from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
@@ -318,64 +318,11 @@ def geodesic_profile(V, F, dist, step, d_max):
     """
     K = max(int(d_max / step), 1)
     levels = step * np.arange(1, K + 1)
-    lengths, cen = _profile_kernel(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
+    lengths, cen = iso_line_sums(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
                                    np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
     with np.errstate(invalid="ignore", divide="ignore"):
         cen = cen / lengths[:, None]
     return levels, lengths, cen
-
-
-@njit(cache=True)
-def _profile_kernel(V, F, dist, step, K):
-    """Iso-line length and length-weighted midpoint sums of the levels ``k * step``, k = 1..K.
-
-    Each face with finite values is crossed by the levels strictly between its
-    smallest and largest corner value; the crossing segment joins the points
-    interpolated linearly on the long side (min to max corner) and on the side
-    the level falls on.
-    """
-    lengths = np.zeros(K)
-    W = np.zeros((K, 3))
-    for fi in range(F.shape[0]):
-        i0, i1, i2 = F[fi, 0], F[fi, 1], F[fi, 2]
-        f0, f1, f2 = dist[i0], dist[i1], dist[i2]
-        if not (np.isfinite(f0) and np.isfinite(f1) and np.isfinite(f2)):
-            continue
-        # stable sort of the three corners by value
-        if f1 < f0:
-            i0, i1, f0, f1 = i1, i0, f1, f0
-        if f2 < f1:
-            i1, i2, f1, f2 = i2, i1, f2, f1
-            if f1 < f0:
-                i0, i1, f0, f1 = i1, i0, f1, f0
-        lo = max(np.int64(np.floor(f0 / step)) + 1, 1)
-        hi = min(np.int64(np.ceil(f2 / step)) - 1, K)
-        for k in range(lo, hi + 1):
-            t = k * step
-            p1 = _lerp(V, i0, i2, f0, f2, t)  # the long side always crosses
-            if t < f1:
-                p2 = _lerp(V, i0, i1, f0, f1, t)
-            else:
-                p2 = _lerp(V, i1, i2, f1, f2, t)
-            d0, d1, d2 = p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]
-            L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            lengths[k - 1] += L
-            for j in range(3):
-                W[k - 1, j] += L * (0.5 * (p1[j] + p2[j]))
-    return lengths, W
-
-
-@njit(cache=True)
-def _lerp(V, ip, iq, fp, fq, t):
-    if fq > fp:
-        u = (t - fp) / (fq - fp)
-    else:
-        u = 0.5
-    u = min(max(u, 0.0), 1.0)
-    out = np.empty(3)
-    for j in range(3):
-        out[j] = V[ip, j] + u * (V[iq, j] - V[ip, j])
-    return out
 
 
 def _smooth(x, w):

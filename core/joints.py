@@ -88,7 +88,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import edge_topology, vertex_normals
+from .mesh import edge_topology, iso_line_sums, vertex_normals
 
 # Tailor label codes (core/tailor.py; paper Table 1), repeated here so that this
 # module only depends on the TailorResult arrays.
@@ -1081,60 +1081,12 @@ def _geodesic_from(V, E, chain, sources):
     return dist
 
 
-@nb.njit(cache=True)
-def _iso_segments(V, F, dist, step, K, lengths, cen):
-    """Kernel of :func:`_iso_centres`: adds, face by face, the length ``lengths (K,)``
-    and the length-weighted middle ``cen (K, 3)`` of each segment of the iso-lines
-    ``dist = k * step`` (k = 1..K) across the faces with finite distances."""
-    for i in range(F.shape[0]):
-        o0, o1, o2 = F[i, 0], F[i, 1], F[i, 2]
-        f0, f1, f2 = dist[o0], dist[o1], dist[o2]
-        if not (np.isfinite(f0) and np.isfinite(f1) and np.isfinite(f2)):
-            continue
-        # corners by increasing distance (stable: ties keep the face's order)
-        if f1 < f0:
-            o0, o1, f0, f1 = o1, o0, f1, f0
-        if f2 < f1:
-            o1, o2, f1, f2 = o2, o1, f2, f1
-            if f1 < f0:
-                o0, o1, f0, f1 = o1, o0, f1, f0
-        lo = np.int64(np.floor(f0 / step)) + 1
-        hi = min(np.int64(np.ceil(f2 / step)) - 1, K)
-        for k in range(lo, hi + 1):
-            t = k * step
-            # p1 on side (0, 2); p2 on (0, 1) below the middle corner, else on (1, 2)
-            u = (t - f0) / (f2 - f0) if f2 > f0 else 0.5
-            u = min(max(u, 0.0), 1.0)
-            if t < f1:
-                s0, s1, g0, g1 = o0, o1, f0, f1
-            else:
-                s0, s1, g0, g1 = o1, o2, f1, f2
-            w = (t - g0) / (g1 - g0) if g1 > g0 else 0.5
-            w = min(max(w, 0.0), 1.0)
-            p1x = V[o0, 0] + u * (V[o2, 0] - V[o0, 0])
-            p1y = V[o0, 1] + u * (V[o2, 1] - V[o0, 1])
-            p1z = V[o0, 2] + u * (V[o2, 2] - V[o0, 2])
-            p2x = V[s0, 0] + w * (V[s1, 0] - V[s0, 0])
-            p2y = V[s0, 1] + w * (V[s1, 1] - V[s0, 1])
-            p2z = V[s0, 2] + w * (V[s1, 2] - V[s0, 2])
-            ex = p2x - p1x
-            ey = p2y - p1y
-            ez = p2z - p1z
-            L = np.sqrt(ex * ex + ey * ey + ez * ez)
-            lengths[k - 1] += L
-            cen[k - 1, 0] += L * (0.5 * (p1x + p2x))
-            cen[k - 1, 1] += L * (0.5 * (p1y + p2y))
-            cen[k - 1, 2] += L * (0.5 * (p1z + p2z))
-
-
 def _iso_centres(V, F, dist, step):
     """Barycentres and lengths of the iso-lines ``dist = k * step`` (k = 1..K)."""
     fin = np.isfinite(dist)
     K = max(int(dist[fin].max() / step), 1)
-    lengths = np.zeros(K)
-    cen = np.zeros((K, 3))
-    _iso_segments(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                  np.ascontiguousarray(dist, dtype=np.float64), float(step), K, lengths, cen)
+    lengths, cen = iso_line_sums(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
+                                 np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
     with np.errstate(invalid="ignore", divide="ignore"):
         cen = cen / lengths[:, None]
     ok = np.isfinite(cen).all(1) & (lengths > 0)

@@ -1,6 +1,7 @@
 """Small topology helpers on triangle meshes (``V (n,3) float``, ``F (m,3) int``)."""
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.sparse import csgraph
 
 
@@ -133,3 +134,55 @@ def signed_volume(V, F):
     """Signed enclosed volume (divergence theorem); meaningful on closed shells."""
     V = np.asarray(V, dtype=np.float64)
     return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6.0)
+
+
+@njit(cache=True)
+def iso_line_sums(V, F, dist, step, K):
+    """Iso-line length ``(K,)`` and length-weighted midpoint sums ``(K, 3)`` of the levels
+    ``dist = k * step``, k = 1..K, of a scalar ``dist (n,) float`` on the mesh
+    (``V (n, 3) float64``, ``F (m, 3) int64``; contiguous arrays).
+
+    Each face with finite values is crossed by the levels strictly between its
+    smallest and largest corner value; the crossing segment joins the points
+    interpolated linearly on the long side (min to max corner) and on the side
+    the level falls on.
+    """
+    lengths = np.zeros(K)
+    W = np.zeros((K, 3))
+    for fi in range(F.shape[0]):
+        i0, i1, i2 = F[fi, 0], F[fi, 1], F[fi, 2]
+        f0, f1, f2 = dist[i0], dist[i1], dist[i2]
+        if not (np.isfinite(f0) and np.isfinite(f1) and np.isfinite(f2)):
+            continue
+        # stable sort of the three corners by value
+        if f1 < f0:
+            i0, i1, f0, f1 = i1, i0, f1, f0
+        if f2 < f1:
+            i1, i2, f1, f2 = i2, i1, f2, f1
+            if f1 < f0:
+                i0, i1, f0, f1 = i1, i0, f1, f0
+        lo = max(np.int64(np.floor(f0 / step)) + 1, 1)
+        hi = min(np.int64(np.ceil(f2 / step)) - 1, K)
+        for k in range(lo, hi + 1):
+            t = k * step
+            # p1 on the long side (min to max corner: it always crosses), p2 on the
+            # side the level falls on
+            u = min(max((t - f0) / (f2 - f0) if f2 > f0 else 0.5, 0.0), 1.0)
+            if t < f1:
+                s0, s1, g0, g1 = i0, i1, f0, f1
+            else:
+                s0, s1, g0, g1 = i1, i2, f1, f2
+            w = min(max((t - g0) / (g1 - g0) if g1 > g0 else 0.5, 0.0), 1.0)
+            p1x = V[i0, 0] + u * (V[i2, 0] - V[i0, 0])
+            p1y = V[i0, 1] + u * (V[i2, 1] - V[i0, 1])
+            p1z = V[i0, 2] + u * (V[i2, 2] - V[i0, 2])
+            p2x = V[s0, 0] + w * (V[s1, 0] - V[s0, 0])
+            p2y = V[s0, 1] + w * (V[s1, 1] - V[s0, 1])
+            p2z = V[s0, 2] + w * (V[s1, 2] - V[s0, 2])
+            d0, d1, d2 = p2x - p1x, p2y - p1y, p2z - p1z
+            L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            lengths[k - 1] += L
+            W[k - 1, 0] += L * (0.5 * (p1x + p2x))
+            W[k - 1, 1] += L * (0.5 * (p1y + p2y))
+            W[k - 1, 2] += L * (0.5 * (p1z + p2z))
+    return lengths, W
