@@ -142,6 +142,7 @@ def scale_table(sizes, runs=1):
     tmp = tempfile.mkdtemp(prefix="skelex-bench-")
     rows = []
     ref = None
+    host_before = _host_line("before")
     for s in sizes:
         import trimesh
 
@@ -184,6 +185,8 @@ def scale_table(sizes, runs=1):
     if len(rows) > 1:
         (n0, m0, _), (n1, m1, _) = rows[0], rows[-1]
         print(f"growth: {n1 / n0:.0f}x the vertices cost {m1['total'] / m0['total']:.1f}x the time")
+    print(host_before)
+    print(_host_line("after"))
 
 
 def _resized(V, F, s):
