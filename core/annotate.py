@@ -319,7 +319,7 @@ def geodesic_profile(V, F, dist, step, d_max):
     K = max(int(d_max / step), 1)
     levels = step * np.arange(1, K + 1)
     lengths, cen = iso_line_sums(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                                   np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
+                                 np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
     with np.errstate(invalid="ignore", divide="ignore"):
         cen = cen / lengths[:, None]
     return levels, lengths, cen
