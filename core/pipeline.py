@@ -90,9 +90,44 @@ class ExtractionResult:
         return out
 
 
+#: The stages that run numba kernels (those of their module, and the ones it imports).
+_KERNEL_STAGES = ("tailor", "plumber", "annotate", "joints")
+
+
+def uncompiled_kernels(module):
+    """Names of the numba kernels of ``module`` that the next call will compile: not
+    compiled in this process and not in numba's on-disk cache (the first run on a machine,
+    or after an update, compiles them once: up to a minute for all stages).  Best effort:
+    ``[]`` when numba's cache cannot be inspected."""
+    out = []
+    for name, obj in sorted(vars(module).items()):
+        if not (hasattr(obj, "py_func") and hasattr(obj, "signatures")) or obj.signatures:
+            continue
+        if getattr(obj, "targetoptions", {}).get("inline") == "always":
+            continue  # (inlined into its callers, never compiled on its own)
+        try:
+            if not obj._cache._cache_file._load_index():
+                out.append(name)
+        except Exception:  # (numba internals differ between versions: no notice then)
+            return []
+    return out
+
+
+def _first_use_note(name):
+    import importlib
+
+    if name not in _KERNEL_STAGES:
+        return ""
+    try:
+        pending = uncompiled_kernels(importlib.import_module(f"{__package__}.{name}"))
+    except ImportError:
+        return ""
+    return " (compiling on first use; later runs load it)" if pending else ""
+
+
 def _stage(result, name, fn, progress, frac):
     if progress is not None:
-        progress(frac, name)
+        progress(frac, name + _first_use_note(name))
     t = time.perf_counter()
     value = fn()
     result.timings_s[name] = time.perf_counter() - t

@@ -563,7 +563,9 @@ def rig_object(context, obj, settings=None, progress=None):
                 rep.warnings.append(f"{why}; used the Skelex weight solver instead.")
                 W = None
         if W is None:
-            progress(0.8, "skin weights (Skelex solver)")
+            first = _core.module("pipeline").uncompiled_kernels(weights_mod)
+            progress(0.8, "skin weights (Skelex solver)" + (" (compiling on first use; later runs load it)"
+                                                            if first else ""))
             on_proxy = large or (settings.weights == "AUTO" and fallback_on_proxy)
             W = core_weights(on_proxy)
             how = "core solver (proxy)" if on_proxy else "core solver"

@@ -136,3 +136,28 @@ def load_sample():
     from core.mesh_io import load_mesh
 
     return load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
+
+
+def test_first_use_notice_names_the_kernels_not_yet_compiled_or_cached(tmp_path, monkeypatch):
+    """The progress text tells of the one-off compilation: a kernel is pending until it is
+    compiled, and a fresh import then finds it in numba's on-disk cache; kernels inlined
+    into their callers are never pending."""
+    import importlib
+
+    from core.pipeline import uncompiled_kernels
+
+    (tmp_path / "skx_tmp_kernels.py").write_text(
+        "from numba import njit\n\n\n"
+        "@njit(cache=True, inline='always')\ndef helper(x):\n    return 2 * x\n\n\n"
+        "@njit(cache=True)\ndef kernel(x):\n    return helper(x) + 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("skx_tmp_kernels")
+    try:
+        assert uncompiled_kernels(mod) == ["kernel"]
+        assert mod.kernel(1) == 3
+        assert uncompiled_kernels(mod) == []
+        mod = importlib.reload(mod)          # new dispatchers, as in a new process
+        assert not mod.kernel.signatures and uncompiled_kernels(mod) == []
+    finally:
+        import sys
+        sys.modules.pop("skx_tmp_kernels", None)
