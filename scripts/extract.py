@@ -29,7 +29,11 @@ def main(argv=None):
         t = time.perf_counter()
         V, F = mesh_io.load_mesh(args.mesh)
         t_load = time.perf_counter() - t
-        result = pipeline.extract(V, F)
+        def progress(frac, text):  # only the one-off compilation is worth a line here
+            if not args.quiet and "compiling" in text:
+                print(f"skelex: {text}", file=sys.stderr, flush=True)
+
+        result = pipeline.extract(V, F, progress=progress)
         result.timings_s["load"] = t_load
         pipeline.require_complete(result)
         doc = result.to_json()
