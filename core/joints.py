@@ -13,9 +13,9 @@ How the limbs follow section 4.2
    (:func:`_limb_candidates`).  Centroids are filtered across scales by the standard
    deviation of their positions (the track of nearest centroids at the other scales;
    position invariance).  K-means with the known number of joints (k = 2: elbow +
-   wrist, knee + ankle; scikit-learn, seeded) splits them; in each cluster the most
-   stable pair of centroids across scales is averaged and re-projected onto the limb
-   centre line (:func:`_cluster_limb`).  The clusters of k = 3 are kept as the
+   wrist, knee + ankle; solved exactly in one dimension, :func:`kmeans_1d`) splits
+   them; in each cluster the most stable pair of centroids across scales is averaged
+   and re-projected onto the limb centre line (:func:`_cluster_limb`).  The clusters of k = 3 are kept as the
    "other clusters" the integrity step may choose from.
 2. **Added geometric cues (why: on smooth or thin limbs the Tailor zones are often
    missing or merged with the junction, see the dev-body study in the report).**  The

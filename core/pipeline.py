@@ -113,21 +113,30 @@ def uncompiled_kernels(module):
     return out
 
 
-def _first_use_note(name):
-    import importlib
+#: Added to a progress text when the step is about to compile numba kernels.
+FIRST_USE_NOTE = " (compiling on first use; later runs load it)"
 
+
+def first_use_note(module):
+    """:data:`FIRST_USE_NOTE` when ``module`` has kernels still to compile
+    (:func:`uncompiled_kernels`), else ``""``."""
+    return FIRST_USE_NOTE if uncompiled_kernels(module) else ""
+
+
+def _stage_note(name):
     if name not in _KERNEL_STAGES:
         return ""
+    import importlib
+
     try:
-        pending = uncompiled_kernels(importlib.import_module(f"{__package__}.{name}"))
+        return first_use_note(importlib.import_module(f"{__package__}.{name}"))
     except ImportError:
         return ""
-    return " (compiling on first use; later runs load it)" if pending else ""
 
 
 def _stage(result, name, fn, progress, frac):
     if progress is not None:
-        progress(frac, name + _first_use_note(name))
+        progress(frac, name + _stage_note(name))
     t = time.perf_counter()
     value = fn()
     result.timings_s[name] = time.perf_counter() - t

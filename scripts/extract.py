@@ -30,7 +30,7 @@ def main(argv=None):
         V, F = mesh_io.load_mesh(args.mesh)
         t_load = time.perf_counter() - t
         def progress(frac, text):  # only the one-off compilation is worth a line here
-            if not args.quiet and "compiling" in text:
+            if not args.quiet and text.endswith(pipeline.FIRST_USE_NOTE):
                 print(f"skelex: {text}", file=sys.stderr, flush=True)
 
         result = pipeline.extract(V, F, progress=progress)

@@ -563,9 +563,7 @@ def rig_object(context, obj, settings=None, progress=None):
                 rep.warnings.append(f"{why}; used the Skelex weight solver instead.")
                 W = None
         if W is None:
-            first = _core.module("pipeline").uncompiled_kernels(weights_mod)
-            progress(0.8, "skin weights (Skelex solver)" + (" (compiling on first use; later runs load it)"
-                                                            if first else ""))
+            progress(0.8, "skin weights (Skelex solver)" + _core.module("pipeline").first_use_note(weights_mod))
             on_proxy = large or (settings.weights == "AUTO" and fallback_on_proxy)
             W = core_weights(on_proxy)
             how = "core solver (proxy)" if on_proxy else "core solver"

@@ -144,7 +144,7 @@ def test_first_use_notice_names_the_kernels_not_yet_compiled_or_cached(tmp_path,
     into their callers are never pending."""
     import importlib
 
-    from core.pipeline import uncompiled_kernels
+    from core.pipeline import FIRST_USE_NOTE, first_use_note, uncompiled_kernels
 
     (tmp_path / "skx_tmp_kernels.py").write_text(
         "from numba import njit\n\n\n"
@@ -154,8 +154,9 @@ def test_first_use_notice_names_the_kernels_not_yet_compiled_or_cached(tmp_path,
     mod = importlib.import_module("skx_tmp_kernels")
     try:
         assert uncompiled_kernels(mod) == ["kernel"]
+        assert first_use_note(mod) == FIRST_USE_NOTE
         assert mod.kernel(1) == 3
-        assert uncompiled_kernels(mod) == []
+        assert uncompiled_kernels(mod) == [] and first_use_note(mod) == ""
         mod = importlib.reload(mod)          # new dispatchers, as in a new process
         assert not mod.kernel.signatures and uncompiled_kernels(mod) == []
     finally:
