@@ -15,7 +15,10 @@ against the body's ground truth at each size.  The remakes of one body come out 
 the same clustering of the same subdivided mesh, so they would share their vertex and
 face order, which flatters the shift (the decimation collapses edges in face order);
 each gets a seeded random order of its own, as two scans of one person would have
-(``--no-shuffle``: the shared order).
+(``--no-shuffle``: the shared order).  The first size is also analysed in a second
+vertex order of the same mesh: its joint shift is the method's repeatability floor,
+against which the shifts across sizes read (the decimation of the proxy depends on the
+order of the faces, so the same mesh in another order is another proxy).
 """
 import argparse
 import os
@@ -36,6 +39,9 @@ TARGET_20K_S = 1.0
 TARGET_1M_S = 60.0
 TARGET_1M_GB = 6.0
 TARGET_SHIFT_CM = 0.5
+
+#: Key of the scale-bodies row of the first size analysed in a second vertex order.
+ORDER_FLOOR = "order"
 
 
 #: The host check: seconds of a 10M-step pure-Python loop on this machine type when it
@@ -223,14 +229,20 @@ def _body_scale_row(args):
     out = {}
     for s in sizes:
         V, F = _resized(V0, F0, s)
-        if shuffle:  # (the remakes of one body otherwise share their vertex and face order)
-            V, F = _shuffled(V, F, s)
-        try:
-            r = pipeline.extract(V, F)
-            pipeline.require_complete(r)
-        except SkelexError as exc:  # (one body refused at one size: its row says so)
-            return os.path.basename(os.path.splitext(path)[0]), f"{s} vertices: {exc}", truth
-        out[s] = (len(V), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
+        # (the remakes of one body otherwise share their vertex and face order); the
+        # first size is also analysed in a second order of its own: the same mesh, so
+        # its shift is the method's repeatability floor at that size
+        orders = [(s, s if shuffle else None)]
+        if shuffle and s == sizes[0]:
+            orders.append((ORDER_FLOOR, s + 1))
+        for key, seed in orders:
+            Vs, Fs = (V, F) if seed is None else _shuffled(V, F, seed)
+            try:
+                r = pipeline.extract(Vs, Fs)
+                pipeline.require_complete(r)
+            except SkelexError as exc:  # (one body refused at one size: its row says so)
+                return os.path.basename(os.path.splitext(path)[0]), f"{s} vertices: {exc}", truth
+            out[key] = (len(Vs), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
     return os.path.basename(os.path.splitext(path)[0]), out, truth
 
 
@@ -252,13 +264,17 @@ def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
             rows = list(ex.map(_body_scale_row, tasks))
     else:
         rows = [_body_scale_row(t) for t in tasks]
+    first = f"{sizes[0] // 1000}K"
+    # the comparisons: the first size in its second vertex order (the floor), then each size
+    comps = ([(ORDER_FLOOR, f"{first} again")] if shuffle else []) + [(s, f"{s // 1000}K") for s in sizes[1:]]
     print(f"joint shift (cm) of each size against {sizes[0]} vertices; limb = limb-joint error against "
-          f"ground truth (cm)")
+          f"ground truth (cm)" + (f"; '{first} again': the same {first} remake in another vertex order "
+                                  f"(the repeatability floor)" if shuffle else ""))
     head = f"{'body':34s} " + " ".join(f"limb@{s // 1000}K" for s in sizes)
-    for s in sizes[1:]:
-        head += f"  {s // 1000}K: mean  limb max  all max (joint)"
+    for _, label in comps:
+        head += f"  {label}: mean  limb max  all max (joint)"
     print(head)
-    worst, means = {s: [] for s in sizes[1:]}, {s: [] for s in sizes[1:]}
+    worst, means = {c: [] for c, _ in comps}, {c: [] for c, _ in comps}
     failed = 0
     for name, out, truth in rows:
         line = f"{name:34s} "
@@ -276,25 +292,28 @@ def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
             line += f"{np.mean(e):8.2f} "
         J0 = out[sizes[0]][1]
         u = _common.UNIT_M.get(truth.get("units", "m"), 1.0) if truth else 1.0
-        for s in sizes[1:]:
-            d = {k: float(np.linalg.norm(out[s][1][k] - J0[k]) * 100 * u) for k in J0}
+        for c, _ in comps:
+            d = {k: float(np.linalg.norm(out[c][1][k] - J0[k]) * 100 * u) for k in J0}
             k = max(d, key=d.get)
             limb = max(d[j] for j in LIMB_JOINTS)
-            worst[s].append(d[k])
-            means[s].append(float(np.mean(list(d.values()))))
+            worst[c].append(d[k])
+            means[c].append(float(np.mean(list(d.values()))))
             line += f"  {np.mean(list(d.values())):9.2f} {limb:9.2f} {d[k]:8.2f} ({k})"
         print(line)
-    for s in sizes[1:]:
-        if not means[s]:
+    for c, label in comps:
+        if not means[c]:
             continue
-        print(f"{s // 1000}K vs {sizes[0] // 1000}K over {len(rows) - failed} bodies ({failed} failed): mean joint shift "
-              f"{np.mean(means[s]):.2f} cm, worst joint per body {np.mean(worst[s]):.2f} cm on average, "
-              f"{max(worst[s]):.2f} cm at most")
-        n_ok = sum(m <= TARGET_SHIFT_CM for m in means[s])
-        n_all = sum(w <= TARGET_SHIFT_CM for w in worst[s])
-        print(f"target: the {s // 1000}K skeleton within {TARGET_SHIFT_CM} cm of the {sizes[0] // 1000}K one: as the mean "
-              f"joint distance on {n_ok} of {len(means[s])} bodies ({'met' if n_ok == len(means[s]) else 'NOT met'}, "
-              f"at most {max(means[s]):.2f} cm); joint by joint on {n_all} of {len(worst[s])} bodies")
+        n_ok = sum(m <= TARGET_SHIFT_CM for m in means[c])
+        n_all = sum(w <= TARGET_SHIFT_CM for w in worst[c])
+        print(f"{label} vs {first} over {len(rows) - failed} bodies ({failed} failed): mean joint shift "
+              f"{np.mean(means[c]):.2f} cm, worst joint per body {np.mean(worst[c]):.2f} cm on average, "
+              f"{max(worst[c]):.2f} cm at most; worst joint <= {TARGET_SHIFT_CM} cm on {n_all} of {len(worst[c])} "
+              f"bodies")
+        if c == ORDER_FLOOR:
+            continue
+        print(f"target: the {label} skeleton within {TARGET_SHIFT_CM} cm of the {first} one, as the mean joint "
+              f"distance: on {n_ok} of {len(means[c])} bodies ({'met' if n_ok == len(means[c]) else 'NOT met'}, "
+              f"at most {max(means[c]):.2f} cm)")
 
 
 def main(argv=None):
