@@ -64,6 +64,13 @@ class PrepareParams:
         joint per body 0.75 -> 1.03 cm on average).
     max_vertices : int
         Refuse meshes larger than this (memory safety on small machines).
+    frame_samples : int
+        Area-uniform surface samples the frame is measured on (drawn in an order of the
+        faces that does not depend on the input's order, :func:`_surface_samples`).
+        With 12,000 the walking body's front came 1.8-5.2 degrees off over six seeds of
+        the draw, the asymmetric scan's 1.0-3.1; with 24,000, 2.0-2.3 and 1.1-1.8 (the
+        19 dev bodies: front error 0.76 -> 0.53 degrees on average, 5.2 -> 2.0 at most),
+        for 50 ms more.
     symmetry_samples : int
         Points used for the left/right mirror-symmetry test of the frame.
     symmetry_quantile : float
@@ -100,6 +107,7 @@ class PrepareParams:
     cluster_smoothing: int = 2
     cluster_noise_ratio: float = 0.08
     max_vertices: int = 3_000_000
+    frame_samples: int = 24000
     symmetry_samples: int = 800
     symmetry_quantile: float = 0.4
     symmetry_median_weight: float = 0.2
@@ -350,12 +358,125 @@ def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,)
     return med, offset
 
 
+def _lex_less(a, b):
+    """``(m,) bool``: the points ``a (m, 3)`` come before ``b (m, 3)`` in lexicographic order."""
+    return (a[:, 0] < b[:, 0]) | ((a[:, 0] == b[:, 0]) & (
+        (a[:, 1] < b[:, 1]) | ((a[:, 1] == b[:, 1]) & (a[:, 2] < b[:, 2]))))
+
+
+def _face_area_centroid(V, F):
+    """Area ``(m,)`` and centroid ``(m, 3)`` of each face, computed from its corners in
+    lexicographic order of their coordinates, so that the bits do not depend on which
+    corner the file lists first."""
+    P = V[F]
+    p0, p1, p2 = P[:, 0], P[:, 1], P[:, 2]
+    l01, l02, l12 = _lex_less(p0, p1), _lex_less(p0, p2), _lex_less(p1, p2)
+    # rank of each corner among the three (0 = first in lexicographic order)
+    r0 = (~l01).astype(np.int64) + (~l02)
+    r1 = l01.astype(np.int64) + (~l12)
+    r2 = l02.astype(np.int64) + l12
+    S = np.empty_like(P)
+    rows = np.arange(len(F))
+    for j, r in enumerate((r0, r1, r2)):
+        S[rows, r] = P[:, j]
+    C = ((S[:, 0] + S[:, 1]) + S[:, 2]) / 3.0
+    # (the magnitude of the cross product is the same for either order of the other two)
+    area = 0.5 * np.linalg.norm(np.cross(S[:, 1] - S[:, 0], S[:, 2] - S[:, 0]), axis=1)
+    return area, C
+
+
 def _surface_samples(V, F, k, seed=0):
-    """Area-uniform surface samples: ``(k, 3)`` face centroids drawn by area (seeded)."""
-    area = face_areas(V, F)
+    """Area-uniform surface samples: ``(k, 3)`` face centroids drawn by area (seeded).
+
+    The faces are drawn from an order of their own that does not depend on the order of
+    the input's vertices and faces, nor on its position, units or rotation: by the
+    distance of each face's centroid from the surface's centroid (exact ties, which only
+    an exactly mirror-symmetric mesh has, keep the input's order).  The same mesh in
+    another order thus gets the same samples, hence the same frame."""
+    area, C = _face_area_centroid(V, F)
+    c = (area @ C) / area.sum()
+    # (c's last bits follow the order of the sum; two faces swap only where their
+    # distances agree to those bits)
+    order = np.argsort(((C - c) ** 2).sum(axis=1), kind="stable")
+    area, C = area[order], C[order]
     rng = np.random.RandomState(seed)
     idx = rng.choice(len(F), size=k, p=area / area.sum())
-    return V[F[idx]].mean(axis=1)
+    return C[idx]
+
+
+
+def _mix64(x):
+    """splitmix64's finaliser on ``(k,) uint64`` (wrapping arithmetic): a well-spread hash."""
+    x = x.astype(np.uint64)
+    with np.errstate(over="ignore"):
+        x ^= x >> np.uint64(30)
+        x *= np.uint64(0xBF58476D1CE4E5B9)
+        x ^= x >> np.uint64(27)
+        x *= np.uint64(0x94D049BB133111EB)
+        x ^= x >> np.uint64(31)
+    return x
+
+
+def _part1by2(x):
+    """The bits of ``(k,) uint64`` values below 2**21 spread to every third bit."""
+    x = x.astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
+def canonical_order(V, F, decimals=6, spread=False):
+    """The mesh ``V (n, 3), F (m, 3)`` renumbered in an order that depends on its
+    geometry only (coordinates rounded to ``decimals``), each face starting at its
+    lowest-numbered corner (winding kept), faces in lexicographic order of their corners.
+
+    Applied in the canonical frame, it makes the analysis the same for the same mesh in
+    any vertex and face order (the decimation collapses edges in face order; Tailor's
+    subset is taken in vertex order).  Vertices follow a Morton (Z-order) curve through
+    the body, so that neighbours on the mesh stay near in memory; with ``spread`` they
+    follow a hash of their coordinates instead, as spread over the body as a random
+    order, for the decimation (which swept in a coordinate order was biased: the thin
+    100K scan's 7,000-vertex proxy lost its parts).
+
+    Returns
+    -------
+    V2 : (n, 3) float
+    F2 : (m, 3) int64
+    rank : (n,) int64
+        New index of every old vertex (``V2[rank] == V``).
+    """
+    V = np.asarray(V, dtype=np.float64)
+    Q = np.round(V * 10.0 ** decimals).astype(np.int64)
+    with np.errstate(over="ignore"):
+        if spread:
+            u = Q.view(np.uint64)
+            key = _mix64(_mix64(_mix64(u[:, 0]) ^ u[:, 1]) ^ u[:, 2])
+        else:
+            lo = Q.min(axis=0)
+            cell = max(int((Q.max(axis=0) - lo).max()) >> 21, 0) + 1
+            g = ((Q - lo) // cell).astype(np.uint64)
+            key = _part1by2(g[:, 0]) | (_part1by2(g[:, 1]) << np.uint64(1)) | (_part1by2(g[:, 2]) << np.uint64(2))
+    # (distinct vertices have distinct keys: a Morton cell is a rounding step, and 64-bit
+    # hashes do not collide; equal keys, welded duplicates, keep the input's order)
+    perm = np.argsort(key, kind="stable")
+    n = len(V)
+    rank = np.empty(n, np.int64)
+    rank[perm] = np.arange(n)
+    G = rank[np.asarray(F, dtype=np.int64)]
+    k = np.argmin(G, axis=1)
+    rows = np.arange(len(G))
+    G = np.stack([G[rows, (k + j) % 3] for j in range(3)], axis=1)
+    if spread:  # faces as spread as the vertices
+        kv = key[perm]
+        with np.errstate(over="ignore"):
+            fk = _mix64(_mix64(_mix64(kv[G[:, 0]]) ^ kv[G[:, 1]]) ^ kv[G[:, 2]])
+        G = G[np.argsort(fk, kind="stable")]
+    elif n < 2_000_000:  # (one integer key: n**3 fits in 64 bits)
+        G = G[np.argsort((G[:, 0] * n + G[:, 1]) * n + G[:, 2], kind="stable")]
+    else:
+        G = G[np.lexsort((G[:, 2], G[:, 1], G[:, 0]))]
+    return V[perm], G, rank
 
 
 def _unit(v):
@@ -390,7 +511,8 @@ def detect_frame(V, F=None, params=PrepareParams()):
         When no plausible unit gives a human stature or the shape is degenerate.
     """
     V = np.asarray(V, dtype=np.float64)
-    P = _surface_samples(V, F, 12000) if F is not None else _sample(V, 12000)
+    ns = params.frame_samples
+    P = _surface_samples(V, F, ns) if F is not None else _sample(V, ns)
     c = P.mean(axis=0)
     Q = P - c
     _, _, axes = np.linalg.svd(Q, full_matrices=False)  # rows: largest .. smallest variance
@@ -713,6 +835,10 @@ def prepare(V, F, params=PrepareParams()):
     pF, n_flipped = orient_faces(pV, pF)
     if n_flipped:
         warnings.append(f"re-wound {n_flipped} inconsistently oriented faces for the analysis.")
+    # in an order of its own geometry: the same mesh in any vertex and face order gives
+    # the same proxy and the same analysis (the frame's samples are order-free too)
+    pV, pF, rank = canonical_order(pV, pF, params.canonical_decimals)
+    remap = np.where(remap >= 0, rank[np.maximum(remap, 0)], -1)
     decimated = _decimates(len(pV), params)
     if decimated:
         qV, qF, proxy_of_input, note, smoothed = _decimated_proxy(pV, pF, Vc, params)
@@ -760,10 +886,14 @@ def _decimated_proxy(V, F, Vc, params):
     n0 = len(V)
     target = uniform_target(n0, params)
     rough = False
+    # the decimation in a spread order of the body's own geometry, its proxy then in the
+    # body's Morton order (:func:`canonical_order`)
+    V, F, _ = canonical_order(V, F, params.canonical_decimals, spread=True)
     if target:
         rough = params.cluster_smoothing > 0 and surface_roughness(V, F) > params.cluster_noise_ratio
         V, F = cluster_decimate(V, F, target, params.cluster_smoothing if rough else 0)
     qV, qF = decimate(V, F, params.proxy_vertices)
+    qV, qF, _ = canonical_order(qV, qF, params.canonical_decimals)
     _, near = cKDTree(qV).query(Vc, k=1, workers=-1)
     return qV, qF, near, _PROXY_NOTE.format(len(qV), n0), bool(rough)
 

@@ -19,6 +19,27 @@ def _run(V, F, **kw):
     return annotate(V, F, segment(V, F, tailor(V, F, **kw)))
 
 
+def _file_order(monkeypatch):
+    """Let ``prepare`` keep the file's own vertex and face order (as it did before it
+    renumbered the body in an order of its geometry): the proxies that exercise the
+    annotation's fall-backs below came from the decimation in that order."""
+    from core import prepare as prepare_module
+
+    monkeypatch.setattr(prepare_module, "canonical_order",
+                        lambda V, F, decimals=6, spread=False: (V, np.asarray(F, np.int64), np.arange(len(V))))
+
+
+def _pipeline_annotation(prep):
+    """The annotation of a prepared body as the pipeline makes it: Tailor (on its vertex
+    subset) and Plumber on the smoothed proxy, the parts on the proxy's own positions."""
+    from core.pipeline import TAILOR_SAMPLE_SPACING, TAILOR_SAMPLE_TIERS
+    from core.tailor import TailorParams
+
+    S, Fp = prep.proxy_V_smooth, prep.proxy_F
+    T = tailor(S, Fp, params=TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS))
+    return annotate(prep.proxy_V, Fp, segment(S, Fp, T))
+
+
 def test_capsule_body_parts_and_sides():
     V, F, T = ps.capsule_body_tailored()
     A = annotate(V, F, segment(V, F, T))
@@ -68,7 +89,7 @@ def test_dev_body_parts_agree_with_ground_truth(bid):
     b = man[bid]
     V, F = load_mesh(os.path.join(BODIES, b["file"]))
     prep = prepare(V, F)
-    A = _run(prep.proxy_V, prep.proxy_F)
+    A = _pipeline_annotation(prep)
     assert A.part_names[:11] == PART_NAMES
     lab = A.parts[prep.proxy_of_input].astype(int)
     gt = np.load(os.path.join(BODIES, b["parts"])).astype(int)
@@ -172,8 +193,11 @@ def test_degraded_striding_body():
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
-def test_head_without_neck_tube_is_carved_from_the_trunk():
-    # on a 7000-vertex proxy of the bent body Plumber sees no neck or head tube
+def test_head_without_neck_tube_is_carved_from_the_trunk(monkeypatch):
+    # on a 7000-vertex proxy of the bent body decimated in its file's own vertex and face
+    # order (the decimation follows the order; prepare now renumbers the body in an order
+    # of its geometry, whose proxy keeps the tubes) Plumber sees no neck or head tube
+    _file_order(monkeypatch)
     A, agree = _gt_agreement("dev18_m_muscular_bent", proxy=7000)
     assert any("not a segment of its own" in w for w in A.warnings)
     assert agree >= 0.90
@@ -284,24 +308,24 @@ def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")
-def test_head_with_two_tips_is_measured_from_the_crown_tip():
-    """The thin 100K scan on its first proxy (as the pipeline analyses it): its head has
-    two tips (a bump at 1.46 m and the top at 1.61 m).  The head is then measured from
-    the farther tip; its distances were still the bump's, and the crown search put the
-    head on the left shoulder (parts agreement 73 %, the left arm 56 vertices)."""
+def test_head_with_two_tips_is_measured_from_the_crown_tip(monkeypatch):
+    """The 20K scan on a 10,000-vertex proxy decimated in its file's own order (analysed
+    as the pipeline does): its head has two tips (a bump of the face, farther along the
+    surface, and the top).  The head is then measured from the farther tip.  Its
+    distances used to stay the first tip's, and on the thin 100K scan's first proxy,
+    whose head had a bump at 1.46 m, the crown search put the head on the left shoulder
+    (parts agreement 73 %)."""
     from core.mesh_io import load_mesh
-    from core.pipeline import TAILOR_SAMPLE_SPACING, TAILOR_SAMPLE_TIERS
-    from core.prepare import prepare
-    from core.tailor import TailorParams
+    from core.prepare import PrepareParams, prepare
+
+    _file_order(monkeypatch)
 
     man = {b["id"]: b for b in json.load(open(os.path.join(BODIES, "manifest.json")))["bodies"]}
-    b = man["dev13_f_thin_A_scan100k"]
+    b = man["dev12_m_muscular_A_scan20k"]
     V, F = load_mesh(os.path.join(BODIES, b["file"]))
     gt = np.load(os.path.join(BODIES, b["parts"])).astype(int)
-    P = prepare(V, F)
-    T = tailor(P.proxy_V_smooth, P.proxy_F,
-               params=TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS))
-    A = annotate(P.proxy_V, P.proxy_F, segment(P.proxy_V_smooth, P.proxy_F, T))
+    P = prepare(V, F, PrepareParams(proxy_vertices=10000))
+    A = _pipeline_annotation(P)
     assert any("several tips" in w for w in A.warnings), A.warnings
     lab = A.parts[P.proxy_of_input[:len(gt)]].astype(int)
     mapping = np.array([A.part_names.index(n) for n in PART_NAMES])

@@ -162,3 +162,27 @@ def test_first_use_notice_names_the_kernels_not_yet_compiled_or_cached(tmp_path,
     finally:
         import sys
         sys.modules.pop("skx_tmp_kernels", None)
+
+
+@pytest.mark.parametrize("which", ["sample", "large_sample"])
+def test_the_same_mesh_in_another_order_gives_the_same_rig(which, large_sample):
+    """The bundled sample (analysed as it is: Tailor's vertex subset follows the vertex
+    order) and its 53K subdivision (clustered and decimated: the decimation collapses
+    edges in face order), given in another vertex and face order with every face's
+    corners listed from another one: the same skeleton and the same part of every vertex,
+    to the bit.  (In the file's order the proxy followed the input: the same 20K mesh
+    reordered moved its worst joint 0.56 cm on average over 14 dev bodies, 1.65 at most.)"""
+    from core import pipeline
+    from core.mesh_io import load_mesh
+
+    V, F = large_sample if which == "large_sample" else load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
+    rng = np.random.default_rng(11)
+    pv = rng.permutation(len(V))
+    new = np.empty(len(V), np.int64)
+    new[pv] = np.arange(len(V))
+    F2 = np.roll(new[F[rng.permutation(len(F))]], 2, axis=1)
+    a, b = pipeline.extract(V, F), pipeline.extract(V[pv], F2)
+    assert a.prepared.decimated == (which == "large_sample")
+    assert np.array_equal(np.asarray(a.skeleton.positions), np.asarray(b.skeleton.positions))
+    assert np.array_equal(a.parts[pv], b.parts)
+    assert a.warnings == b.warnings

@@ -52,20 +52,55 @@ def test_frame_recovered_under_units_up_axis_and_yaw(body, R, scale, t):
 
 
 def test_walking_body_frame_does_not_depend_on_the_vertex_order():
-    """The walking body's mirror plane in five vertex and face orders (the area samples
-    follow the face order): the swung legs and arms are not mirror-symmetric, so with
-    the median mirror error the plane of one order (seed 67930) turned 55 degrees and
-    the legs swapped sides.  Every order now gives the true front within 3 degrees."""
+    """The walking body's mirror plane in five vertex and face orders, with the corners
+    of each face listed from another one: the swung legs and arms are not
+    mirror-symmetric, so with the median mirror error the plane of one order (seed 67930)
+    turned 55 degrees and the legs swapped sides, and with the area samples drawn in the
+    face order the front moved 1.8-5.2 degrees from one order to the next.  The samples
+    are now drawn in an order of the faces' own geometry: every order gives the same
+    frame, the true front and up within 3 degrees."""
     V, F, J, _ = load_body("dev17_f_thin_walk")
     up, front, left = _expected(J)
+    frames = []
     for seed in (67930, 1, 2, 3, 4):
         rng = np.random.default_rng(seed)
         pv = rng.permutation(len(V))
         new = np.empty(len(V), np.int64)
         new[pv] = np.arange(len(V))
-        fr = detect_frame(V[pv], new[F[rng.permutation(len(F))]])
+        fr = detect_frame(V[pv], np.roll(new[F[rng.permutation(len(F))]], seed % 3, axis=1))
         assert fr.front @ front > np.cos(np.radians(3.0)), (seed, fr.front)
         assert fr.up @ up > np.cos(np.radians(3.0)), (seed, fr.up)
+        frames.append(np.concatenate([fr.up, fr.front, fr.left, fr.origin]))
+    assert all(np.array_equal(f, frames[0]) for f in frames), np.ptp(frames, axis=0)
+
+
+def test_canonical_order_depends_on_the_geometry_only():
+    """Two vertex and face orders of one mesh, with rotated face corners, renumber to the
+    same arrays, in the Morton order and in the spread (hash) one; the winding is kept and
+    ``rank`` maps the old vertices to the new."""
+    from core.prepare import canonical_order
+    from shapes import icosphere
+
+    V, F = icosphere(subdiv=2, rho=1.0)
+    rng = np.random.default_rng(3)
+    pv = rng.permutation(len(V))
+    new = np.empty(len(V), np.int64)
+    new[pv] = np.arange(len(V))
+    V2, F2 = V[pv], np.roll(new[F[rng.permutation(len(F))]], 1, axis=1)
+    gaps = {}
+    for spread in (False, True):
+        A, FA, rank = canonical_order(V, F, spread=spread)
+        B, FB, _ = canonical_order(V2, F2, spread=spread)
+        assert np.array_equal(A, B) and np.array_equal(FA, FB)
+        assert np.array_equal(A[rank], V)
+        # the same oriented triangles: each face of F is a rotation of one face of FA
+        key = {tuple(np.roll(f, -int(np.argmin(f)))) for f in rank[F]}
+        assert key == {tuple(f) for f in FA}
+        gaps[spread] = np.mean(np.abs(FA[:, 1] - FA[:, 0]))
+        if spread:  # spread over the mesh (a hash), not a sweep along one axis
+            assert abs(np.corrcoef(np.arange(len(A)), A[:, 1])[0, 1]) < 0.2
+    # the Morton order keeps the corners of a face near in memory; a random order does not
+    assert gaps[False] < 0.25 * gaps[True], gaps
 
 
 def test_canonical_round_trip_and_frame_axes():

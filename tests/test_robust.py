@@ -37,14 +37,15 @@ def test_units_up_axis_and_yaw_do_not_move_joints(figures):
 
 
 def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
-    """The 100K thin scan re-clustered to 60K vertices.  Its first proxy, clustered by a
-    factor barely above one and then decimated four times, is right whether the
-    clustering's cells are assigned on the raw positions (``cluster_smoothing`` 0) or on
-    the smoothed copy.  (With edge-path distances in the annotation the raw cells put the
-    head on an arm.)  When the final plausibility check refuses the first analysis, the
-    scan is analysed again: on a proxy clustered to a third of its vertices (raw cells
-    without smoothing), or first on the smoothed assignment when the roughness test did
-    not ask for it; the limb joints are then near their clean error."""
+    """The 100K thin scan re-clustered to 60K vertices.  Its first proxy is clustered by a
+    factor barely above one and then decimated four times.  With the clustering's cells
+    assigned on the smoothed copy (the default for this rough scan) it is right; on the
+    raw positions (``cluster_smoothing`` 0) it may put the head where no person has it,
+    and the final plausibility check then has it analysed again on a proxy clustered to a
+    third of its vertices.  When the check refuses the first analysis, the scan is
+    analysed again: on that proxy (raw cells without smoothing), or first on the smoothed
+    assignment when the roughness test did not ask for it; the limb joints are then near
+    their clean error."""
     import json
     from dataclasses import replace
 
@@ -83,7 +84,9 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
             limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
             assert np.mean(limb) < 2.0, (change, how, np.round(limb, 1))
             again = [w for w in r.warnings if "analysed again" in w]
-            if how is None:
+            if how is None and retried and again:  # (the raw cells' first proxy refused)
+                assert retried in again[0], (change, r.warnings)
+            elif how is None:
                 assert not again, (change, r.warnings)
                 assert r.prepared.cells_smoothed == smoothed, change
             else:
@@ -93,9 +96,11 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
 
 def test_sub_millimetre_noise_does_not_flip_a_knee():
     """Repeatability: the old thin scan with 0.2 mm of vertex noise (three draws) keeps
-    every joint within 2.5 cm of the clean skeleton.  With the paper's leg ratio (0.95)
+    every joint within 3 cm of the clean skeleton.  With the paper's leg ratio (0.95)
     its knees, whose ground-truth proportion is 1.18, sat on a near-tie that this noise
-    flipped by 7-10 cm."""
+    flipped by 7-10 cm.  (Each noisy copy is decimated in an order of its own geometry,
+    as another scan would be: the elbows move up to 2.6 cm; when the copies shared the
+    file's order their proxies nearly agreed and every joint stayed within 2.5 cm.)"""
     import json
 
     import numpy as np
@@ -117,14 +122,15 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
     for seed in (1, 2, 4):
         B = joints(V + np.random.default_rng(seed).normal(0.0, 0.0002 / m, V.shape))
         d = {n: 100 * m * float(np.linalg.norm(A[n] - B[n])) for n in A}
-        assert max(d.values()) < 2.5, (seed, max(d, key=d.get), max(d.values()))
+        assert max(d.values()) < 3.0, (seed, max(d, key=d.get), max(d.values()))
 
 
 def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
-    """The thin 100K scan remade at 15K vertices (as ``bench.py`` remakes bodies) in one
-    vertex order: its 12K quadric proxy loses the neck and the back cannot be traced.
-    A 15K body is not clustered, so no other proxy exists: it is analysed again on
-    itself, and every limb joint is within 3 cm of the ground truth."""
+    """The thin 100K scan remade at 22K vertices (as ``bench.py`` remakes bodies): on its
+    12K quadric proxy the head ends below the shoulders.  A 22K body is not clustered,
+    so no other proxy exists: it is analysed again on itself, and every limb joint is
+    within 3 cm of the ground truth.  (At 15K, in one vertex order, the proxy lost the
+    neck; the proxy no longer depends on the order.)"""
     import json
 
     import numpy as np
@@ -136,7 +142,7 @@ def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
 
     bid = "dev13_f_thin_A_scan100k"
     V, F = load_mesh(bodies.body_path(bid))
-    V, F = bench._shuffled(*bench._resized(V, F, 15000), 15011)
+    V, F = bench._resized(V, F, 22000)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
     r = pipeline.extract(V, F)
     again = [w for w in r.warnings if "analysed again" in w]
