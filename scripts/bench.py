@@ -15,10 +15,10 @@ against the body's ground truth at each size.  The remakes of one body come out 
 the same clustering of the same subdivided mesh, so they would share their vertex and
 face order, which flatters the shift (the decimation collapses edges in face order);
 each gets a seeded random order of its own, as two scans of one person would have
-(``--no-shuffle``: the shared order).  The first size is also analysed in a second
-vertex order of the same mesh: its joint shift is the method's repeatability floor,
-against which the shifts across sizes read (the decimation of the proxy depends on the
-order of the faces, so the same mesh in another order is another proxy).
+(``--no-shuffle``: the shared order; the analysis renumbers the body in an order of its
+geometry, so either gives the same figures).  The first size is also remade at 1.2 times
+that size: another triangulation at about the same resolution, whose joint shift is the
+method's repeatability floor, against which the shifts across sizes read.
 """
 import argparse
 import os
@@ -40,8 +40,10 @@ TARGET_1M_S = 60.0
 TARGET_1M_GB = 6.0
 TARGET_SHIFT_CM = 0.5
 
-#: Key of the scale-bodies row of the first size analysed in a second vertex order.
-ORDER_FLOOR = "order"
+#: The scale-bodies floor: the first size remade at this factor of it (another
+#: triangulation at about the same resolution).
+FLOOR_FACTOR = 1.2
+FLOOR = "floor"
 
 
 #: The host check: seconds of a 10M-step pure-Python loop on this machine type when it
@@ -227,22 +229,17 @@ def _body_scale_row(args):
     from core.errors import SkelexError
 
     out = {}
-    for s in sizes:
+    # the first size is also remade a little larger: the repeatability floor
+    for key, s in [(s, s) for s in sizes] + [(FLOOR, int(round(FLOOR_FACTOR * sizes[0])))]:
         V, F = _resized(V0, F0, s)
-        # (the remakes of one body otherwise share their vertex and face order); the
-        # first size is also analysed in a second order of its own: the same mesh, so
-        # its shift is the method's repeatability floor at that size
-        orders = [(s, s if shuffle else None)]
-        if shuffle and s == sizes[0]:
-            orders.append((ORDER_FLOOR, s + 1))
-        for key, seed in orders:
-            Vs, Fs = (V, F) if seed is None else _shuffled(V, F, seed)
-            try:
-                r = pipeline.extract(Vs, Fs)
-                pipeline.require_complete(r)
-            except SkelexError as exc:  # (one body refused at one size: its row says so)
-                return os.path.basename(os.path.splitext(path)[0]), f"{s} vertices: {exc}", truth
-            out[key] = (len(Vs), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
+        if shuffle:  # (the remakes of one body otherwise share their vertex and face order)
+            V, F = _shuffled(V, F, s)
+        try:
+            r = pipeline.extract(V, F)
+            pipeline.require_complete(r)
+        except SkelexError as exc:  # (one body refused at one size: its row says so)
+            return os.path.basename(os.path.splitext(path)[0]), f"{s} vertices: {exc}", truth
+        out[key] = (len(V), {n: np.asarray(p, float) for n, p in zip(r.skeleton.names, r.skeleton.positions)})
     return os.path.basename(os.path.splitext(path)[0]), out, truth
 
 
@@ -265,11 +262,12 @@ def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
     else:
         rows = [_body_scale_row(t) for t in tasks]
     first = f"{sizes[0] // 1000}K"
-    # the comparisons: the first size in its second vertex order (the floor), then each size
-    comps = ([(ORDER_FLOOR, f"{first} again")] if shuffle else []) + [(s, f"{s // 1000}K") for s in sizes[1:]]
+    # the comparisons: the remake at FLOOR_FACTOR of the first size (the floor), then each size
+    fl = f"{int(round(FLOOR_FACTOR * sizes[0])) // 1000}K remake"
+    comps = [(FLOOR, fl)] + [(s, f"{s // 1000}K") for s in sizes[1:]]
     print(f"joint shift (cm) of each size against {sizes[0]} vertices; limb = limb-joint error against "
-          f"ground truth (cm)" + (f"; '{first} again': the same {first} remake in another vertex order "
-                                  f"(the repeatability floor)" if shuffle else ""))
+          f"ground truth (cm); '{fl}': the body remade at {FLOOR_FACTOR:g} times {sizes[0]} vertices, another "
+          f"triangulation at about the same resolution (the repeatability floor)")
     head = f"{'body':34s} " + " ".join(f"limb@{s // 1000}K" for s in sizes)
     for _, label in comps:
         head += f"  {label}: mean  limb max  all max (joint)"
@@ -309,7 +307,7 @@ def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
               f"{np.mean(means[c]):.2f} cm, worst joint per body {np.mean(worst[c]):.2f} cm on average, "
               f"{max(worst[c]):.2f} cm at most; worst joint <= {TARGET_SHIFT_CM} cm on {n_all} of {len(worst[c])} "
               f"bodies")
-        if c == ORDER_FLOOR:
+        if c == FLOOR:
             continue
         print(f"target: the {label} skeleton within {TARGET_SHIFT_CM} cm of the {first} one, as the mean joint "
               f"distance: on {n_ok} of {len(means[c])} bodies ({'met' if n_ok == len(means[c]) else 'NOT met'}, "
