@@ -49,7 +49,7 @@ from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import chord_graph, face_areas, iso_line_sums
+from .mesh import chord_graph, corner_sums, face_areas, iso_line_sums
 from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
@@ -643,7 +643,7 @@ def _head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
     step = p.level_step * float(np.median(graph.w))
     reach = min(float(d_c[crown]), float(np.max(dist[np.isfinite(dist)])))
     fa = face_areas(V, F) / 3.0
-    A = np.bincount(F.T.reshape(-1), np.tile(fa, 3), minlength=V.shape[0])
+    A = corner_sums(F, fa, V.shape[0])
     # the neck is looked for on plane slices perpendicular to the head's direction (the
     # trunk's area-weighted centre -> the crown; vertex counts would be dominated by a finely
     # meshed face): the iso-lines of the surface distance from the crown run obliquely over

@@ -1104,15 +1104,15 @@ def _running_mean(X, w):
 
 
 @nb.njit(cache=True)
-def _section_segments(X, P, T, rmax, fill, mid, L, st):
+def _section_segments(X, P, T, rmax, mid, L, st):
     """Kernel of :func:`_plane_sections`: the segments cut from the faces ``X (f, 3, 3)``
     by the planes through ``P (k, 3)`` of unit normals ``T (k, 3)``, face by face and,
     within a face, station by station.  A face is tried at a station when its barycentre
     is within a face size of the plane and within ``rmax[station] + 2 cm`` of the
     station; a segment is kept when the plane crosses exactly two of its sides and the
     segment's middle is within ``rmax`` of the station.  Returns the number of segments;
-    with ``fill`` their middles (relative to the station) ``mid (s, 3)``, lengths
-    ``L (s,)`` and stations ``st (s,)`` are written."""
+    the first ``len(L)`` of them are written: their middles (relative to the station)
+    ``mid (s, 3)``, lengths ``L (s,)`` and stations ``st (s,)``."""
     f = X.shape[0]
     k = P.shape[0]
     pt = np.empty(k)
@@ -1122,6 +1122,7 @@ def _section_segments(X, P, T, rmax, fill, mid, L, st):
     dd = np.empty(3)
     ends = np.empty((2, 3))
     n = 0
+    cap = L.shape[0]
     for i in range(f):
         bx = (X[i, 0, 0] + X[i, 1, 0] + X[i, 2, 0]) / 3.0
         by = (X[i, 0, 1] + X[i, 1, 1] + X[i, 2, 1]) / 3.0
@@ -1162,7 +1163,7 @@ def _section_segments(X, P, T, rmax, fill, mid, L, st):
             mz = (ends[0, 2] + ends[1, 2]) / 2.0
             if not np.sqrt(mx * mx + my * my + mz * mz) < rmax[j]:
                 continue
-            if fill:
+            if n < cap:
                 mid[n, 0] = mx
                 mid[n, 1] = my
                 mid[n, 2] = mz
@@ -1194,12 +1195,18 @@ def _plane_sections(V, F, fmask, P, T, rmax):
     P = np.ascontiguousarray(P, dtype=np.float64)
     T = np.ascontiguousarray(T, dtype=np.float64)
     rmax = np.ascontiguousarray(np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,)))
-    e3, e1, ei = np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
-    n = _section_segments(X, P, T, rmax, False, e3, e1, ei)
+    # room for a few segments per face (a face is cut by the few stations within its
+    # size); the kernel runs again only if they were more
+    cap = 4 * len(Fi)
+    while True:
+        mid, L, st = np.empty((cap, 3)), np.empty(cap), np.empty(cap, np.int64)
+        n = _section_segments(X, P, T, rmax, mid, L, st)
+        if n <= cap:
+            break
+        cap = n
     if n == 0:
         return cen, per, rad
-    mid, L, st = np.empty((n, 3)), np.empty(n), np.empty(n, np.int64)
-    _section_segments(X, P, T, rmax, True, mid, L, st)
+    mid, L, st = mid[:n], L[:n], st[:n]
     n_seg = np.bincount(st, minlength=k)
     Ls = np.bincount(st, weights=L, minlength=k)
     good = (n_seg >= 4) & (Ls > 0)

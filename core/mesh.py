@@ -118,13 +118,22 @@ def face_areas(V, F):
     return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
 
 
+def corner_sums(F, x, n):
+    """Per-vertex sums of per-face values: each face of ``F (m, 3)`` adds its ``x (m,)``
+    or ``x (m, d)`` to each of its three corners; ``(n,)`` or ``(n, d) float``.  The sums
+    run corner 0 of every face, then 1, then 2 (the bits of ``np.add.at`` per corner)."""
+    corner = np.asarray(F).T.reshape(-1)
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        return np.bincount(corner, np.tile(x, 3), minlength=n)
+    return np.stack([np.bincount(corner, np.tile(x[:, d], 3), minlength=n) for d in range(x.shape[1])], axis=1)
+
+
 def vertex_normals(V, F):
     """Area-weighted unit vertex normals, ``(n, 3) float``."""
     V = np.asarray(V, dtype=np.float64)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    # sums in the order corner 0 of every face, then 1, then 2 (as np.add.at per corner)
-    corner = np.asarray(F).T.reshape(-1)
-    N = np.stack([np.bincount(corner, np.tile(fn[:, d], 3), minlength=len(V)) for d in range(3)], axis=1)
+    N = corner_sums(F, fn, len(V))
     norm = np.linalg.norm(N, axis=1, keepdims=True)
     norm[norm == 0] = 1.0
     return N / norm

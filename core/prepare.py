@@ -364,25 +364,17 @@ def _lex_less(a, b):
         (a[:, 1] < b[:, 1]) | ((a[:, 1] == b[:, 1]) & (a[:, 2] < b[:, 2]))))
 
 
-def _face_area_centroid(V, F):
-    """Area ``(m,)`` and centroid ``(m, 3)`` of each face, computed from its corners in
-    lexicographic order of their coordinates, so that the bits do not depend on which
-    corner the file lists first."""
+def _corners_in_coordinate_order(V, F):
+    """The faces ``F (m, 3)`` with their corners in lexicographic order of their
+    coordinates ``V (n, 3)`` (the winding is not kept): what is computed from a face then
+    has the same bits whichever corner the file lists first."""
     P = V[F]
-    p0, p1, p2 = P[:, 0], P[:, 1], P[:, 2]
-    l01, l02, l12 = _lex_less(p0, p1), _lex_less(p0, p2), _lex_less(p1, p2)
+    l01, l02, l12 = _lex_less(P[:, 0], P[:, 1]), _lex_less(P[:, 0], P[:, 2]), _lex_less(P[:, 1], P[:, 2])
     # rank of each corner among the three (0 = first in lexicographic order)
-    r0 = (~l01).astype(np.int64) + (~l02)
-    r1 = l01.astype(np.int64) + (~l12)
-    r2 = l02.astype(np.int64) + l12
-    S = np.empty_like(P)
-    rows = np.arange(len(F))
-    for j, r in enumerate((r0, r1, r2)):
-        S[rows, r] = P[:, j]
-    C = ((S[:, 0] + S[:, 1]) + S[:, 2]) / 3.0
-    # (the magnitude of the cross product is the same for either order of the other two)
-    area = 0.5 * np.linalg.norm(np.cross(S[:, 1] - S[:, 0], S[:, 2] - S[:, 0]), axis=1)
-    return area, C
+    rank = np.stack([(~l01).astype(np.int64) + ~l02, l01.astype(np.int64) + ~l12, l02.astype(np.int64) + l12], 1)
+    Fs = np.empty_like(F)
+    np.put_along_axis(Fs, rank, F, axis=1)
+    return Fs
 
 
 def _surface_samples(V, F, k, seed=0):
@@ -393,7 +385,8 @@ def _surface_samples(V, F, k, seed=0):
     distance of each face's centroid from the surface's centroid (exact ties, which only
     an exactly mirror-symmetric mesh has, keep the input's order).  The same mesh in
     another order thus gets the same samples, hence the same frame."""
-    area, C = _face_area_centroid(V, F)
+    F = _corners_in_coordinate_order(V, F)
+    area, C = face_areas(V, F), V[F].mean(axis=1)
     c = (area @ C) / area.sum()
     # (c's last bits follow the order of the sum; two faces swap only where their
     # distances agree to those bits)
@@ -402,7 +395,6 @@ def _surface_samples(V, F, k, seed=0):
     rng = np.random.RandomState(seed)
     idx = rng.choice(len(F), size=k, p=area / area.sum())
     return C[idx]
-
 
 
 def _mix64(x):
@@ -448,15 +440,13 @@ def canonical_order(V, F, decimals=6, spread=False):
     """
     V = np.asarray(V, dtype=np.float64)
     Q = np.round(V * 10.0 ** decimals).astype(np.int64)
-    with np.errstate(over="ignore"):
-        if spread:
-            u = Q.view(np.uint64)
-            key = _mix64(_mix64(_mix64(u[:, 0]) ^ u[:, 1]) ^ u[:, 2])
-        else:
-            lo = Q.min(axis=0)
-            cell = max(int((Q.max(axis=0) - lo).max()) >> 21, 0) + 1
-            g = ((Q - lo) // cell).astype(np.uint64)
-            key = _part1by2(g[:, 0]) | (_part1by2(g[:, 1]) << np.uint64(1)) | (_part1by2(g[:, 2]) << np.uint64(2))
+    if spread:
+        u = Q.view(np.uint64)
+        key = _mix64(_mix64(_mix64(u[:, 0]) ^ u[:, 1]) ^ u[:, 2])
+    else:  # (cells of a rounding step while the body spans under 2**21 of them)
+        lo = Q.min(axis=0)
+        g = ((Q - lo) // ((int((Q.max(axis=0) - lo).max()) >> 21) + 1)).astype(np.uint64)
+        key = _part1by2(g[:, 0]) | (_part1by2(g[:, 1]) << np.uint64(1)) | (_part1by2(g[:, 2]) << np.uint64(2))
     # (distinct vertices have distinct keys: a Morton cell is a rounding step, and 64-bit
     # hashes do not collide; equal keys, welded duplicates, keep the input's order)
     perm = np.argsort(key, kind="stable")
@@ -469,9 +459,7 @@ def canonical_order(V, F, decimals=6, spread=False):
     G = np.stack([G[rows, (k + j) % 3] for j in range(3)], axis=1)
     if spread:  # faces as spread as the vertices
         kv = key[perm]
-        with np.errstate(over="ignore"):
-            fk = _mix64(_mix64(_mix64(kv[G[:, 0]]) ^ kv[G[:, 1]]) ^ kv[G[:, 2]])
-        G = G[np.argsort(fk, kind="stable")]
+        G = G[np.argsort(_mix64(_mix64(_mix64(kv[G[:, 0]]) ^ kv[G[:, 1]]) ^ kv[G[:, 2]]), kind="stable")]
     elif n < 2_000_000:  # (one integer key: n**3 fits in 64 bits)
         G = G[np.argsort((G[:, 0] * n + G[:, 1]) * n + G[:, 2], kind="stable")]
     else:

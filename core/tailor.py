@@ -31,7 +31,7 @@ import numba as nb
 import scipy.sparse as sp
 
 from .errors import SkelexError
-from .mesh import edge_topology, vertex_adjacency, vertex_normals
+from .mesh import corner_sums, edge_topology, vertex_adjacency, vertex_normals
 
 __all__ = [
     "TIP", "PIT", "MOUNT", "DIP", "BLEND", "LIMB", "JOINT", "SPLIT",
@@ -771,11 +771,7 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
     # area-weighted normal and area carried by each vertex (a third of each face)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
     farea = np.linalg.norm(fn, axis=1)
-    # (bincount sums in the order corner 0 of every face, then 1, then 2)
-    corner = F.T.reshape(-1)
-    fn3 = np.tile(fn, (3, 1))
-    vnraw = np.stack([np.bincount(corner, fn3[:, d], minlength=n) for d in range(3)], axis=1)
-    varea = np.bincount(corner, np.tile(farea, 3), minlength=n)
+    vnraw, varea = corner_sums(F, fn, n), corner_sums(F, farea, n)
     vn = vertex_normals(V, F)
     F32 = F.astype(np.int32)
     inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1

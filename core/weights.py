@@ -34,7 +34,7 @@ from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
 from .errors import SkelexError
-from .mesh import connected_components, vertex_normals
+from .mesh import connected_components, corner_sums, vertex_normals
 
 #: H-ANIM joints whose bones belong to each body part (the part names of
 #: ``core.annotate`` and of the ground-truth files).  A vertex of a part may be
@@ -129,7 +129,7 @@ def _cotan_laplacian(V, F, n):
         rows.append(i)
         cols.append(j)
         vals.append(np.clip(0.5 * cot, 0.0, 1e3))
-    area = np.bincount(np.asarray(F).T.reshape(-1), np.tile(fa / 3.0, 3), minlength=n)
+    area = corner_sums(F, fa / 3.0, n)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     v = np.concatenate(vals)

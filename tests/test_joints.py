@@ -178,6 +178,29 @@ def test_plane_sections_tilted_and_beside_another_tube():
     np.testing.assert_allclose(c2[0], [0.3, 0.0, zm], atol=1e-3)
 
 
+def test_plane_sections_of_many_close_stations_on_a_coarse_tube():
+    """Stations 1 mm apart along a tube whose faces are 5 cm tall: each face is cut by
+    dozens of stations (more segments than the first allocation holds); every station
+    still gets the whole loop, the polygon's perimeter, centred on the axis."""
+    from core.joints import _plane_sections
+    from shapes import cylinder
+
+    rho, n_around = 0.05, 32
+    V, F = cylinder(rho=rho, length=0.3, n_around=n_around, n_along=7)
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F)
+    side = np.abs(np.hypot(V[:, 0], V[:, 1]) - rho) < 1e-9
+    z = np.sort(np.unique(V[side, 2]))
+    assert np.diff(z).min() > 0.04                             # coarse rings
+    zs = np.arange(z[0] + 0.0105, z[-1] - 0.01, 0.001)
+    zs = zs[np.min(np.abs(zs[:, None] - z[None, :]), axis=1) > 1e-4]   # off the rings
+    P = np.stack([np.zeros_like(zs), np.zeros_like(zs), zs], 1)
+    T = np.tile([0.0, 0.0, 1.0], (len(zs), 1))
+    c, per, _ = _plane_sections(V, F, np.ones(len(F), bool), P, T, np.full(len(zs), 0.1))
+    assert len(zs) * 2 * n_around > 4 * len(F)                # segments beyond the first allocation
+    np.testing.assert_allclose(per, 2 * n_around * rho * np.sin(np.pi / n_around), rtol=1e-9)
+    np.testing.assert_allclose(c, P, atol=1e-9)
+
+
 def test_iso_lines_of_height_on_a_cylinder_are_its_circles():
     """The iso-lines of the height above the base of a vertical cylinder are circles:
     length 2 pi rho, barycentre on the axis at the iso height; no line beyond the top."""

@@ -57,3 +57,22 @@ def test_chord_graph_of_an_open_strip():
 def test_chord_graph_of_no_faces_is_empty():
     G = chord_graph(np.zeros((4, 3)), np.zeros((0, 3), dtype=np.int64))
     assert G.shape == (4, 4) and G.nnz == 0
+
+
+def test_corner_sums_give_each_vertex_a_third_of_its_faces_area():
+    """A third of each face's area per corner sums to the lumped areas, whose total is the
+    sphere's area; the same bits as np.add.at per corner, for scalars and vectors."""
+    from core.mesh import corner_sums, face_areas
+
+    V, F = icosphere(subdiv=3, rho=1.0)
+    fa = face_areas(V, F)
+    A = corner_sums(F, fa / 3.0, len(V))
+    assert A.sum() == pytest.approx(fa.sum(), rel=1e-12)
+    assert fa.sum() == pytest.approx(4 * np.pi, rel=0.01)
+    want = np.zeros(len(V))
+    for k in range(3):
+        np.add.at(want, F[:, k], fa / 3.0)
+    assert np.array_equal(A, want)
+    X = np.stack([fa, 2 * fa, -fa], 1)
+    W = corner_sums(F, X, len(V))
+    assert W.shape == (len(V), 3) and np.array_equal(W[:, 1], corner_sums(F, 2 * fa, len(V)))

@@ -165,7 +165,7 @@ def test_first_use_notice_names_the_kernels_not_yet_compiled_or_cached(tmp_path,
 
 
 @pytest.mark.parametrize("which", ["sample", "large_sample"])
-def test_the_same_mesh_in_another_order_gives_the_same_rig(which, large_sample):
+def test_the_same_mesh_in_another_order_gives_the_same_skeleton_and_parts(which, large_sample):
     """The bundled sample (analysed as it is: Tailor's vertex subset follows the vertex
     order) and its 53K subdivision (clustered and decimated: the decimation collapses
     edges in face order), given in another vertex and face order with every face's
