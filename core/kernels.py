@@ -1,0 +1,456 @@
+"""The core's compiled numba kernels: where their caches live, prebuilt caches, warm-up.
+
+The stages ``mesh``, ``tailor``, ``plumber``, ``annotate``, ``joints`` and ``weights``
+hold numba kernels (``@njit(cache=True)``).  numba compiles each on its first call and
+keeps the machine code in an on-disk cache: by default in ``__pycache__`` next to the
+sources (the repository, the command line and the tests keep that default), and its
+index is stamped with the source file's modification time and size.
+
+An installed extension must not write into its own folder, and its files get new
+modification times when Blender unpacks the zip, so the extension calls
+:func:`configure` before it imports any stage:
+
+- the caches go into ``cache_dir`` (the extension's user directory), stamped by a
+  hash of the source file's *content*, so a cache stays valid when the sources are
+  copied, unpacked or moved;
+- caches prebuilt for this platform, Python and numba (``scripts/prebuild_kernels.py``,
+  shipped in the zip) are copied from ``shipped_dir`` into ``cache_dir``: nothing
+  compiles.  They hold code for numba's ``generic`` CPU of the architecture (a cache
+  compiled for one CPU model misses on another), so the process then compiles for
+  that CPU too (``NUMBA_CPU_NAME=generic``).
+
+:func:`pending` lists the kernels the next analysis would still compile and
+:func:`warm_up` compiles (or loads) them all ahead, for example in a background thread
+while Blender's UI stays live.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import os
+import platform
+import shutil
+import sys
+import threading
+
+from .errors import SkelexError
+
+__all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
+
+#: The core modules with numba kernels.
+STAGE_MODULES = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+
+#: Every kernel an analysis and the core weight solver call, with the argument types it
+#: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
+#: 2-d float64 array, a trailing ``r`` a read-only one; plain names are scalars.
+#: Kernels inlined into their callers (``inline="always"``) are never compiled alone
+#: and are not listed.  ``tests/test_kernels.py`` checks that an analysis and the weight
+#: solvers compile nothing beyond this table.
+KERNELS = {
+    "mesh.iso_line_sums": ["float64[2] int64[2] float64[1] float64 int64"],
+    "tailor._spread_subset": ["float64[2] int64[1] int32[1] float64"],
+    "tailor._tailor_kernel": [
+        "float64[2] int32[1] int64[1] int32[1] int64[1] int32[2] int32[2] bool[1] float64[2] "
+        "float64[1] float64[2] float64[1] float64 int64 int64 int64 int16[2] float32[3] "
+        "float32[4] float32[2] bool[2] int32[2]"],
+    "plumber._topology": ["int64[2] int64"],
+    "plumber._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
+    "plumber._sorted_marked": ["int64[1] bool[1]"],
+    "plumber._cut_kernel": [
+        "float64[2] int64[2] int64[2] int64[1] int64[1] int64[1] int64[1] int64[1] float64[1] "
+        "float64 int64[1] float64 int64[1] int64[1] int64[1] bool[1]"],
+    "plumber._label_components": ["int64[1] int64[1] bool[1]"],
+    "annotate._dijkstra": ["int64[1] int64[1] float64[1] int64[1]"],
+    "joints._project_on_segments": ["float64[2] int64[2] float64[2] float64[2] float64[1] float64[1] bool"],
+    "joints._uniform_regions": ["int64[2] bool[2] int64"],
+    "joints._section_segments": ["float64[3] float64[2] float64[2] float64[1]r float64[2] float64[1] int64[1]"],
+    "joints._back_cuts": ["float64[3] float64[1] float64 float64 float64[1] float64[1]"],
+    "weights._blend_prune": ["int64[2] float64[2] float64[2] int64 float64"],
+    "weights._closest_triangles": ["float64[2] float64[2] int64[2] int64[2] int64[1]"],
+}
+
+#: The package name the prebuilt caches are compiled under (``prebuild_kernels.py``
+#: imports the core as this).  numba's cache records the module of each kernel and
+#: imports it when the cache is loaded; the core is ``core`` in the repository and
+#: ``bl_ext.<repository>.skelex.core`` in Blender, so every configured stage module is
+#: also registered under this name (:class:`_Locator`).
+ALIAS = "_skelex_core"
+
+#: The name of the CPU model the shipped caches are compiled for.
+PORTABLE_CPU = "generic"
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+_lock = threading.RLock()
+_state = {"cache_dir": None, "shipped": None, "installed": False}
+_source_hashes = {}
+
+
+# ---------------------------------------------------------------------------
+# tags
+
+
+def platform_tag():
+    """Blender's name of this platform: ``linux-x64``, ``windows-x64``, ``macos-arm64``..."""
+    machine = platform.machine().lower()
+    arch = {"x86_64": "x64", "amd64": "x64", "aarch64": "arm64", "arm64": "arm64"}.get(machine, machine)
+    system = {"linux": "linux", "win32": "windows", "darwin": "macos"}.get(sys.platform, sys.platform)
+    return f"{system}-{arch}"
+
+
+def shipped_tag(numba_version=None):
+    """The folder name of the prebuilt caches this interpreter can use,
+    ``cp311-numba0.61.2`` (Python implementation and version, numba version)."""
+    if numba_version is None:
+        from importlib.metadata import version
+
+        numba_version = version("numba")
+    impl = "cp" if sys.implementation.name == "cpython" else sys.implementation.name
+    abiflags = getattr(sys, "abiflags", "")
+    return f"{impl}{sys.version_info[0]}{sys.version_info[1]}{abiflags}-numba{numba_version}"
+
+
+def _source_hash(path):
+    """SHA-256 of the file's bytes (computed once per process)."""
+    path = os.path.abspath(path)
+    h = _source_hashes.get(path)
+    if h is None:
+        with open(path, "rb") as f:
+            h = hashlib.sha256(f.read()).hexdigest()
+        _source_hashes[path] = h
+    return h
+
+
+# ---------------------------------------------------------------------------
+# the cache locator
+
+
+def _locator_class():
+    from numba.core.caching import _CacheLocator
+
+    class _Locator(_CacheLocator):
+        """numba cache locator for the core's kernels once :func:`configure` gave a
+        cache directory: the caches go there, stamped by the source's content."""
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = _state["cache_dir"]
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        def get_source_stamp(self):
+            return ("sha256", _source_hash(self._py_file))
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if _state["cache_dir"] is None or os.path.dirname(os.path.abspath(py_file)) != _HERE:
+                return None
+            _register_alias(py_func.__module__)
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    return _Locator
+
+
+def _register_alias(modname):
+    """Make ``_skelex_core.<stage>`` import this core's ``<stage>`` module (see
+    :data:`ALIAS`)."""
+    base = modname.rsplit(".", 1)[-1]
+    mod = sys.modules.get(modname)
+    pkg = sys.modules.get(modname.rsplit(".", 1)[0]) if "." in modname else None
+    if mod is None or modname.startswith(ALIAS + "."):
+        return
+    if pkg is not None:
+        sys.modules.setdefault(ALIAS, pkg)
+    sys.modules.setdefault(ALIAS + "." + base, mod)
+
+
+def _install_locator():
+    from numba.core.caching import CacheImpl
+
+    if _state["installed"]:
+        return
+    classes = CacheImpl._locator_classes
+    classes.insert(0, _locator_class())
+    _state["installed"] = True
+
+
+def _use_portable_cpu():
+    """Compile for numba's generic CPU of this architecture (the shipped caches'), when
+    numba's code generator was not created yet.  Returns whether this process compiles
+    for that CPU."""
+    if "numba" not in sys.modules:
+        os.environ["NUMBA_CPU_NAME"] = PORTABLE_CPU
+        os.environ["NUMBA_CPU_FEATURES"] = ""
+        return True
+    from numba.core import config
+
+    if config.CPU_NAME == PORTABLE_CPU:
+        return True
+    from numba.core.registry import cpu_target
+
+    if "_toplevel_target_context" in vars(cpu_target):
+        return False  # (the code generator already exists: the shipped caches will miss)
+    os.environ["NUMBA_CPU_NAME"] = PORTABLE_CPU
+    os.environ["NUMBA_CPU_FEATURES"] = ""
+    config.reload_config()
+    return config.CPU_NAME == PORTABLE_CPU
+
+
+# ---------------------------------------------------------------------------
+# public interface
+
+
+def configure(cache_dir=None, shipped_dir=None):
+    """Say where the kernels' caches go; use prebuilt ones when they match.
+
+    Call before any core stage module is imported (stage modules imported earlier are
+    switched over too, keeping what they compiled).
+
+    Parameters
+    ----------
+    cache_dir : str or os.PathLike, optional
+        A writable folder for the compiled kernels.  ``None``: numba's default, next to
+        the sources (the repository and the command line).
+    shipped_dir : str or os.PathLike, optional
+        A folder of prebuilt caches (``scripts/prebuild_kernels.py --out``): either
+        holding ``<tag>/`` folders (:func:`shipped_tag`) or ``<platform>/<tag>/``
+        (:func:`platform_tag`).  When one matches this interpreter its caches are copied
+        into ``cache_dir`` and the process compiles for their CPU model; otherwise the
+        kernels compile on first use (or in :func:`warm_up`).  Needs ``cache_dir``.
+
+    Raises
+    ------
+    SkelexError
+        ``cache_dir`` cannot be created or written, or ``shipped_dir`` is given without it.
+    """
+    with _lock:
+        if cache_dir is None:
+            if shipped_dir is not None:
+                raise SkelexError("prebuilt kernels need a cache folder to be used from (cache_dir).")
+            _state["cache_dir"] = None
+            return
+        cache_dir = os.path.abspath(os.fspath(cache_dir))
+        try:
+            os.makedirs(cache_dir, exist_ok=True)
+            probe = os.path.join(cache_dir, f".write-test-{os.getpid()}")
+            with open(probe, "wb"):
+                pass
+            os.remove(probe)
+        except OSError as exc:
+            raise SkelexError(f"the kernel cache folder '{cache_dir}' cannot be written: {exc.strerror or exc}.")
+        source = _find_shipped(shipped_dir) if shipped_dir is not None else None
+        if source is not None and _use_portable_cpu():
+            _copy_shipped(source, cache_dir)
+            _state["shipped"] = source
+        else:
+            _state["shipped"] = None
+        _state["cache_dir"] = cache_dir
+        _install_locator()
+        _recache_imported()
+
+
+def _find_shipped(shipped_dir):
+    shipped_dir = os.fspath(shipped_dir)
+    try:
+        tag = shipped_tag()
+    except Exception:  # (numba not installed: nothing can be used)
+        return None
+    for d in (os.path.join(shipped_dir, tag), os.path.join(shipped_dir, platform_tag(), tag)):
+        if os.path.isfile(os.path.join(d, "manifest.json")):
+            try:
+                with open(os.path.join(d, "manifest.json"), encoding="utf-8") as f:
+                    man = json.load(f)
+            except (OSError, ValueError):
+                continue
+            if man.get("platform") == platform_tag() and man.get("tag") == tag:
+                return d
+    return None
+
+
+def _copy_shipped(source, cache_dir):
+    """Copy the prebuilt cache files into ``cache_dir`` where they are missing or differ."""
+    for name in sorted(os.listdir(source)):
+        if not name.endswith((".nbi", ".nbc")):
+            continue
+        src, dst = os.path.join(source, name), os.path.join(cache_dir, name)
+        try:
+            if os.path.exists(dst) and os.path.getsize(dst) == os.path.getsize(src):
+                with open(src, "rb") as a, open(dst, "rb") as b:
+                    if a.read() == b.read():
+                        continue
+            tmp = f"{dst}.tmp-{os.getpid()}"
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dst)
+        except OSError:
+            continue  # (that kernel compiles on first use instead)
+
+
+def _stage_modules():
+    """The imported core stage modules, importing them."""
+    return [importlib.import_module(f"{__package__}.{name}") for name in STAGE_MODULES]
+
+
+def _recache_imported():
+    """Point the caches of stage modules imported before :func:`configure` at the
+    configured folder."""
+    for name in STAGE_MODULES:
+        mod = sys.modules.get(f"{__package__}.{name}")
+        if mod is None:
+            continue
+        for obj in vars(mod).values():
+            if _is_cached_kernel(obj) and obj.__module__ == mod.__name__:
+                obj.enable_caching()
+
+
+def _is_cached_kernel(obj):
+    return hasattr(obj, "py_func") and hasattr(obj, "signatures") and getattr(obj, "_cache", None) is not None \
+        and type(obj._cache).__name__ != "NullCache"
+
+
+def _parse_signature(text):
+    """Argument types of a :data:`KERNELS` entry, as numba's dispatcher keys them."""
+    from numba.core import types
+
+    out = []
+    for tok in text.split():
+        readonly = tok.endswith("r")
+        tok = tok[:-1] if readonly else tok
+        if "[" in tok:
+            name, nd = tok[:-1].split("[")
+            dtype = types.boolean if name == "bool" else getattr(types, name)
+            out.append(types.Array(dtype, int(nd), "C", readonly=readonly))
+        else:
+            out.append(types.boolean if tok == "bool" else getattr(types, tok))
+    return tuple(out)
+
+
+def _kernels():
+    """``[(name, dispatcher, [argument types, ...]), ...]`` of every kernel in :data:`KERNELS`."""
+    mods = {m.__name__.rsplit(".", 1)[-1]: m for m in _stage_modules()}
+    out = []
+    for name, sigs in KERNELS.items():
+        mod, func = name.split(".")
+        out.append((name, getattr(mods[mod], func), [_parse_signature(s) for s in sigs]))
+    return out
+
+
+def is_ready(dispatcher, sig):
+    """Whether ``dispatcher`` runs ``sig`` without compiling: compiled in this process,
+    or in its on-disk cache for this code generator (CPU model, sources)."""
+    if tuple(sig) in dispatcher.overloads:
+        return True
+    cache = getattr(dispatcher, "_cache", None)
+    if cache is None or type(cache).__name__ == "NullCache":
+        return False
+    try:
+        key = cache._index_key(tuple(sig), dispatcher.targetctx.codegen())
+        index = cache._cache_file._load_index()
+        name = index.get(key)
+        return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
+    except Exception:  # (numba internals differ between versions: assume it compiles)
+        return False
+
+
+def pending():
+    """Names of the kernels (``"tailor._tailor_kernel"``...) that the next analysis or
+    weight solve would still compile; imports the stage modules.
+
+    Returns
+    -------
+    list of str
+    """
+    with _lock:
+        return [name for name, disp, sigs in _kernels() if not all(is_ready(disp, s) for s in sigs)]
+
+
+def warm_up(progress=None):
+    """Compile, or load from the cache, every kernel now, so that later analyses start
+    at once; afterwards :func:`pending` is ``[]``.
+
+    Blocking; safe to run in a background thread (numba compiles under its own lock) or
+    in another process configured with the same ``cache_dir``.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(fraction, text)``, called before each kernel.
+    """
+    kernels = _kernels()
+    todo = [(name, disp, sig) for name, disp, sigs in kernels for sig in sigs]
+    for i, (name, disp, sig) in enumerate(todo):
+        if progress is not None:
+            verb = "loading" if is_ready(disp, sig) else "compiling"
+            progress(i / len(todo), f"{verb} kernel {name}")
+        disp.compile(sig)
+    if progress is not None:
+        progress(1.0, "kernels ready")
+
+
+def status():
+    """A summary for diagnostics: the cache folder, the prebuilt caches used, the CPU
+    model compiled for, and the pending kernels."""
+    from numba.core import config
+
+    return {"cache_dir": _state["cache_dir"], "shipped": _state["shipped"],
+            "cpu_name": config.CPU_NAME or "host", "pending": pending()}
+
+
+def _has_cached_code(dispatcher):
+    """Whether ``dispatcher``'s on-disk cache holds code of its current bytecode for this
+    code generator (any signature)."""
+    cache = dispatcher._cache
+    codegen = dispatcher.targetctx.codegen()
+    probe = cache._index_key((), codegen)  # (signature, magic tuple, bytecode hashes)
+    for key in cache._cache_file._load_index():
+        if key[1:] == probe[1:]:
+            return True
+    return False
+
+
+def uncompiled(module):
+    """Names of the kernels in ``module``'s namespace (its own and those it imports) that
+    its next call would compile: not compiled in this process and not in the on-disk
+    cache for this CPU model and these sources.  Kernels inlined into their callers are
+    never compiled alone and never listed.  Best effort: ``[]`` when numba's cache
+    cannot be inspected.
+
+    Parameters
+    ----------
+    module : module
+
+    Returns
+    -------
+    list of str
+        Names in ``module``, sorted.
+    """
+    out = []
+    for name, obj in sorted(vars(module).items()):
+        if not (hasattr(obj, "py_func") and hasattr(obj, "signatures")) or obj.signatures:
+            continue
+        if getattr(obj, "targetoptions", {}).get("inline") == "always":
+            continue
+        try:
+            cache = getattr(obj, "_cache", None)
+            if cache is None or type(cache).__name__ == "NullCache":
+                out.append(name)
+                continue
+            key = obj.py_func.__module__.rsplit(".", 1)[-1] + "." + obj.py_func.__qualname__
+            if key in KERNELS:
+                ready = all(is_ready(obj, _parse_signature(s)) for s in KERNELS[key])
+            else:
+                ready = _has_cached_code(obj)
+        except Exception:  # (numba internals differ between versions: no notice then)
+            return []
+        if not ready:
+            out.append(name)
+    return out
