@@ -54,6 +54,9 @@ class ExtractionResult:
     part_names : list of str
     warnings : list of str
     timings_s : dict of str to float
+    plausible : bool
+        Whether the joints pass the final plausibility check (:func:`core.joints.implausible`);
+        False only for a best attempt that :func:`extract` was allowed to return.
     """
 
     prepared: PreparedMesh
@@ -67,12 +70,14 @@ class ExtractionResult:
     warnings: list = field(default_factory=list)
     timings_s: dict = field(default_factory=dict)
     missing: list = field(default_factory=list)
+    plausible: bool = True
 
     def to_json(self):
         """The ``skelex.skeleton/1`` document (positions in input coordinates)."""
         fr = self.prepared.frame
         out = {
             "schema": SCHEMA,
+            "plausible": bool(self.plausible and not self.missing),
             "frame": {"up": [float(x) for x in fr.up], "front": [float(x) for x in fr.front],
                       "left": [float(x) for x in fr.left], "metres_per_unit": float(fr.metres_per_unit),
                       "units": fr.units, "stature_m": float(fr.stature_m)},
@@ -96,13 +101,21 @@ _KERNEL_STAGES = ("tailor", "plumber", "annotate", "joints")
 
 def uncompiled_kernels(module):
     """Names of the numba kernels of ``module`` that the next call will compile: not
-    compiled in this process and not in the on-disk cache for this CPU model and these
-    sources (the first run on a machine, or after an update, compiles them once: up to a
-    minute for all stages, unless prebuilt caches were shipped; see :mod:`core.kernels`).
-    Best effort: ``[]`` when numba's cache cannot be inspected."""
-    from .kernels import uncompiled
-
-    return uncompiled(module)
+    compiled in this process and not in numba's on-disk cache (the first run on a machine,
+    or after an update, compiles them once: up to a minute for all stages).  Best effort:
+    ``[]`` when numba's cache cannot be inspected."""
+    out = []
+    for name, obj in sorted(vars(module).items()):
+        if not (hasattr(obj, "py_func") and hasattr(obj, "signatures")) or obj.signatures:
+            continue
+        if getattr(obj, "targetoptions", {}).get("inline") == "always":
+            continue  # (inlined into its callers, never compiled on its own)
+        try:
+            if not obj._cache._cache_file._load_index():
+                out.append(name)
+        except Exception:  # (numba internals differ between versions: no notice then)
+            return []
+    return out
 
 
 #: Added to a progress text when the step is about to compile numba kernels.
@@ -149,14 +162,62 @@ RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
 RETRY_UNDECIMATED_FACTOR = 2.5
 
 
-def extract(V, F, params=None, progress=None):
+#: The analysis reads the vertices as a 3D tool stores them, rounded to float32 (Blender
+#: does: its importers keep the file's coordinates in float32 and put any axis change in
+#: the object's transform), so that the same mesh gives the same rig, to the bit, in
+#: Blender and on the command line (an OBJ's decimal coordinates read in float64 and
+#: their float32 rounding were two inputs; 1 um apart, they can give two rigs).  Unless
+#: the rounding would move a vertex by more than this fraction of the mesh's extent
+#: (coordinates far from the origin, e.g. a geo-referenced scan): the coordinates are
+#: then analysed as given, with a warning.
+FLOAT32_MAX_ERROR = 1e-6
+
+
+def as_stored(V):
+    """The vertices rounded to float32 as a 3D tool stores them (see :data:`FLOAT32_MAX_ERROR`).
+
+    Parameters
+    ----------
+    V : (n, 3) array_like
+        Vertices.
+
+    Returns
+    -------
+    V32 : (n, 3) float64
+        The float32 values (exactly, in float64); ``V`` itself (as given) when it is no
+        finite ``(n, 3)`` array (the validation says why) or when the rounding is too coarse.
+    warning : str or None
+        Why the coordinates were not rounded.
+    """
+    try:
+        V64 = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError):
+        return V, None
+    if V64.ndim != 2 or V64.shape[1] != 3 or not len(V64) or not np.isfinite(V64).all() \
+            or np.abs(V64).max() > np.finfo(np.float32).max / 2:
+        return V, None
+    V32 = V64.astype(np.float32).astype(np.float64)
+    extent = float(np.ptp(V64, axis=0).max())
+    err = float(np.abs(V32 - V64).max())
+    if err > FLOAT32_MAX_ERROR * extent:
+        return V, (f"the coordinates lie far from the origin (up to {np.abs(V64).max():.4g}, for a mesh "
+                   f"{extent:.4g} across): stored in float32, as in Blender, they would move by up to "
+                   f"{err / extent:.1e} of its size, so they are analysed as given and Blender may rig the "
+                   "mesh differently; move the scan near the origin")
+    return V32, None
+
+
+def extract(V, F, params=None, progress=None, allow_implausible=False):
     """Extract the H-ANIM control skeleton and body parts of a standing body scan.
 
+    The vertices are analysed as a 3D tool stores them, in float32 (:func:`as_stored`).
     When the scan was decimated for the analysis and the result is not a standing
     body (a stage refused the shape, or the final plausibility check of
     :func:`core.joints.implausible` fails), the analysis is tried again on
     differently built proxies (``RETRY_UNIFORM_FRACTIONS``); the first plausible
-    result is returned, with a warning.
+    result is returned, with a warning.  When none is plausible, the shape is
+    refused (a :class:`SkelexError` saying which checks fail), or, with
+    ``allow_implausible``, the first attempt is returned with ``plausible = False``.
 
     Parameters
     ----------
@@ -167,6 +228,9 @@ def extract(V, F, params=None, progress=None):
     params : Params, optional
     progress : callable(fraction: float, stage: str), optional
         Called as each stage starts.
+    allow_implausible : bool
+        Return a result whose joints fail the final plausibility check (the best
+        attempt, ``result.plausible`` False, with a warning) instead of refusing it.
 
     Returns
     -------
@@ -175,10 +239,13 @@ def extract(V, F, params=None, progress=None):
     Raises
     ------
     SkelexError
-        Bad input, or a shape that is not a standing human.
+        Bad input, or a shape that is not a standing human (also when the joints
+        found fail the final plausibility check, unless ``allow_implausible``; the
+        error then has the attribute ``implausible = True``).
     """
     params = params or Params()
     t0 = time.perf_counter()
+    V, far = as_stored(V)
     first_error, result = None, None
     try:
         result = _extract_once(V, F, params, progress)
@@ -189,7 +256,7 @@ def extract(V, F, params=None, progress=None):
             raise
         first_error, problems = exc, [str(exc)]
     if not problems:
-        return result
+        return _noted(result, far)
     pp = params.prepare
     for alt_pp, how in _retry_proxies(prep, pp):
         alt = replace(params, prepare=alt_pp)
@@ -202,10 +269,25 @@ def extract(V, F, params=None, progress=None):
             second.warnings.insert(0, f"the first analysis was not a standing body ({problems[0]}); the scan "
                                       f"was analysed again on a proxy {how}")
             second.timings_s["total"] = time.perf_counter() - t0
-            return second
+            return _noted(second, far)
     if first_error is not None:
         raise first_error
-    result.warnings.append("the joints fail the final plausibility check: " + "; ".join(problems))
+    why = "; ".join(problems)
+    if not allow_implausible:
+        exc = SkelexError(f"the joints found are not those of a standing human (the final plausibility "
+                          f"check fails: {why}); is the mesh a person standing upright, with two arms and "
+                          "two legs apart from the body?")
+        exc.implausible = True
+        raise exc
+    result.plausible = False
+    result.warnings.append("the joints fail the final plausibility check: " + why)
+    return _noted(result, far)
+
+
+def _noted(result, warning):
+    """``result`` with ``warning`` (if any) first among its warnings."""
+    if warning:
+        result.warnings.insert(0, warning)
     return result
 
 
@@ -313,6 +395,57 @@ def _analyse(result, prep, params, progress, t0):
     if progress is not None:
         progress(1.0, "done")
     return result
+
+
+def similarity_scale(matrix, tol=1e-5):
+    """The scale ``s`` of an affine ``(4, 4)`` (or ``(3, 4)``) matrix ``[[A, t], [0, 1]]``
+    whose ``A`` is ``s`` times a rotation or mirror (``A.T @ A == s**2 I`` to ``tol``
+    relative, float32 round-off of a stored transform included), else ``None``."""
+    A = np.asarray(matrix, dtype=np.float64)[:3, :3]
+    G = A.T @ A
+    s2 = float(np.trace(G)) / 3.0
+    if not (np.isfinite(s2) and s2 > 0) or np.abs(G - s2 * np.eye(3)).max() > tol * s2:
+        return None
+    return float(np.sqrt(s2))
+
+
+#: Names of units of :attr:`core.prepare.BodyFrame.units` by metres per unit.
+_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+
+def mapped_result(result, matrix):
+    """``result`` of the analysis of ``V`` as the result for ``V @ A.T + t`` (``matrix``
+    ``(4, 4)`` = ``[[A, t], [0, 1]]``, a similarity: :func:`similarity_scale`): the
+    skeleton and the body frame (``prepared.frame``, ``prepared.V_input``) mapped, the
+    analysis itself (canonical frame: proxy, parts, joints) unchanged.  Used by the
+    add-on, which analyses a Blender object's stored coordinates (the numbers the
+    command line reads from the file) and rigs it in world space.
+
+    Raises
+    ------
+    SkelexError
+        ``matrix`` is no similarity (the body would be sheared or stretched).
+    """
+    M = np.asarray(matrix, dtype=np.float64)
+    s = similarity_scale(M)
+    if s is None:
+        raise SkelexError("the object's transform stretches or shears the mesh; apply its scale "
+                          "(Object > Apply > Scale) or rig it without a non-uniform scale.")
+    A, t = M[:3, :3], M[:3, 3]
+    fr = result.prepared.frame
+    # canonical = mpu * R (p - o) for p = A^-1 (w - t): mpu/s * (s R A^-1) (w - (A o + t))
+    R = s * (fr.rotation @ np.linalg.inv(A))
+    mpu = fr.metres_per_unit / s
+    units = min(_UNITS, key=lambda u: abs(np.log(_UNITS[u] / mpu)))
+    frame = replace(fr, left=R[0], up=R[1], front=R[2], metres_per_unit=mpu, origin=A @ fr.origin + t,
+                    units=units if abs(np.log(_UNITS[units] / mpu)) < 0.01 else fr.units)
+    prep = result.prepared
+    V_input = None if prep.V_input is None else np.asarray(prep.V_input, np.float64) @ A.T + t
+    out = replace(result, prepared=replace(prep, frame=frame, V_input=V_input),
+                  warnings=list(result.warnings), timings_s=dict(result.timings_s))
+    if result.skeleton is not None:
+        out.skeleton = result.skeleton.transformed(lambda P: P @ A.T + t)
+    return out
 
 
 def require_complete(result):

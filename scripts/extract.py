@@ -1,9 +1,10 @@
 #!/usr/bin/env python
 """Extract the H-ANIM skeleton and body parts of a body scan (bpy-free).
 
-    python scripts/extract.py MESH -o SKELETON.json [--labels LABELS.npy] [--report REPORT.png]
+    python scripts/extract.py MESH -o SKELETON.json [--labels LABELS.npy] [--report REPORT.png] [--force]
 
-Exit codes: 0 success, 2 the input or the analysis failed (the message says why).
+Exit codes: 0 success, 2 the input or the analysis failed (the message says why; joints that
+fail the final plausibility check too, unless ``--force``).
 """
 import argparse
 import sys
@@ -22,6 +23,8 @@ def main(argv=None):
     ap.add_argument("--report", help="write a report image (.png)")
     ap.add_argument("--names", choices=["hanim2", "hanim1"], default="hanim2", help="joint naming")
     ap.add_argument("-q", "--quiet", action="store_true")
+    ap.add_argument("--force", action="store_true", help="write the best attempt when the joints fail the final "
+                    "plausibility check (marked \"plausible\": false) instead of refusing the mesh")
     args = ap.parse_args(argv)
     try:
         from core import mesh_io, pipeline
@@ -33,7 +36,7 @@ def main(argv=None):
             if not args.quiet and text.endswith(pipeline.FIRST_USE_NOTE):
                 print(f"skelex: {text}", file=sys.stderr, flush=True)
 
-        result = pipeline.extract(V, F, progress=progress)
+        result = pipeline.extract(V, F, progress=progress, allow_implausible=args.force)
         result.timings_s["load"] = t_load
         pipeline.require_complete(result)
         doc = result.to_json()
@@ -51,12 +54,16 @@ def main(argv=None):
             report.write_report(args.report, result)
         mesh_io.write_json(args.output, doc)
     except SkelexError as exc:
-        print(f"skelex: error: {exc}", file=sys.stderr)
+        force = " (--force writes the best attempt, \"plausible\": false)" if getattr(exc, "implausible", 0) else ""
+        print(f"skelex: error: {exc}{force}", file=sys.stderr)
         return 2
     except MemoryError:
         print("skelex: error: out of memory; decimate the scan (for example to 500K vertices) and retry.",
               file=sys.stderr)
         return 2
+    if not doc["plausible"]:
+        print(f"skelex: warning: {args.output} holds a best attempt that is no plausible standing human "
+              "(\"plausible\": false)", file=sys.stderr)
     if not args.quiet:
         n = len(doc["joints"])
         print(f"wrote {args.output}: {n} joints, {len(doc['warnings'])} warnings, "

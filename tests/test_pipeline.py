@@ -65,10 +65,12 @@ def test_a_refused_first_proxy_raises_the_first_error_when_no_retry_helps(large_
     assert len(n) == 4  # the first proxy, the smoothed cells, the two fewer-cluster proxies
 
 
-def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatch):
+def test_an_implausible_undecimated_result_is_refused_or_returned_when_allowed(monkeypatch):
     """A body analysed as it is (no proxy to vary) is not analysed again; a failed
-    plausibility check is reported as a warning."""
+    plausibility check refuses it, or, when the caller allows it, is reported as a warning
+    on a result marked implausible."""
     from core import joints, pipeline
+    from core.errors import SkelexError
     from core.mesh_io import load_mesh
 
     V, F = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
@@ -79,8 +81,11 @@ def test_an_implausible_undecimated_result_is_returned_with_a_warning(monkeypatc
         return ["a test says it is wrong"]
 
     monkeypatch.setattr(joints, "implausible", always)
-    r = pipeline.extract(V, F)
-    assert not r.prepared.decimated and len(calls) == 1
+    with pytest.raises(SkelexError, match="plausibility check fails: a test says it is wrong"):
+        pipeline.extract(V, F)
+    assert len(calls) == 1
+    r = pipeline.extract(V, F, allow_implausible=True)
+    assert not r.prepared.decimated and len(calls) == 2 and r.plausible is False
     assert any("plausibility check" in w and "a test says it is wrong" in w for w in r.warnings)
 
 
