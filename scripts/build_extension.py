@@ -1,19 +1,25 @@
 """Build the Skelex extension zips (one per platform) with the wheels the add-on needs.
 
     python scripts/build_extension.py [--platforms linux-x64 windows-x64 macos-arm64]
-                                      [--no-download] [--out dist]
+                                      [--no-download] [--out dist] [--kernels DIR]
+    python scripts/build_extension.py --print-requirements 3.13   # the pins of one Python line
 
-1. ``pip download --only-binary=:all: --python-version 3.11 --platform ... --no-deps``
-   the runtime wheels of the add-on's code path into ``./wheels/`` (never numpy:
-   Blender bundles it).  Which ones: scipy always; numba + llvmlite when the core
-   imports numba; fast-simplification when it imports it; scikit-learn + joblib +
-   threadpoolctl when it imports sklearn (found by scanning ``core/*.py``).
-   trimesh is not needed: Blender imports meshes itself.
-2. Copies the extension (root ``__init__.py``, ``core/``, ``skelex_addon/``) and the
-   wheels into ``build/extension/`` with a generated manifest (``wheels = [...]``,
-   ``platforms = [...]``).
-3. ``blender_ext.py validate`` and ``build --split-platforms`` (the tool inside
-   the bpy wheel, or ``--blender-ext PATH``) into ``dist/``.
+1. ``pip download --only-binary=:all: --no-deps --python-version 3.11|3.13 --platform ...``
+   the runtime wheels of the add-on's code path into ``./wheels/``, for both Python lines
+   Blender runs: 3.11 (Blender 4.2-5.0) and 3.13 (Blender 5.1+, Debian's 4.3).  Blender
+   installs only the wheels that match its own Python.  Never numpy: Blender bundles it
+   (4.2: 1.24.3; 4.4-5.0: 1.26.4; 5.1+: numpy 2), so each line's pins must accept every
+   numpy of its Blenders (``PINS``).  Which wheels: scipy always; numba + llvmlite when the
+   core imports numba; fast-simplification when it imports it; scikit-learn + joblib +
+   threadpoolctl when it imports sklearn (found by scanning ``core/*.py``).  trimesh is not
+   needed: Blender imports meshes itself.
+2. Per platform, copies the extension (root ``__init__.py``, ``core/``, ``skelex_addon/``),
+   that platform's wheels and, when there are any, its prebuilt numba kernel caches
+   (``build/kernels/<platform>/`` or ``--kernels DIR`` holding ``<platform>/`` folders ->
+   ``kernels/<platform>/`` in the extension) into ``build/extension/<platform>/`` with a
+   generated manifest (``wheels = [...]``, ``platforms = [<platform>]``).
+3. ``blender_ext.py validate`` and ``build --split-platforms`` (the tool inside the bpy
+   wheel, or ``--blender-ext PATH``) into ``dist/``; prints each zip's size.
 """
 import argparse
 import os
@@ -26,18 +32,35 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 #: Blender platform -> pip platform tags (pip accepts several).
 PLATFORMS = {
-    "linux-x64": ["manylinux_2_28_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64"],
+    "linux-x64": ["manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_24_x86_64",
+                  "manylinux_2_17_x86_64", "manylinux2014_x86_64"],
     "windows-x64": ["win_amd64"],
     "macos-arm64": ["macosx_14_0_arm64", "macosx_12_0_arm64", "macosx_11_0_arm64"],
 }
 
-#: Wheels per imported top-level module (pins follow requirements.txt; NOTES.md section 7).
-WHEELS = {
-    "scipy": ["scipy==1.15.3"],
-    "numba": ["numba==0.61.2", "llvmlite==0.44.0"],
-    "fast_simplification": ["fast-simplification==0.2.0"],
-    "sklearn": ["scikit-learn==1.7.2", "joblib==1.5.2", "threadpoolctl==3.6.0"],
+#: Distributions per imported top-level module.
+DISTS = {
+    "scipy": ["scipy"],
+    "numba": ["numba", "llvmlite"],
+    "fast_simplification": ["fast-simplification"],
+    "sklearn": ["scikit-learn", "joblib", "threadpoolctl"],
 }
+
+#: Pins per Python line.  3.11 is the repository's venv (requirements.txt): numba 0.61.2
+#: accepts numpy 1.24-2.2, scipy 1.15.3 1.23.5-2.4, so Blender 4.2's 1.24.3 and 4.4-5.0's
+#: 1.26.4.  3.13 must accept numpy 2.2 (Debian trixie's, its Blender 4.3) up to what
+#: Blender 5.1+ bundles: numba 0.61.2 refuses numpy >= 2.3, numba 0.68.1 accepts < 2.6,
+#: scipy 1.16.3 likewise < 2.6 (the scipy nearest 1.15.3 that does).  All have cp311 or
+#: cp313 wheels for linux-x64, windows-x64 and macos-arm64.
+PINS = {
+    "3.11": {"scipy": "1.15.3", "numba": "0.61.2", "llvmlite": "0.44.0",
+             "fast-simplification": "0.2.0",
+             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0"},
+    "3.13": {"scipy": "1.16.3", "numba": "0.68.1", "llvmlite": "0.50.0",
+             "fast-simplification": "0.2.0",
+             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0"},
+}
+PYTHONS = list(PINS)
 
 
 def needed_modules(core_dir):
@@ -47,15 +70,20 @@ def needed_modules(core_dir):
         if f.endswith(".py"):
             src = open(os.path.join(core_dir, f), encoding="utf-8").read()
             for m in re.finditer(r"^\s*(?:import|from)\s+([A-Za-z_][\w]*)", src, re.M):
-                if m.group(1) in WHEELS:
+                if m.group(1) in DISTS:
                     found.add(m.group(1))
     found.add("scipy")
     return sorted(found)
 
 
-def download(specs, platform, dest):
+def requirements(mods, python):
+    """``name==version`` specs of one Python line for the modules ``mods``."""
+    return [f"{d}=={PINS[python][d]}" for m in mods for d in DISTS[m]]
+
+
+def download(specs, platform, python, dest):
     cmd = [sys.executable, "-m", "pip", "download", "--only-binary=:all:", "--no-deps",
-           "--python-version", "3.11", "--implementation", "cp", "--dest", dest]
+           "--python-version", python, "--implementation", "cp", "--dest", dest]
     for tag in PLATFORMS[platform]:
         cmd += ["--platform", tag]
     cmd += specs
@@ -77,6 +105,41 @@ def wheel_platform(name):
     return out
 
 
+def wheel_pythons(name):
+    """Python lines (of ``PYTHONS``) a wheel file serves, from its python and abi tags."""
+    py, abi = name[:-4].split("-")[-3:-1]
+    tags = py.split(".")
+    out = set()
+    for p in PYTHONS:
+        cp = "cp" + p.replace(".", "")
+        if cp in tags or "py3" in tags or (abi == "abi3" and any(
+                t.startswith("cp3") and int(t[3:]) <= int(cp[3:]) for t in tags)):
+            out.add(p)
+    return out
+
+
+def norm(dist):
+    return re.sub(r"[-_.]+", "_", dist).lower()
+
+
+def select_wheels(wheels_dir, mods, platform):
+    """The wheel files of ``platform`` for every Python line; exits naming what is missing."""
+    files = sorted(f for f in os.listdir(wheels_dir) if f.endswith(".whl") and not f.lower().startswith("numpy"))
+    chosen, missing = set(), []
+    for py in PYTHONS:
+        for m in mods:
+            for d in DISTS[m]:
+                hit = [f for f in files if norm(f.split("-")[0]) == norm(d) and f.split("-")[1] == PINS[py][d]
+                       and platform in wheel_platform(f) and py in wheel_pythons(f)]
+                if not hit:
+                    missing.append(f"{d}=={PINS[py][d]} (Python {py})")
+                else:
+                    chosen.add(hit[-1])
+    if missing:
+        raise SystemExit(f"no wheel of {', '.join(missing)} for {platform} in {wheels_dir}")
+    return sorted(chosen)
+
+
 def generated_manifest(src, wheels, platforms):
     """The repository manifest with ``wheels`` and ``platforms`` set (and wheels not excluded)."""
     text = open(src, encoding="utf-8").read()
@@ -90,10 +153,6 @@ def generated_manifest(src, wheels, platforms):
 
 
 def blender_ext_tool():
-    try:
-        import bpy  # noqa: F401  (only to locate the tool)
-    except ImportError:
-        bpy = None
     import importlib.util
 
     spec = importlib.util.find_spec("bpy")
@@ -107,6 +166,12 @@ def blender_ext_tool():
     raise SystemExit("blender_ext.py not found inside the bpy module")
 
 
+def kernels_source(kernels_dir, platform):
+    """The prebuilt kernel cache folder of ``platform`` (None when there is none)."""
+    d = os.path.join(kernels_dir, platform)
+    return d if os.path.isdir(d) and os.listdir(d) else None
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--platforms", nargs="+", default=list(PLATFORMS), choices=list(PLATFORMS))
@@ -114,52 +179,59 @@ def main(argv=None):
     ap.add_argument("--wheels-dir", default=os.path.join(ROOT, "wheels"))
     ap.add_argument("--build-dir", default=os.path.join(ROOT, "build", "extension"))
     ap.add_argument("--out", default=os.path.join(ROOT, "dist"))
+    ap.add_argument("--kernels", default=os.path.join(ROOT, "build", "kernels"),
+                    help="folder of prebuilt numba caches, one <platform>/ subfolder each (default build/kernels)")
     ap.add_argument("--blender-ext", help="path to blender_ext.py (default: inside the bpy module)")
+    ap.add_argument("--print-requirements", metavar="PYTHON", choices=PYTHONS,
+                    help="print the wheel pins of one Python line (3.11 or 3.13) and exit")
     a = ap.parse_args(argv)
 
     mods = needed_modules(os.path.join(ROOT, "core"))
-    specs = [s for m in mods for s in WHEELS[m]]
-    print("core imports:", ", ".join(mods), "->", " ".join(specs))
+    if a.print_requirements:
+        print(" ".join(requirements(mods, a.print_requirements)))
+        return 0
+    for py in PYTHONS:
+        print(f"core imports: {', '.join(mods)} -> Python {py}: {' '.join(requirements(mods, py))}")
     os.makedirs(a.wheels_dir, exist_ok=True)
     if not a.no_download:
         for p in a.platforms:
-            download(specs, p, a.wheels_dir)
-    names = {re.sub(r"[-_.]+", "_", s.split("==")[0]).lower(): s.split("==")[1] for s in specs}
-    wheels = []
-    for f in sorted(os.listdir(a.wheels_dir)):
-        if not f.endswith(".whl") or f.lower().startswith("numpy"):
-            continue
-        dist, ver = f.split("-")[0].lower(), f.split("-")[1]
-        if names.get(dist) == ver and wheel_platform(f) & set(a.platforms):
-            wheels.append(f)
-    for p in a.platforms:
-        have = {w.split("-")[0].lower() for w in wheels if p in wheel_platform(w)}
-        missing = set(names) - have
-        if missing:
-            raise SystemExit(f"no wheel of {', '.join(sorted(missing))} for {p} in {a.wheels_dir}")
+            for py in PYTHONS:
+                download(requirements(mods, py), p, py, a.wheels_dir)
+    chosen = {p: select_wheels(a.wheels_dir, mods, p) for p in a.platforms}
 
-    # the extension source: only what runs in Blender
-    if os.path.isdir(a.build_dir):
-        shutil.rmtree(a.build_dir)
-    os.makedirs(a.build_dir)
-    shutil.copy(os.path.join(ROOT, "__init__.py"), a.build_dir)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for d in ("core", "skelex_addon"):
-        shutil.copytree(os.path.join(ROOT, d), os.path.join(a.build_dir, d), ignore=ignore)
-    os.makedirs(os.path.join(a.build_dir, "wheels"))
-    for w in wheels:
-        shutil.copy(os.path.join(a.wheels_dir, w), os.path.join(a.build_dir, "wheels", w))
-    with open(os.path.join(a.build_dir, "blender_manifest.toml"), "w", encoding="utf-8") as fh:
-        fh.write(generated_manifest(os.path.join(ROOT, "blender_manifest.toml"), wheels, a.platforms))
-
+    manifest = open(os.path.join(ROOT, "blender_manifest.toml"), encoding="utf-8").read()
+    ext_id = re.search(r'^id\s*=\s*"([^"]+)"', manifest, re.M).group(1)
+    version = re.search(r'^version\s*=\s*"([^"]+)"', manifest, re.M).group(1)
     tool = a.blender_ext or blender_ext_tool()
     os.makedirs(a.out, exist_ok=True)
-    subprocess.run([sys.executable, tool, "validate", a.build_dir], check=True)
-    subprocess.run([sys.executable, tool, "build", "--source-dir", a.build_dir, "--output-dir", a.out,
-                    "--split-platforms"], check=True)
-    for f in sorted(os.listdir(a.out)):
-        if f.endswith(".zip"):
-            print(f"{f}: {os.path.getsize(os.path.join(a.out, f)) / 1e6:.1f} MB")
+    built = []
+    for p in a.platforms:
+        # the extension source: only what runs in Blender
+        src = os.path.join(a.build_dir, p)
+        if os.path.isdir(src):
+            shutil.rmtree(src)
+        os.makedirs(src)
+        shutil.copy(os.path.join(ROOT, "__init__.py"), src)
+        ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+        for d in ("core", "skelex_addon"):
+            shutil.copytree(os.path.join(ROOT, d), os.path.join(src, d), ignore=ignore)
+        os.makedirs(os.path.join(src, "wheels"))
+        for w in chosen[p]:
+            shutil.copy(os.path.join(a.wheels_dir, w), os.path.join(src, "wheels", w))
+        kernels = kernels_source(a.kernels, p)
+        if kernels:
+            shutil.copytree(kernels, os.path.join(src, "kernels", p), ignore=ignore)
+        with open(os.path.join(src, "blender_manifest.toml"), "w", encoding="utf-8") as fh:
+            fh.write(generated_manifest(os.path.join(ROOT, "blender_manifest.toml"), chosen[p], [p]))
+        subprocess.run([sys.executable, tool, "validate", src], check=True)
+        subprocess.run([sys.executable, tool, "build", "--source-dir", src, "--output-dir", a.out,
+                        "--split-platforms"], check=True)
+        built.append((f"{ext_id}-{version}-{p.replace('-', '_')}.zip", p, len(chosen[p]), kernels))
+    print("\nzip sizes:")
+    for f, p, n, kernels in built:
+        size = os.path.getsize(os.path.join(a.out, f))
+        print(f"  {f}: {size / 1e6:.1f} MB ({n} wheels for Python {' and '.join(PYTHONS)}"
+              f"{', kernels from ' + kernels if kernels else ', no prebuilt kernels'})")
     return 0
 
 
