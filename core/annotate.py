@@ -233,7 +233,7 @@ class _Graph:
         return self._from_vertex[key].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dijkstra(ptr, nbr, wt, sources):
     """Multi-source Dijkstra with a binary heap (lazy deletion)."""
     n = ptr.size - 1

@@ -698,7 +698,7 @@ def _unit(v):
     return v / n if n > 0 else v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _project_on_segments(P, segs, A, dirs, seg_len, cum, extend):
     """Kernel of :meth:`_Polyline.project`: each point ``P (m, 3)`` onto the nearest of
     its candidate segments ``segs (m, c)`` (first on ties); the end segments are lines
@@ -814,7 +814,7 @@ class _Limb:
     joints: dict = field(default_factory=dict)   # 'mid'/'end' -> (t, confidence, source)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _uniform_regions(F, good, n_vertices):
     """Region of each good face, for :func:`_limb_candidates`: ``F (f, 3)`` faces,
     ``good (c, f)`` bool (face uniform for combination c).  The good faces of one
@@ -1103,7 +1103,7 @@ def _running_mean(X, w):
     return (c[b] - c[a]) / (b - a).reshape((-1,) + (1,) * (X.ndim - 1))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _section_segments(X, P, T, rmax, mid, L, st):
     """Kernel of :func:`_plane_sections`: the segments cut from the faces ``X (f, 3, 3)``
     by the planes through ``P (k, 3)`` of unit normals ``T (k, 3)``, face by face and,
@@ -2273,7 +2273,7 @@ def _spine(V, F, N, labels, masks, axes, p, warnings):
             "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _back_cuts(T, xc, y_bot, y_top, yq, zbest):
     """Kernel of :func:`_back_profile`: each face of ``T (f, 3, 3)`` cut by a plane
     ``x = xc[p]`` on two of its sides gives a segment in the (y, z) plane (its crossing

@@ -334,11 +334,18 @@ def _parse_signature(text):
     return tuple(out)
 
 
-def _kernels():
-    """``[(name, dispatcher, [argument types, ...]), ...]`` of every kernel in :data:`KERNELS`."""
+def _kernels(names=None):
+    """``[(name, dispatcher, [argument types, ...]), ...]`` of the kernels ``names`` (all of
+    :data:`KERNELS` when ``None``)."""
+    if names is not None:
+        unknown = sorted(set(names) - set(KERNELS))
+        if unknown:
+            raise SkelexError(f"unknown kernels {unknown}; the kernels are {sorted(KERNELS)}.")
     mods = {m.__name__.rsplit(".", 1)[-1]: m for m in _stage_modules()}
     out = []
     for name, sigs in KERNELS.items():
+        if names is not None and name not in names:
+            continue
         mod, func = name.split(".")
         out.append((name, getattr(mods[mod], func), [_parse_signature(s) for s in sigs]))
     return out
@@ -373,7 +380,7 @@ def pending():
         return [name for name, disp, sigs in _kernels() if not all(is_ready(disp, s) for s in sigs)]
 
 
-def warm_up(progress=None):
+def warm_up(progress=None, names=None):
     """Compile, or load from the cache, every kernel now, so that later analyses start
     at once; afterwards :func:`pending` is ``[]``.
 
@@ -384,8 +391,10 @@ def warm_up(progress=None):
     ----------
     progress : callable, optional
         ``progress(fraction, text)``, called before each kernel.
+    names : iterable of str, optional
+        Only these kernels (names of :data:`KERNELS`).
     """
-    kernels = _kernels()
+    kernels = _kernels(None if names is None else set(names))
     todo = [(name, disp, sig) for name, disp, sigs in kernels for sig in sigs]
     for i, (name, disp, sig) in enumerate(todo):
         if progress is not None:

@@ -145,7 +145,7 @@ def signed_volume(V, F):
     return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def iso_line_sums(V, F, dist, step, K):
     """Iso-line length ``(K,)`` and length-weighted midpoint sums ``(K, 3)`` of the levels
     ``dist = k * step``, k = 1..K, of a scalar ``dist (n,) float`` on the mesh

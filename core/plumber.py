@@ -231,7 +231,7 @@ class _Mesh:
         self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _topology(F, n):
     """Edges and incidences of a triangle mesh, in one pass.
 
@@ -337,7 +337,7 @@ def _topology(F, n):
     return E, FE, efc, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, ef_ptr, ef_idx
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _boundary_sides(F, FE, fseg, ef_ptr, ef_idx):
     """Face sides ``a -> b`` (index ``j * m + f``) whose twin ``b -> a`` is not a side of
     a face of the same segment: the boundary half-edges of every segment."""
@@ -360,7 +360,7 @@ def _boundary_sides(F, FE, fseg, ef_ptr, ef_idx):
     return bnd
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sorted_marked(items, mark):
     """``np.sort(items)`` for distinct items flagged in ``mark`` (flags cleared).
 
@@ -385,7 +385,7 @@ def _sorted_marked(items, mark):
     return np.sort(items)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, min_len, comp, queue, cbuf, fmark):
     """Piece of surface inside the sphere S(c, r) holding most anchors, and its boundary loops.
 
@@ -612,7 +612,7 @@ def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, ancho
     return 1, piece, lengths, cen, lv, lv_ptr
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _label_components(adj_ptr, adj_nbr, mask):
     """Connected components of the vertices in ``mask`` (edges with both ends in it).
 

@@ -232,7 +232,7 @@ def _crossing_slot(V, vx, vy, vz, r, a, b, ina, e, edge_slot, slot_edge, parent,
     return s, nslot + 1
 
 
-@nb.njit(cache=True, parallel=True, error_model="numpy", boundscheck=False)
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy", boundscheck=False)
 def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea,
                    vnorm, radii, min_loop_ratio, m, n_chunks, block,
                    out_nloops, out_len, out_cen, out_conv, out_open, out_size):
@@ -510,7 +510,7 @@ def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnr
                     lev[order[i]] = K
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _spread_subset(V, adj_ptr, adj_idx, spacing):
     """Greedy Poisson-disc subset over the mesh graph, in vertex order.
 

@@ -411,7 +411,7 @@ class ProxyWeightParams:
     weights: WeightParams = WeightParams()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _blend_prune(tri, bary, Wd, k, min_weight):
     """``sum_c bary[:, c] * Wd[tri[:, c]]`` per row, pruned like :func:`_prune` (``(n, b) float32``)."""
     n, b = tri.shape[0], Wd.shape[1]
@@ -464,7 +464,7 @@ def _vertex_faces(F, n, width):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _closest_triangles(X, pV, pF, VF, nearest):
     """Closest triangle among those around each vertex's nearest proxy vertex.
 

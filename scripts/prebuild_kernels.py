@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Compile the core's numba kernels ahead, into caches an installed extension loads.
 
-    python scripts/prebuild_kernels.py --out build/kernels [--core DIR] [--keep-going]
+    python scripts/prebuild_kernels.py --out build/kernels [--core DIR] [--only KERNEL ...]
 
 Run it with the Python of the Blender line the caches are for, with exactly the numba and
 llvmlite the extension bundles for that line importable (for example a ``pip install
@@ -48,6 +48,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="output folder (gets <platform>/<tag>/)")
     ap.add_argument("--core", default=os.path.join(ROOT, "core"), help="the core package folder (default: this repository's)")
+    ap.add_argument("--only", nargs="+", metavar="KERNEL", help="only these kernels (names of core.kernels.KERNELS)")
     ap.add_argument("-q", "--quiet", action="store_true")
     a = ap.parse_args(argv)
 
@@ -83,8 +84,8 @@ def main(argv=None):
             if not a.quiet and text != "kernels ready":
                 print(f"  {text}", flush=True)
 
-        kernels.warm_up(progress)
-        left = kernels.pending()
+        kernels.warm_up(progress, names=a.only)
+        left = [k for k in kernels.pending() if a.only is None or k in a.only]
         if left:
             raise SystemExit(f"kernels still not compiled: {left}")
         files = sorted(f for f in os.listdir(tmp) if f.endswith((".nbi", ".nbc")))
@@ -99,13 +100,13 @@ def main(argv=None):
         "schema": "skelex.kernels/1", "platform": plat, "tag": tag,
         "python": ".".join(map(str, sys.version_info[:3])), "numba": numba.__version__,
         "llvmlite": llvmlite.__version__, "numpy_at_build": numpy.__version__, "cpu_name": "generic",
-        "kernels": sorted(kernels.KERNELS), "compile_s": times, "sources_sha256": sources,
+        "kernels": sorted(a.only or kernels.KERNELS), "compile_s": times, "sources_sha256": sources,
     }
     with open(os.path.join(dest, "manifest.json"), "w", encoding="utf-8") as f:
         json.dump(manifest, f, indent=1, sort_keys=True)
         f.write("\n")
     size = sum(os.path.getsize(os.path.join(dest, f)) for f in os.listdir(dest))
-    print(f"{dest}: {len(files)} files, {size / 1e6:.1f} MB, {len(kernels.KERNELS)} kernels "
+    print(f"{dest}: {len(files)} files, {size / 1e6:.1f} MB, {len(a.only or kernels.KERNELS)} kernels "
           f"compiled in {time.perf_counter() - t0:.1f} s")
     return 0
 
