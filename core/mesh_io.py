@@ -1,10 +1,12 @@
 """Reading meshes and writing outputs atomically (bpy-free)."""
+import io
 import json
 import os
 import tempfile
 
 import numpy as np
 
+from . import safe_io
 from .errors import SkelexError
 
 SUPPORTED_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -15,6 +17,13 @@ def load_mesh(path):
 
     The input vertex order is kept (no merging or re-ordering), so labels and
     weights computed on the returned arrays map one-to-one to the file.
+
+    The file is untrusted (:mod:`.safe_io`): only a regular file in its folder
+    is read (a symbolic link only when it resolves there), every count its
+    header declares is checked against its size before any array is built, and
+    a glTF's buffers are read only from its own folder or below (its images
+    never).  The arrays are then checked: finite coordinates of sane
+    magnitude, face indices in range for their own mesh.
 
     Parameters
     ----------
@@ -29,32 +38,111 @@ def load_mesh(path):
     Raises
     ------
     SkelexError
-        Missing, empty, unreadable or face-less files, unknown extensions.
+        Missing, empty, unreadable, truncated, inconsistent or face-less files,
+        references leading outside the folder, unknown extensions.
     """
-    path = os.fspath(path)
+    path = os.path.abspath(os.fspath(path))
     ext = os.path.splitext(path)[1].lower()
+    name = os.path.basename(path)
     if ext not in SUPPORTED_EXTENSIONS:
         raise SkelexError(
-            f"'{os.path.basename(path)}': unsupported file type '{ext or '(none)'}'; "
+            f"'{name}': unsupported file type '{ext or '(none)'}'; "
             f"use one of {', '.join(SUPPORTED_EXTENSIONS)}."
         )
-    if not os.path.isfile(path):
-        raise SkelexError(f"'{path}': no such file.")
-    if os.path.getsize(path) == 0:
-        raise SkelexError(f"'{os.path.basename(path)}' is empty (0 bytes).")
+    data = read_scan(path)
     try:
         import trimesh
     except ImportError as exc:  # pragma: no cover - dependency missing
         raise SkelexError("reading mesh files needs the 'trimesh' package (pip install trimesh).") from exc
+    resolver = None
+    if ext in (".gltf", ".glb"):
+        _, buffers = safe_io.gltf_document(data, f"'{name}'", os.path.dirname(path), binary=ext == ".glb")
+        resolver = _Buffers(buffers, name)
     try:
-        loaded = trimesh.load(path, process=False, maintain_order=True)
+        loaded = trimesh.load(io.BytesIO(data), file_type=ext[1:], resolver=resolver, process=False,
+                              maintain_order=True, skip_materials=True)
+    except SkelexError:
+        raise
+    except RecursionError:
+        raise SkelexError(f"'{name}' could not be read as {ext[1:].upper()}: its structure is nested too deeply "
+                          "(corrupt).") from None
+    except MemoryError:
+        raise
     except Exception as exc:  # trimesh raises many types on bad bytes
+        msg = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise SkelexError(
-            f"'{os.path.basename(path)}' could not be read as {ext[1:].upper()}: {exc}. "
+            f"'{name}' could not be read as {ext[1:].upper()}: {msg}. "
             "The file may be truncated or not a mesh; re-export it from your scanning software."
         ) from None
     V, F = _to_arrays(loaded, path)
     return V, F
+
+
+def read_scan(path):
+    """The bytes of a scan file, after the file and header checks of :mod:`.safe_io`.
+
+    Parameters
+    ----------
+    path : str
+
+    Returns
+    -------
+    data : bytes
+
+    Raises
+    ------
+    SkelexError
+    """
+    path = os.path.abspath(os.fspath(path))
+    data = safe_io.read_regular(path, safe_io.MAX_FILE_BYTES)
+    if len(data) == 0:
+        raise SkelexError(f"'{os.path.basename(path)}' is empty (0 bytes).")
+    safe_io.check_scan(path, data)
+    return data
+
+
+class _Buffers:
+    """A trimesh resolver serving only the glTF buffers :func:`safe_io.gltf_document` checked and read."""
+
+    def __init__(self, buffers, name):
+        self.buffers, self.name = buffers, name
+
+    def get(self, key):
+        if key in self.buffers:
+            return self.buffers[key]
+        raise SkelexError(f"'{self.name}' refers to '{str(key)[:80]}', which was not checked; not read.")
+
+    __getitem__ = get
+
+    def keys(self):
+        return list(self.buffers)
+
+    def namespaced(self, namespace):
+        raise SkelexError(f"'{self.name}': nested references are not read.")
+
+    def write(self, name, data):
+        raise SkelexError("a scan is never written to.")
+
+
+def _check_arrays(V, F, name, n_own=None):
+    """Finite coordinates of sane magnitude, integer faces in range (of their own mesh)."""
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise SkelexError(f"'{name}' has vertices of shape {V.shape}; 3D points are needed.")
+    finite = np.isfinite(V)
+    if not finite.all():
+        bad = int((~finite).any(axis=1).sum())
+        raise SkelexError(f"'{name}': {bad:,} vertices have NaN or infinite coordinates (or beyond the float "
+                          "range of the file); repair or re-export the scan.")
+    big = float(np.abs(V).max()) if V.size else 0.0
+    if big > safe_io.MAX_COORDINATE:
+        raise SkelexError(f"'{name}' has coordinates up to {big:.3g}, beyond {safe_io.MAX_COORDINATE:.0e} in any "
+                          "length unit: the file is corrupt.")
+    if F.size:
+        lo, hi = int(F.min()), int(F.max())
+        n = len(V) if n_own is None else n_own
+        if lo < 0 or hi >= n:
+            raise SkelexError(f"'{name}': face indices out of range (min {lo:,}, max {hi:,}, {n:,} vertices): "
+                              "the file is corrupt.")
 
 
 def _to_arrays(loaded, path):
@@ -67,6 +155,9 @@ def _to_arrays(loaded, path):
             transform, gname = loaded.graph[node]
             g = loaded.geometry[gname]
             if isinstance(g, trimesh.Trimesh) and len(g.faces):
+                _check_arrays(np.asarray(g.vertices, dtype=np.float64), np.asarray(g.faces), name)
+                if not np.all(np.isfinite(transform)):
+                    raise SkelexError(f"'{name}': a node's transform is not finite (corrupt).")
                 verts = trimesh.transformations.transform_points(np.asarray(g.vertices), transform)
                 geoms.append((verts, np.asarray(g.faces)))
         if not geoms:
@@ -76,7 +167,9 @@ def _to_arrays(loaded, path):
             Vs.append(verts)
             Fs.append(faces + off)
             off += len(verts)
-        return np.vstack(Vs).astype(np.float64), np.vstack(Fs).astype(np.int64)
+        V, F = np.vstack(Vs).astype(np.float64), np.vstack(Fs).astype(np.int64)
+        _check_arrays(V, F, name)
+        return V, F
     if isinstance(loaded, trimesh.Trimesh):
         V = np.asarray(loaded.vertices, dtype=np.float64)
         F = np.asarray(loaded.faces, dtype=np.int64)
@@ -84,7 +177,9 @@ def _to_arrays(loaded, path):
             raise SkelexError(f"'{name}' has no vertices.")
         if F.size == 0:
             raise SkelexError(f"'{name}' has no faces (a point cloud?); a triangle mesh is needed.")
-        return V, F.reshape(-1, 3)
+        F = F.reshape(-1, 3)
+        _check_arrays(V, F, name)
+        return V, F
     if isinstance(loaded, trimesh.PointCloud):
         raise SkelexError(f"'{name}' is a point cloud with no faces; mesh it first (e.g. Poisson reconstruction).")
     raise SkelexError(f"'{name}' holds no triangle mesh.")
@@ -98,8 +193,8 @@ def _public_mode(path):
 
 
 def _atomic_write(path, write_fn, mode):
-    path = os.fspath(path)
-    d = os.path.dirname(os.path.abspath(path))
+    path = os.path.realpath(os.fspath(path))  # a symbolic link is written through to its target
+    d = os.path.dirname(path)
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".skelex-", suffix=os.path.splitext(path)[1], dir=d)
     try:
@@ -114,7 +209,11 @@ def _atomic_write(path, write_fn, mode):
 
 
 def write_json(path, data):
-    """Write ``data`` as indented JSON atomically (temporary file + rename)."""
+    """Write ``data`` as indented JSON atomically (temporary file + rename).
+
+    A path that is a symbolic link is written through to its target (the link
+    stays); check outputs first with :func:`safe_io.check_outputs`.
+    """
     _atomic_write(path, lambda fh: json.dump(data, fh, indent=1), "w")
 
 
@@ -136,10 +235,10 @@ def atomic_path(path):
 
 class _AtomicPath:
     def __init__(self, path):
-        self.path = os.fspath(path)
+        self.path = os.path.realpath(os.fspath(path))  # through a symbolic link to its target
 
     def __enter__(self):
-        d = os.path.dirname(os.path.abspath(self.path))
+        d = os.path.dirname(self.path)
         os.makedirs(d, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(prefix=".skelex-", suffix=os.path.splitext(self.path)[1], dir=d)
         os.close(fd)
