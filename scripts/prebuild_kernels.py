@@ -2,6 +2,7 @@
 """Compile the core's numba kernels ahead, into caches an installed extension loads.
 
     python scripts/prebuild_kernels.py --out build/kernels [--core DIR] [--only KERNEL ...]
+    python scripts/prebuild_kernels.py --check build/kernels      # exit 1 when stale
 
 Run it with the Python of the Blender line the caches are for, with exactly the numba and
 llvmlite the extension bundles for that line importable (for example a ``pip install
@@ -44,13 +45,46 @@ def import_core_as_alias(core_dir):
     return kernels
 
 
+def stale(kernels_dir, core_dir=os.path.join(ROOT, "core")):
+    """``{"<platform>/<tag>": [module file, ...]}``: the prebuilt caches under
+    ``kernels_dir`` whose kernel modules' sources differ from ``core_dir``'s now (their
+    caches would miss: numba's index is stamped by a hash of the module's source)."""
+    import hashlib
+
+    modules = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+    now = {}
+    for m in modules:
+        with open(os.path.join(core_dir, m + ".py"), "rb") as f:
+            now[m + ".py"] = hashlib.sha256(f.read()).hexdigest()
+    out = {}
+    for plat in sorted(os.listdir(kernels_dir)):
+        for tag in sorted(os.listdir(os.path.join(kernels_dir, plat))):
+            man = os.path.join(kernels_dir, plat, tag, "manifest.json")
+            if not os.path.isfile(man):
+                continue
+            with open(man, encoding="utf-8") as f:
+                built = json.load(f).get("sources_sha256", {})
+            out[f"{plat}/{tag}"] = [f for f in sorted(now) if built.get(f) != now[f]]
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", required=True, help="output folder (gets <platform>/<tag>/)")
+    ap.add_argument("--out", help="output folder (gets <platform>/<tag>/)")
+    ap.add_argument("--check", metavar="DIR", help="only say whether the caches in DIR match the sources (exit 1 if not)")
     ap.add_argument("--core", default=os.path.join(ROOT, "core"), help="the core package folder (default: this repository's)")
     ap.add_argument("--only", nargs="+", metavar="KERNEL", help="only these kernels (names of core.kernels.KERNELS)")
     ap.add_argument("-q", "--quiet", action="store_true")
     a = ap.parse_args(argv)
+    if a.check:
+        res = stale(a.check, os.path.abspath(a.core))
+        for k, files in res.items():
+            print(f"{k}: {'stale: ' + ', '.join(files) + ' changed since the build' if files else 'up to date'}")
+        if not res:
+            print(f"{a.check}: no prebuilt caches")
+        return 1 if not res or any(res.values()) else 0
+    if not a.out:
+        ap.error("--out or --check is required")
 
     if "numba" in sys.modules:
         raise SystemExit("numba was imported before the CPU model could be set")

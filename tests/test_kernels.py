@@ -133,6 +133,15 @@ def test_prebuilt_caches_are_used_without_compiling_and_give_the_same_results(tm
     with open(shipped / tag / "manifest.json") as f:
         manifest = json.load(f)
     assert manifest["cpu_name"] == "generic" and manifest["kernels"] == sorted(CHEAP)
+    # --check: the caches match these sources, not an edited copy of them
+    check = [sys.executable, os.path.join(ROOT, "scripts", "prebuild_kernels.py"), "--check", str(out)]
+    p = subprocess.run(check, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "up to date" in p.stdout, p.stdout + p.stderr
+    edited = copy_core(tmp_path / "edited")
+    with open(os.path.join(edited, "joints.py"), "a") as f:
+        f.write("\n# edited\n")
+    p = subprocess.run(check + ["--core", edited], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1 and "stale: joints.py" in p.stdout, p.stdout + p.stderr
 
     used = load(tmp_path / "user_cache", shipped=shipped)
     assert used["cpu"] == "generic"
