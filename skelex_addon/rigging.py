@@ -96,14 +96,25 @@ class Progress:
 
 # --------------------------------------------------------------------------- mesh arrays
 
-def mesh_arrays(obj):
-    """World-space vertices ``(n, 3) float64`` and triangles ``(m, 3) int64`` of a mesh object."""
+def stored_coordinates(obj):
+    """The mesh's vertices as Blender stores them, ``(n, 3) float64`` (its float32 local
+    coordinates, exactly), and the object's ``matrix_world`` ``(4, 4) float64``.
+
+    Blender's OBJ and PLY importers store the file's coordinates rounded to float32 and put
+    any axis change in the object's transform, so these are the numbers the command line
+    analyses (:func:`core.pipeline.as_stored`).
+    """
     me = obj.data
     n = len(me.vertices)
     co = np.empty(n * 3, np.float32)
     me.vertices.foreach_get("co", co)
-    V = co.reshape(n, 3).astype(np.float64)
-    M = np.array(obj.matrix_world, dtype=np.float64)
+    return co.reshape(n, 3).astype(np.float64), np.array(obj.matrix_world, dtype=np.float64)
+
+
+def mesh_arrays(obj):
+    """World-space vertices ``(n, 3) float64`` and triangles ``(m, 3) int64`` of a mesh object."""
+    me = obj.data
+    V, M = stored_coordinates(obj)
     V = V @ M[:3, :3].T + M[:3, 3]
     me.calc_loop_triangles()
     m = len(me.loop_triangles)
@@ -120,8 +131,18 @@ def _geometry_hash(me):
 
 # --------------------------------------------------------------------------- core
 
-def run_core(V, F, settings, progress):
-    """The core's result for the mesh (or :data:`EXTRACTOR`'s)."""
+def run_core(V, F, settings, progress, stored=None):
+    """The core's result for the mesh (or :data:`EXTRACTOR`'s), in world space.
+
+    ``V (n, 3)``: world-space vertices; ``stored``: ``(V_local, matrix_world)`` of
+    :func:`stored_coordinates`.  With ``stored`` and a transform that is a similarity (any
+    rotation, uniform scale and offset: what Import Scan sets), the core analyses the
+    stored coordinates themselves, the numbers the command line reads from the file, so
+    both give the same rig to the bit; the result is then mapped to world space
+    (:func:`core.pipeline.mapped_result`).  Otherwise (or without ``stored``) the world
+    coordinates are analysed.  Joints that fail the core's final plausibility check are
+    refused (SkelexError), as on the command line.
+    """
     if EXTRACTOR is not None:
         return EXTRACTOR(V, F, progress)
     pipeline = _core.module("pipeline")
@@ -132,11 +153,12 @@ def run_core(V, F, settings, progress):
             params = pipeline.Params(tailor=tailor.TailorParams(n_scales=int(settings.n_scales)))
         except (ImportError, AttributeError, TypeError):
             params = None  # this core version has no scale-count parameter
-    result = pipeline.extract(V, F, params=params, progress=progress)
+    local = stored is not None and pipeline.similarity_scale(stored[1]) is not None
+    result = pipeline.extract(stored[0] if local else V, F, params=params, progress=progress)
     pipeline.require_complete(result)
     if result.skeleton is None:
         raise SkelexError("the core returned no skeleton.")
-    return result
+    return pipeline.mapped_result(result, stored[1]) if local else result
 
 
 def rig_joints(skeleton, loa="LOA2"):
@@ -483,6 +505,7 @@ def rig_object(context, obj, settings=None, progress=None):
     t0 = time.perf_counter()
     progress(0.0, "reading the mesh")
     V, F = mesh_arrays(obj)
+    stored = stored_coordinates(obj)  # (what the core analyses: run_core)
     if len(F) == 0:
         raise SkelexError(f"the mesh '{obj.name}' has no faces; a triangle mesh is needed.")
     rep.n_vertices = len(V)
@@ -490,7 +513,7 @@ def rig_object(context, obj, settings=None, progress=None):
     def core_progress(frac, stage):
         progress(0.05 + 0.5 * float(frac), f"analysing: {stage}")
 
-    result = run_core(V, F, settings, core_progress)
+    result = run_core(V, F, settings, core_progress, stored)
     rep.timings_s["extract"] = time.perf_counter() - t0
     for k, v in getattr(result, "timings_s", {}).items():
         if k != "total":
