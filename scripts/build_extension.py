@@ -11,8 +11,9 @@
    (4.2: 1.24.3; 4.4-5.0: 1.26.4; 5.1+: numpy 2), so each line's pins must accept every
    numpy of its Blenders (``PINS``).  Which wheels: scipy always; numba + llvmlite when the
    core imports numba; fast-simplification when it imports it; scikit-learn + joblib +
-   threadpoolctl when it imports sklearn (found by scanning ``core/*.py``).  trimesh is not
-   needed: Blender imports meshes itself.
+   threadpoolctl when it imports sklearn; trimesh (pure Python) when it imports it: the
+   add-on's Import Scan checks a file with the core's reader before Blender's importer
+   sees it (found by scanning ``core/*.py``).
 2. Per platform, copies the extension (root ``__init__.py``, ``core/``, ``skelex_addon/``),
    that platform's wheels and, when there are any, its prebuilt numba kernel caches
    (``build/kernels/<platform>/`` or ``--kernels DIR`` holding ``<platform>/`` folders ->
@@ -44,6 +45,7 @@ DISTS = {
     "numba": ["numba", "llvmlite"],
     "fast_simplification": ["fast-simplification"],
     "sklearn": ["scikit-learn", "joblib", "threadpoolctl"],
+    "trimesh": ["trimesh"],
 }
 
 #: Pins per Python line.  3.11 is the repository's venv (requirements.txt): numba 0.61.2
@@ -55,10 +57,10 @@ DISTS = {
 PINS = {
     "3.11": {"scipy": "1.15.3", "numba": "0.61.2", "llvmlite": "0.44.0",
              "fast-simplification": "0.2.0",
-             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0"},
+             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0", "trimesh": "4.12.2"},
     "3.13": {"scipy": "1.16.3", "numba": "0.68.1", "llvmlite": "0.50.0",
              "fast-simplification": "0.2.0",
-             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0"},
+             "scikit-learn": "1.7.2", "joblib": "1.5.2", "threadpoolctl": "3.6.0", "trimesh": "4.12.2"},
 }
 PYTHONS = list(PINS)
 

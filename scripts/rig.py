@@ -248,8 +248,10 @@ def _worker_command(mesh, out_blend, export_path, a, summary):
             bpy.app.binary_path or "").lower().startswith("blender")
     except ImportError:
         in_blender = False
-    if in_blender:
-        return [bpy.app.binary_path, "-b", "--factory-startup", "--python", script, "--"] + rest
+    if in_blender:  # the worker gets this process's sys.path (site folders given by --python-expr)
+        expr = f"import sys; sys.path[:0] = [p for p in {sys.path!r} if p not in sys.path]"
+        return [bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", expr, "--python", script,
+                "--"] + rest
     return [sys.executable, script] + rest
 
 

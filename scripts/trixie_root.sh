@@ -29,6 +29,12 @@ PKGS="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 li
 
 log() { echo "trixie_root: $*" >&2; }
 
+uniq_words() { echo "$*" | tr ' ' '\n' | awk 'NF && !seen[$0]++' | tr '\n' ' ' | sed 's/ $//'; }
+
+test_reqs() {  # what the tests and scripts need beside the core: requirements.txt's pins, and pytest
+  echo "$(grep -E '^(trimesh|matplotlib)==' "$REPO/requirements.txt" | tr '\n' ' ')pytest"
+}
+
 mirror() {  # the Debian mirror the host's apt uses (deb822 or one-line sources)
   local m=""
   if [ -f /etc/apt/sources.list.d/debian.sources ]; then
@@ -86,6 +92,7 @@ build() {
   fi
   copy_cas
   cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
+  [ -e "$ROOT/etc/mtab" ] || ln -s /proc/self/mounts "$ROOT/etc/mtab"  # Blender lists mounts
   local want
   want=$(echo $PKGS | sha1sum | cut -d' ' -f1)
   if [ "$(cat "$ROOT/.skelex-apt" 2>/dev/null)" != "$want" ]; then
@@ -99,7 +106,7 @@ build() {
   # the venv: bpy 5.3 and the core's runtime for Python 3.13 (pins from build_extension.py)
   local reqs
   reqs=$(python3 "$REPO/scripts/build_extension.py" --print-requirements 3.13)
-  reqs="bpy==5.3.* numpy==2.3.5 $reqs trimesh==4.12.2 pytest"
+  reqs=$(uniq_words "bpy==5.3.* numpy==2.3.5 $reqs $(test_reqs)")
   want=$(echo "$reqs" | sha1sum | cut -d' ' -f1)
   if [ "$(cat "$ROOT/.skelex-venv" 2>/dev/null)" != "$want" ]; then
     log "venv $VENV in the root: $reqs"
@@ -121,7 +128,7 @@ build() {
   fi
   # the real Blender's extra site folder, for the repository's scripts and tests run inside
   # it (rig.py, tests/run_in_blender.py): the same cp313 pins, numpy left to Debian's
-  reqs="$(python3 "$REPO/scripts/build_extension.py" --print-requirements 3.13) trimesh==4.12.2 pytest"
+  reqs=$(uniq_words "$(python3 "$REPO/scripts/build_extension.py" --print-requirements 3.13) $(test_reqs)")
   want=$(echo "$reqs" | sha1sum | cut -d' ' -f1)
   if [ "$(cat "$ROOT/.skelex-site" 2>/dev/null)" != "$want" ]; then
     log "$SITE in the root (for blender --python): $reqs"

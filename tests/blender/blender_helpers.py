@@ -120,3 +120,28 @@ def scene_state():
     return {"objects": objs, "meshes": sorted(m.name for m in bpy.data.meshes),
             "armatures": sorted(a.name for a in bpy.data.armatures),
             "collection": sorted(o.name for o in bpy.context.scene.objects)}
+
+
+def in_blender_binary():
+    """True inside a real Blender executable (its ``sys.executable`` is its bare Python)."""
+    binary = bpy.app.binary_path or ""
+    return (os.path.basename(binary).lower().startswith("blender")
+            and os.path.realpath(binary) != os.path.realpath(sys.executable))
+
+
+def script_command(script, args=()):
+    """The command that runs ``script`` with ``bpy`` as this process does: this Python with the
+    bpy module, or, inside a real Blender, that Blender in background mode with this ``sys.path``
+    (the script gets ``args`` after ``--`` either way)."""
+    args = list(args)
+    if not in_blender_binary():
+        return [sys.executable, script] + args
+    if args[:1] == ["--"]:
+        args = args[1:]
+    expr = f"import sys; sys.path[:0] = [p for p in {sys.path!r} if p not in sys.path]"
+    return [bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", expr, "--python", script, "--"] + args
+
+
+def blender_ext_tool():
+    """The extension build tool of this Blender (or bpy module)."""
+    return os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "bl_pkg", "cli", "blender_ext.py")

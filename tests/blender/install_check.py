@@ -3,8 +3,11 @@ and rig a body scan with the INSTALLED extension's operator."""
 import os
 import sys
 
-zip_path, user = sys.argv[1], sys.argv[2]
-mesh = sys.argv[3] if len(sys.argv) > 3 else None
+# python install_check.py ZIP USER [MESH], or inside Blender (BLENDER_USER_RESOURCES=USER set
+# before it starts): blender -b --factory-startup --python install_check.py -- ZIP USER [MESH]
+args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+zip_path, user = args[0], args[1]
+mesh = args[2] if len(args) > 2 else None
 os.environ["BLENDER_USER_RESOURCES"] = user
 import bpy  # noqa: E402
 
@@ -26,7 +29,8 @@ if mesh and mods:
 
     rigging = importlib.import_module(mods[0] + ".skelex_addon.rigging")
     print("RIGGING", rigging.__file__)
-    bpy.ops.wm.ply_import(filepath=mesh)
+    # the artist's path: the installed add-on's Import Scan (the core's file checks, then Blender's importer)
+    print("IMPORT", bpy.ops.skelex.import_scan(filepath=mesh))
     obj = bpy.context.active_object
     t = time.perf_counter()
     print("RIG", bpy.ops.skelex.rig_scan(), f"{time.perf_counter() - t:.1f}s")

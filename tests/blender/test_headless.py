@@ -2,20 +2,19 @@
 import csv
 import os
 import subprocess
-import sys
 
 import pytest
 
 pytest.importorskip("bpy")
 
-from blender_helpers import BODIES, ROOT  # noqa: E402
+from blender_helpers import BODIES, ROOT, script_command  # noqa: E402
 
 needs_bodies = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
 SCRIPT = os.path.join(ROOT, "scripts", "rig.py")
 
 
 def _run(args, timeout=240):
-    return subprocess.run([sys.executable, SCRIPT] + args, capture_output=True, text=True, timeout=timeout,
+    return subprocess.run(script_command(SCRIPT, args), capture_output=True, text=True, timeout=timeout,
                           cwd=ROOT)
 
 
@@ -54,9 +53,10 @@ def test_rig_script_reports_a_bad_scan(tmp_path):
     bad = tmp_path / "broken.ply"
     bad.write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0 0\n")
     p = _run([str(bad), "-o", str(tmp_path / "x.blend")])
-    assert p.returncode == 1
-    assert "skelex: error" in p.stderr and "could not be read" in p.stderr
-    assert "Traceback" not in p.stderr
+    assert p.returncode == 2
+    assert p.stderr.startswith("skelex: error: ") and p.stderr.count("\n") == 1
+    assert "truncated: the header declares 3 vertices, the file holds 1" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "x.blend").exists()
 
 
 def test_batch_is_resumable_and_survives_a_bad_scan(tmp_path):
@@ -75,7 +75,7 @@ def test_batch_is_resumable_and_survives_a_bad_scan(tmp_path):
     (dst / "done.blend").write_bytes(b"x")
     (dst / "done.summary.json").write_text('{"mesh": "done.ply", "status": "ok", "time_s": 3.0, "bones": 24}')
     p = _run(["--batch", str(src), str(dst), "--jobs", "2", "--export-format", "none"])
-    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.returncode == 1, p.stderr[-2000:]  # scans failed
     assert "1 already done, 2 to rig" in p.stdout
     rows = {r["mesh"]: r for r in csv.DictReader(open(dst / "summary.csv"))}
     assert sorted(rows) == ["cube.obj", "done.ply", "garbage.ply"]
@@ -90,11 +90,11 @@ def test_run_in_blender_runs_pytest(tmp_path):
     t = tmp_path / "test_tiny.py"
     t.write_text("import bpy\n\ndef test_bpy():\n    assert bpy.app.version >= (4, 2, 0)\n")
     runner = os.path.join(ROOT, "tests", "run_in_blender.py")
-    p = subprocess.run([sys.executable, runner, "--", str(t), "-q", "-p", "no:cacheprovider"],
+    p = subprocess.run(script_command(runner, ["--", str(t), "-q", "-p", "no:cacheprovider"]),
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout[-2000:]
     assert "1 passed" in p.stdout
     t.write_text("def test_fails():\n    assert False\n")
-    p = subprocess.run([sys.executable, runner, "--", str(t), "-q", "-p", "no:cacheprovider"],
+    p = subprocess.run(script_command(runner, ["--", str(t), "-q", "-p", "no:cacheprovider"]),
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 1

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("bpy")
 
-from blender_helpers import ROOT  # noqa: E402
+from blender_helpers import ROOT, blender_ext_tool, script_command  # noqa: E402
 
 
 def _online():
@@ -32,6 +32,7 @@ def linux_zip(tmp_path_factory):
         out = tmp_path_factory.mktemp("dist")
         subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "build_extension.py"),
                         "--platforms", "linux-x64", "--no-download", "--out", str(out),
+                        "--blender-ext", blender_ext_tool(),
                         "--build-dir", str(out / "build")], check=True, timeout=600, capture_output=True)
         return glob.glob(str(out / "skelex-*-linux_x64.zip"))[0]
     zips = glob.glob(os.path.join(ROOT, "dist", "skelex-*-linux_x64.zip"))
@@ -40,7 +41,7 @@ def linux_zip(tmp_path_factory):
             pytest.skip("no built zip and no network to download the wheels")
         out = tmp_path_factory.mktemp("dist")
         subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "build_extension.py"),
-                        "--platforms", "linux-x64", "--out", str(out),
+                        "--platforms", "linux-x64", "--out", str(out), "--blender-ext", blender_ext_tool(),
                         "--build-dir", str(out / "build")], check=True, timeout=900)
         zips = glob.glob(str(out / "skelex-*-linux_x64.zip"))
     return zips[0]
@@ -50,8 +51,10 @@ def test_zip_installs_registers_and_rigs_the_sample(linux_zip, tmp_path):
     from gt_fixture import expected_parents
 
     sample = os.path.join(ROOT, "samples", "sample_body.ply")
-    p = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "install_check.py"),
-                        linux_zip, str(tmp_path / "user"), sample], capture_output=True, text=True, timeout=600)
+    user = str(tmp_path / "user")
+    p = subprocess.run(script_command(os.path.join(os.path.dirname(__file__), "install_check.py"),
+                                      [linux_zip, user, sample]),
+                       capture_output=True, text=True, timeout=600, env=dict(os.environ, BLENDER_USER_RESOURCES=user))
     out = p.stdout
     assert p.returncode == 0, (out + p.stderr)[-3000:]
     assert "ENABLED ['bl_ext.user_default.skelex']" in out
@@ -60,6 +63,7 @@ def test_zip_installs_registers_and_rigs_the_sample(linux_zip, tmp_path):
     assert str(tmp_path) in core_line  # the installed copy, not the repository's
     # Rig Scan of the installed extension on the sample body: its own code, a full rig
     assert str(tmp_path) in [line for line in out.splitlines() if line.startswith("RIGGING")][0]
+    assert "IMPORT {'FINISHED'}" in out, out[-3000:]  # Import Scan works with the zip's wheels alone
     assert "RIG {'FINISHED'}" in out, out[-3000:]
     bones = eval([line for line in out.splitlines() if line.startswith("BONES")][0][6:])
     parent = dict(b.split("<") for b in bones)
