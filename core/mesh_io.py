@@ -3,6 +3,7 @@ import io
 import json
 import os
 import tempfile
+import warnings
 
 import numpy as np
 
@@ -59,8 +60,10 @@ def load_mesh(path):
         _, buffers = safe_io.gltf_document(data, f"'{name}'", os.path.dirname(path), binary=ext == ".glb")
         resolver = _Buffers(buffers, name)
     try:
-        loaded = trimesh.load(io.BytesIO(data), file_type=ext[1:], resolver=resolver, process=False,
-                              maintain_order=True, skip_materials=True)
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")  # overflow casts etc.: the arrays are checked below
+            loaded = trimesh.load(io.BytesIO(data), file_type=ext[1:], resolver=resolver, process=False,
+                                  maintain_order=True, skip_materials=True)
     except SkelexError:
         raise
     except RecursionError:

@@ -587,19 +587,19 @@ def check_obj(data, name, folder):
             continue
         # one name with spaces, or several names (both readings are checked)
         for cand in dict.fromkeys([ref] + ref.split()):
-            p = reference_path(cand, folder, f"{name}'s material library", missing_ok=True)
+            p = reference_path(cand, folder, f"{name}: the material library", missing_ok=True)
             if p is not None:
                 _check_mtl(p, folder, name)
 
 
 def _check_mtl(path, folder, name):
-    data = read_regular(path, MAX_MTL_BYTES, base=folder, what=f"{name}'s material library")
+    data = read_regular(path, MAX_MTL_BYTES, base=folder, what=f"{name}: the material library")
     for _, raw in _MTL_MAPS.findall(data):
         tok = raw.decode("utf-8", "replace").split()
         if not tok:
             continue
         for cand in dict.fromkeys([tok[-1], " ".join(tok)]):
-            reference_path(cand, folder, f"{name}'s texture", missing_ok=True)
+            reference_path(cand, folder, f"{name}: a texture of its material", missing_ok=True)
 
 
 def check_fbx(data, name):
@@ -979,6 +979,6 @@ def scan_inputs(path):
                 uri = item.get("uri") if isinstance(item, dict) else None
                 if isinstance(uri, str) and not uri.startswith("data:"):
                     files.append(os.path.join(folder, urllib.parse.unquote(uri)))
-    except (SkelexError, OSError, ValueError, struct.error, AttributeError, TypeError):
+    except (SkelexError, OSError, ValueError, RecursionError, struct.error, AttributeError, TypeError):
         pass
     return files

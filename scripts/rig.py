@@ -16,8 +16,20 @@ knee bends the shin (shin vertices move, thigh vertices do not).
 Batch mode runs one worker subprocess per scan (``--jobs`` at a time), skips
 scans whose outputs exist (resumable), prints a progress bar and writes
 ``summary.csv`` (status, time, warnings, minimum joint confidence); one bad
-scan never stops the batch.  Exit code: 0 on success, 1 on a rig error, 2 on
-bad arguments.
+scan never stops the batch.  Distinct scans get distinct output names
+(``body.ply`` and ``body.obj`` in one folder give ``body.ply.blend`` and
+``body.obj.blend``); OUT_DIR may not be IN_DIR nor lie inside it; a lock file
+(``.skelex-batch.lock``) keeps a second batch out of the same OUT_DIR; Ctrl-C
+stops the workers and still writes the summary.
+
+Outputs are checked before any work: none may be an input (by path, symbolic
+or hard link) or another output of the run, a directory, a device or a FIFO;
+a symbolic link is written through to its target; every output is written to
+a temporary file in its folder and renamed into place.
+
+Exit code: 0 on success; 2 on a user error (bad arguments, outputs or scan: one
+line ``skelex: error: ...``); 1 when a batch has failed scans or on an
+unexpected failure; 130 when interrupted.
 """
 import argparse
 import csv
@@ -33,6 +45,8 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 SCAN_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".fbx")
+EXPORT_EXTENSIONS = (".glb", ".gltf", ".fbx")
+LOCK_NAME = ".skelex-batch.lock"
 
 
 def script_args(argv):
@@ -42,8 +56,15 @@ def script_args(argv):
     return argv[1:]
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors are one line, ``skelex: error: ...``, exit 2 (as every other user error)."""
+
+    def error(self, message):
+        self.exit(2, f"skelex: error: {message} (see --help)\n")
+
+
 def parse(args):
-    ap = argparse.ArgumentParser(prog="rig.py", description=__doc__.split("\n\n")[0])
+    ap = _OneLineParser(prog="rig.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("mesh", nargs="?", help="scan to rig (OBJ, PLY, STL, glTF, FBX)")
     ap.add_argument("-o", "--output", help="output .blend")
     ap.add_argument("--export", help="also export the rig: OUT.glb, OUT.gltf or OUT.fbx")
@@ -64,6 +85,18 @@ def parse(args):
     a = ap.parse_args(args)
     if a.batch is None and (a.mesh is None or a.output is None):
         ap.error("give MESH -o OUT.blend, or --batch IN_DIR OUT_DIR")
+    if a.batch is not None and (a.mesh or a.output or a.export or a.report or a.joints or a.parts):
+        ap.error("--batch takes IN_DIR OUT_DIR only (no MESH, -o, --export, --report, --joints, --parts)")
+    if a.output is not None and not a.output.lower().endswith(".blend"):
+        ap.error(f"-o '{a.output}': the output is a Blender file, OUT.blend")
+    if a.export is not None and not a.export.lower().endswith(EXPORT_EXTENSIONS):
+        ap.error(f"--export '{a.export}': unknown export type (use .glb, .gltf or .fbx)")
+    if a.check and not (a.export and a.export.lower().endswith((".glb", ".gltf"))):
+        ap.error("--check needs --export OUT.glb (or .gltf)")
+    if a.parts and not a.joints:
+        ap.error("--parts goes with --joints")
+    if a.jobs < 1 or a.max_influences < 1 or a.proxy_above < 0:
+        ap.error("--jobs and --max-influences must be at least 1, --proxy-above at least 0")
     return a
 
 
@@ -76,17 +109,25 @@ def _known_result(a, obj):
     from core import prepare, skeleton
     from skelex_addon import rigging
 
-    doc = json.load(open(a.joints))
-    if doc.get("schema", "").startswith("skelex.skeleton"):
-        sk = skeleton.Skeleton.from_json(doc["joints"])
-    else:
-        sk = skeleton.from_ground_truth(doc)
+    from core.errors import SkelexError
+
+    doc = a.joints_doc
+    try:
+        if str(doc.get("schema", "")).startswith("skelex.skeleton"):
+            sk = skeleton.Skeleton.from_json(doc["joints"])
+        else:
+            sk = skeleton.from_ground_truth(doc)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise SkelexError(f"--joints '{a.joints}' is not a skeleton document ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:120]}).") from None
     M = np.array(obj.matrix_world)
     sk = sk.transformed(lambda P: P @ M[:3, :3].T + M[:3, 3])
     V, F = rigging.mesh_arrays(obj)
     V, F, _ = prepare.validate_mesh(V, F)
     frame = prepare.detect_frame(V, F)
-    parts = np.load(a.parts).astype(np.int64) if a.parts else -np.ones(len(V), np.int64)
+    parts = a.parts_array.astype(np.int64) if a.parts else -np.ones(len(V), np.int64)
+    if len(parts) != len(V):
+        raise SkelexError(f"--parts '{a.parts}' holds {len(parts):,} labels, the mesh has {len(V):,} vertices.")
     names = list(doc.get("parts", {}).get("names", [])) if a.parts else []
 
     class Known:
@@ -131,11 +172,9 @@ def rig_one(a):
         last[0] = pct
 
     rep = rigging.rig_object(bpy.context, obj, settings, progress)
-    out = os.path.abspath(a.output)
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False)
+    save_blend(a.output)
     if a.export:
-        export(a.export)
+        export(a.export, a.inputs)
     if a.report:
         write_report(a.report, obj, rep)
     conf = rep.armature.get("skelex_confidence", {})
@@ -146,24 +185,78 @@ def rig_one(a):
                "min_confidence": round(min((float(conf[k]) for k in conf.keys()), default=float("nan")), 3),
                "bone_names": [b.name for b in rep.armature.data.bones]}
     if a.check:
-        if not (a.export and a.export.lower().endswith((".glb", ".gltf"))):
-            raise SystemExit("--check needs --export OUT.glb")
         summary["check"] = check_gltf(a.export, summary["bone_names"], a.preset)
     return summary
 
 
-def export(path):
+def _temp_name(folder, suffix):
+    """A name in ``folder`` that does not exist yet (Blender's writers make the file themselves)."""
+    import secrets
+
+    while True:
+        p = os.path.join(folder, f".skelex-{os.getpid()}-{secrets.token_hex(4)}{suffix}")
+        if not os.path.lexists(p):
+            return p
+
+
+def save_blend(path):
+    """Save the scene to ``path`` atomically: a temporary file in its folder, renamed into place.
+
+    A symbolic link is written through to its target (the link stays).
+    """
     import bpy
 
-    path = os.path.abspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext in (".glb", ".gltf"):
-        bpy.ops.export_scene.gltf(filepath=path, export_format="GLB" if ext == ".glb" else "GLTF_SEPARATE",
-                                  export_skins=True, export_yup=True)
-    elif ext == ".fbx":
-        bpy.ops.export_scene.fbx(filepath=path, add_leaf_bones=False, use_armature_deform_only=True)
-    else:
-        raise SystemExit(f"unknown export type '{ext}' (use .glb, .gltf or .fbx)")
+    target = os.path.realpath(path)
+    folder = os.path.dirname(target)
+    os.makedirs(folder, exist_ok=True)
+    tmp = _temp_name(folder, ".blend")
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, check_existing=False, copy=True)
+        os.replace(tmp, target)
+    finally:
+        for p in (tmp, tmp + "1"):
+            if os.path.lexists(p):
+                os.unlink(p)
+
+
+def export(path, inputs=()):
+    """Export the rig to ``path`` (.glb, .gltf with its .bin, .fbx) atomically.
+
+    The exporter writes into a temporary folder beside the target; its files
+    are renamed into place only if none of them is an input of the run.
+    """
+    import shutil
+    import tempfile
+
+    import bpy
+
+    from core import safe_io
+    from core.errors import SkelexError
+
+    target = os.path.realpath(path)
+    folder, base = os.path.split(target)
+    ext = os.path.splitext(target)[1].lower()
+    os.makedirs(folder, exist_ok=True)
+    tmpdir = tempfile.mkdtemp(prefix=".skelex-", dir=folder)
+    try:
+        tmp = os.path.join(tmpdir, base)
+        if ext in (".glb", ".gltf"):
+            bpy.ops.export_scene.gltf(filepath=tmp, export_format="GLB" if ext == ".glb" else "GLTF_SEPARATE",
+                                      export_skins=True, export_yup=True)
+        elif ext == ".fbx":
+            bpy.ops.export_scene.fbx(filepath=tmp, add_leaf_bones=False, use_armature_deform_only=True)
+        else:
+            raise SkelexError(f"--export '{path}': unknown export type (use .glb, .gltf or .fbx)")
+        made = sorted(os.listdir(tmpdir))
+        if base not in made:
+            raise SkelexError(f"--export '{path}': Blender's exporter wrote no file.")
+        for f in made:
+            dest = os.path.join(folder, f)
+            safe_io.check_outputs({"--export": dest}, inputs)
+        for f in [f for f in made if f != base] + [base]:  # the main file last: complete when it appears
+            os.replace(os.path.join(tmpdir, f), os.path.join(folder, f))
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
 
 
 def write_report(path, obj, rep):
@@ -255,93 +348,337 @@ def _worker_command(mesh, out_blend, export_path, a, summary):
     return [sys.executable, script] + rest
 
 
+def output_names(scans):
+    """Distinct output names for the scans of one folder.
+
+    A scan's outputs are named by its stem (``body.ply`` -> ``body.blend``)
+    unless another scan has the same stem, in which case both keep their
+    extension (``body.ply.blend``, ``body.obj.blend``).
+
+    Parameters
+    ----------
+    scans : list of str
+        File names (unique, as in one folder).
+
+    Returns
+    -------
+    names : dict
+        ``scan -> output stem``.
+    """
+    names = {f: os.path.splitext(f)[0] for f in scans}
+    while True:
+        seen = {}
+        for f, n in names.items():
+            seen.setdefault(n, []).append(f)
+        clash = [f for fs in seen.values() if len(fs) > 1 for f in fs if names[f] != f]
+        if not clash:
+            return names
+        for f in clash:
+            names[f] = f
+
+
+class _BatchLock:
+    """An exclusive lock on OUT_DIR (``.skelex-batch.lock``): one batch writes into a folder at a time."""
+
+    def __init__(self, out_dir):
+        self.path = os.path.join(out_dir, LOCK_NAME)
+        self.fh = None
+
+    def acquire(self):
+        from core.errors import SkelexError
+
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        self.fh = os.fdopen(fd, "r+")
+        try:
+            import fcntl
+
+            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:  # no flock (Windows): the lock file's pid
+            self.fh.seek(0)
+            other = self.fh.read().strip()
+            if other.isdigit() and int(other) != os.getpid() and _alive(int(other)):
+                self.fh.close()
+                raise SkelexError(f"another batch (pid {other}) is writing into '{os.path.dirname(self.path)}' "
+                                  f"(lock file {LOCK_NAME}); wait for it or give another OUT_DIR.")
+        except OSError:
+            self.fh.seek(0)
+            other = self.fh.read().strip() or "?"
+            self.fh.close()
+            raise SkelexError(f"another batch (pid {other}) is writing into '{os.path.dirname(self.path)}' "
+                              f"(lock file {LOCK_NAME}); wait for it or give another OUT_DIR.") from None
+        self.fh.seek(0)
+        self.fh.truncate()
+        self.fh.write(str(os.getpid()))
+        self.fh.flush()
+
+    def release(self):
+        if self.fh is not None:
+            try:
+                os.unlink(self.path)
+            except OSError:
+                pass
+            self.fh.close()
+            self.fh = None
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+        return True
+    except OSError:
+        return False
+
+
+def check_batch_dirs(in_dir, out_dir):
+    """Refuse a missing IN_DIR and an OUT_DIR that is IN_DIR, inside it, a file or not writable (before any work)."""
+    from core import safe_io
+    from core.errors import SkelexError
+
+    if not os.path.lexists(in_dir):
+        raise SkelexError(f"--batch IN_DIR '{in_dir}': no such folder.")
+    if not os.path.isdir(in_dir):
+        raise SkelexError(f"--batch IN_DIR '{in_dir}' is not a folder.")
+    if not os.access(in_dir, os.R_OK | os.X_OK):
+        raise SkelexError(f"--batch IN_DIR '{in_dir}': permission denied.")
+    rin, rout = os.path.realpath(in_dir), os.path.realpath(out_dir)
+    if rout == rin:
+        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is IN_DIR: the rigs would overwrite scans and be taken "
+                          "for scans on the next run; give another folder.")
+    if os.path.commonpath([rin, rout]) == rin:
+        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is inside IN_DIR '{in_dir}'; give a folder outside it.")
+    if os.path.lexists(out_dir) and not os.path.isdir(out_dir):
+        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is not a folder.")
+    safe_io.check_outputs({"OUT_DIR": os.path.join(out_dir, "summary.csv")})
+
+
 def batch(a):
+    from core import mesh_io
+    from core.errors import SkelexError
+
     in_dir, out_dir = a.batch
+    check_batch_dirs(in_dir, out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    scans = sorted(f for f in os.listdir(in_dir) if f.lower().endswith(SCAN_EXTENSIONS))
-    rows, todo = [], []
+    lock = _BatchLock(out_dir)
+    lock.acquire()
+    try:
+        return _batch(a, in_dir, out_dir, mesh_io, SkelexError)
+    finally:
+        lock.release()
+
+
+def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
+    scans = sorted(f for f in os.listdir(in_dir)
+                   if f.lower().endswith(SCAN_EXTENSIONS) and not f.startswith(".skelex-"))
+    names = output_names(scans)
+    rows, todo = {}, []
     for f in scans:
-        stem = os.path.splitext(f)[0]
+        stem = names[f]
         js = os.path.join(out_dir, stem + ".summary.json")
         if os.path.isfile(js) and os.path.isfile(os.path.join(out_dir, stem + ".blend")):
-            rows.append(json.load(open(js)) | {"resumed": True})
+            try:
+                row = json.load(open(js))
+            except ValueError:
+                todo.append(f)
+                continue
+            rows[f] = dict(row, mesh=f, resumed=True)
         else:
             todo.append(f)
-    print(f"batch: {len(scans)} scans, {len(scans) - len(todo)} already done, {len(todo)} to rig")
+    print(f"batch: {len(scans)} scans, {len(scans) - len(todo)} already done, {len(todo)} to rig", flush=True)
     # the machine's cores shared between the workers (no oversubscription by BLAS / numba threads)
     threads = str(max(1, (os.cpu_count() or 1) // max(1, a.jobs)))
     env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
                NUMBA_NUM_THREADS=threads)
     t_batch = time.perf_counter()
     done = [0]
+    import threading
+
+    stop = threading.Event()
+    running, guard = set(), threading.Lock()
 
     def run(f):
-        stem = os.path.splitext(f)[0]
+        if stop.is_set():
+            return
+        stem = names[f]
         js = os.path.join(out_dir, stem + ".summary.json")
         exp = None if a.export_format == "none" else os.path.join(out_dir, f"{stem}.{a.export_format}")
         cmd = _worker_command(os.path.join(in_dir, f), os.path.join(out_dir, stem + ".blend"), exp, a,
                               js + ".part")
         t = time.perf_counter()
         try:
-            p = subprocess.run(cmd, capture_output=True, text=True, timeout=3600, env=env)
-            if p.returncode == 0 and os.path.isfile(js + ".part"):
+            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                                 errors="replace")
+            with guard:
+                running.add(p)
+            try:
+                out, err = p.communicate(timeout=3600)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.communicate()
+                raise
+            finally:
+                with guard:
+                    running.discard(p)
+            if stop.is_set():
+                row = {"mesh": f, "status": "interrupted", "message": "stopped by Ctrl-C"}
+            elif p.returncode == 0 and os.path.isfile(js + ".part"):
                 os.replace(js + ".part", js)
-                row = json.load(open(js))
+                row = dict(json.load(open(js)), mesh=f)
             else:
-                err = (p.stderr.strip().splitlines() or p.stdout.strip().splitlines() or ["failed"])[-1]
-                row = {"mesh": f, "status": "error", "message": err[:300]}
+                lines = [ln for ln in err.strip().splitlines() if ln.startswith("skelex: error:")] \
+                    or err.strip().splitlines() or out.strip().splitlines() \
+                    or [f"the worker ended with exit code {p.returncode}"]
+                msg = lines[-1].replace("skelex: error: ", "", 1)
+                if p.returncode < 0:
+                    msg = f"the worker died of signal {-p.returncode}: {msg}"
+                row = {"mesh": f, "status": "error", "message": msg[:300]}
         except subprocess.TimeoutExpired:
             row = {"mesh": f, "status": "error", "message": "timed out"}
         except Exception as exc:  # one bad scan (or worker) never stops the batch
             row = {"mesh": f, "status": "error", "message": f"{type(exc).__name__}: {exc}"[:300]}
+        if os.path.lexists(js + ".part"):
+            os.unlink(js + ".part")
         row.setdefault("time_s", round(time.perf_counter() - t, 2))
-        done[0] += 1
-        n = max(len(todo), 1)
-        bar = "#" * int(30 * done[0] / n)
-        print(f"\r[{bar:<30}] {done[0]}/{n} {f}: {row['status']}", flush=True)
-        return row
+        with guard:
+            rows[f] = row
+            done[0] += 1
+            n = max(len(todo), 1)
+            bar = "#" * int(30 * done[0] / n)
+            print(f"\r[{bar:<30}] {done[0]}/{n} {f}: {row['status']}", flush=True)
 
-    with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as ex:
-        rows += list(ex.map(run, todo))
+    interrupted = False
+    ex = ThreadPoolExecutor(max_workers=max(1, a.jobs))
+    try:
+        futures = [ex.submit(run, f) for f in todo]
+        for fu in futures:
+            while True:
+                try:
+                    fu.result(timeout=0.5)
+                    break
+                except TimeoutError:
+                    continue
+    except KeyboardInterrupt:
+        interrupted = True
+        stop.set()
+        with guard:
+            procs = list(running)
+        for p in procs:
+            p.terminate()
+        deadline = time.time() + 10
+        for p in procs:
+            try:
+                p.wait(max(0.1, deadline - time.time()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+    for f in todo:
+        rows.setdefault(f, {"mesh": f, "status": "interrupted" if interrupted else "error",
+                            "message": "not run (Ctrl-C)" if interrupted else "not run"})
     path = os.path.join(out_dir, "summary.csv")
-    with open(path, "w", newline="") as fh:
+    with mesh_io.atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["mesh", "status", "resumed", "time_s", "vertices", "bones", "method", "extract_s", "weights_s",
                     "min_confidence", "n_warnings", "warnings", "message"])
-        for r in sorted(rows, key=lambda r: os.path.basename(r.get("mesh", ""))):
+        for f in sorted(rows):
+            r = rows[f]
             ts = r.get("timings_s", {})
-            w.writerow([os.path.basename(r.get("mesh", "")), r.get("status"), int(bool(r.get("resumed"))),
+            w.writerow([f, r.get("status"), int(bool(r.get("resumed"))),
                         r.get("time_s"), r.get("vertices", ""), r.get("bones", ""), r.get("method", ""),
                         round(ts["extract"], 2) if "extract" in ts else "",
                         round(ts["weights"], 2) if "weights" in ts else "",
                         r.get("min_confidence", ""), len(r.get("warnings", [])), " | ".join(r.get("warnings", [])),
                         r.get("message", "")])
-    bad = sum(r.get("status") != "ok" for r in rows)
-    print(f"batch: {len(rows) - bad} ok, {bad} failed in {time.perf_counter() - t_batch:.1f} s "
-          f"({max(1, a.jobs)} job(s)); summary: {path}")
-    return 0
+    bad = sum(r.get("status") != "ok" for r in rows.values())
+    word = "interrupted" if interrupted else "done"
+    print(f"batch {word}: {len(rows) - bad} ok, {bad} failed or not run in {time.perf_counter() - t_batch:.1f} s "
+          f"({max(1, a.jobs)} job(s)); summary: {path}", flush=True)
+    if interrupted:
+        return 130
+    return 1 if bad else 0
+
+
+def prepare_single(a):
+    """Everything a single rig checks before any work (bpy-free): side inputs, outputs, the scan's header.
+
+    Sets ``a.inputs`` (files the run reads), ``a.joints_doc``, ``a.parts_array``.
+    """
+    import numpy as np
+
+    from core import mesh_io, safe_io
+    from core.errors import SkelexError
+
+    ext = os.path.splitext(a.mesh)[1].lower()
+    if ext not in SCAN_EXTENSIONS:
+        raise SkelexError(f"'{os.path.basename(a.mesh)}': unsupported type '{ext or '(none)'}'; use "
+                          + ", ".join(SCAN_EXTENSIONS) + ".")
+    a.inputs = safe_io.scan_inputs(a.mesh) + [os.path.abspath(p) for p in (a.joints, a.parts) if p]
+    a.joints_doc = a.parts_array = None
+    if a.joints:
+        raw = safe_io.read_regular(a.joints, 64 << 20, base=os.path.dirname(os.path.abspath(a.joints)),
+                                   what=f"--joints '{a.joints}'")
+        try:
+            a.joints_doc = json.loads(raw.decode("utf-8"))
+        except RecursionError:
+            raise SkelexError(f"--joints '{a.joints}': the JSON is nested too deeply.") from None
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise SkelexError(f"--joints '{a.joints}' is not valid JSON ({str(exc).splitlines()[0][:100]}).") \
+                from None
+        if not isinstance(a.joints_doc, dict):
+            raise SkelexError(f"--joints '{a.joints}' is not a skeleton document (a JSON object is needed).")
+    if a.parts:
+        import io
+
+        raw = safe_io.read_regular(a.parts, 256 << 20, base=os.path.dirname(os.path.abspath(a.parts)),
+                                   what=f"--parts '{a.parts}'")
+        try:
+            arr = np.load(io.BytesIO(raw), allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
+            raise SkelexError(f"--parts '{a.parts}' is not a .npy array ({' '.join(str(exc).split())[:100]}).") \
+                from None
+        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+            raise SkelexError(f"--parts '{a.parts}' must be one integer label per vertex, got {arr.dtype} "
+                              f"{arr.shape}.")
+        a.parts_array = arr
+    outputs = {"-o": a.output, "--export": a.export, "--report": a.report, "--summary": a.summary}
+    if a.export and a.export.lower().endswith(".gltf"):
+        outputs["--export's buffer"] = os.path.splitext(a.export)[0] + ".bin"
+    safe_io.check_outputs(outputs, a.inputs)
+    mesh_io.read_scan(a.mesh)  # file kind, links, header counts against the size (the full check at import)
 
 
 def main(argv=None):
     a = parse(script_args(sys.argv if argv is None else argv))
-    if a.batch:
-        return batch(a)
     from core.errors import SkelexError
 
     try:
+        if a.batch:
+            return batch(a)
+        prepare_single(a)
         summary = rig_one(a)
     except SkelexError as exc:
-        print(f"skelex: error: {exc}", file=sys.stderr)
-        if a.summary:
-            json.dump({"mesh": a.mesh, "status": "error", "message": str(exc)}, open(a.summary, "w"))
-        return 1
+        msg = " ".join(str(exc).split())
+        print(f"skelex: error: {msg}", file=sys.stderr)
+        if a.summary and not a.batch:
+            try:
+                from core import mesh_io
+
+                mesh_io.write_json(a.summary, {"mesh": a.mesh, "status": "error", "message": msg})
+            except (OSError, SkelexError):
+                pass
+        return 2
+    except MemoryError:
+        print("skelex: error: out of memory; decimate the scan (for example to 500K vertices) and retry.",
+              file=sys.stderr)
+        return 2
+    from core import mesh_io
+
     print(f"rigged {a.mesh}: {summary['bones']} bones, {summary['method']}, {summary['time_s']} s -> {a.output}")
     for w in summary["warnings"]:
         print("  warning:", w)
     if "check" in summary:
         print("  glTF check:", summary["check"])
     if a.summary:
-        json.dump(summary, open(a.summary, "w"), indent=1)
+        mesh_io.write_json(a.summary, summary)
     return 0
 
 
@@ -350,10 +687,18 @@ if __name__ == "__main__":
         code = main()
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 2
-    except BaseException:
-        import traceback
+        if not isinstance(exc.code, (int, type(None))):
+            print(f"skelex: error: {exc.code}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("skelex: interrupted; the outputs of this scan were not written.", file=sys.stderr)
+        code = 130
+    except BaseException as exc:  # a bug, not the user's: one line (SKELEX_DEBUG=1 shows the traceback)
+        if os.environ.get("SKELEX_DEBUG"):
+            import traceback
 
-        traceback.print_exc()
+            traceback.print_exc()
+        print(f"skelex: error: unexpected failure ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); "
+              "please report it with the scan.", file=sys.stderr)
         code = 1
     sys.stdout.flush()
     sys.stderr.flush()
