@@ -7,6 +7,7 @@ Exit codes: 0 success, 2 the input or the analysis failed (the message says why;
 fail the final plausibility check too, unless ``--force``).
 """
 import argparse
+import os
 import sys
 import time
 
@@ -15,8 +16,15 @@ import _common  # noqa: F401  (puts the repo root on sys.path)
 from core.errors import SkelexError
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors are one line, ``skelex: error: ...``, exit 2 (as every other user error)."""
+
+    def error(self, message):
+        self.exit(2, f"skelex: error: {message} (see --help)\n")
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = _OneLineParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file of a standing body")
     ap.add_argument("-o", "--output", required=True, help="skeleton JSON to write")
     ap.add_argument("--labels", help="write one part id per input vertex (.npy, int16)")
@@ -27,10 +35,14 @@ def main(argv=None):
                     "plausibility check (marked \"plausible\": false) instead of refusing the mesh")
     args = ap.parse_args(argv)
     try:
-        from core import mesh_io, pipeline
+        from core import mesh_io, safe_io
 
+        # outputs first, before any work: never an input, a device or another output of the run
+        safe_io.check_outputs({"-o": args.output, "--labels": args.labels, "--report": args.report},
+                              safe_io.scan_inputs(args.mesh))
         t = time.perf_counter()
         V, F = mesh_io.load_mesh(args.mesh)
+        from core import pipeline  # after the reader's checks: a refused file costs no numba import
         t_load = time.perf_counter() - t
         def progress(frac, text):  # only the one-off compilation is worth a line here
             if not args.quiet and text.endswith(pipeline.FIRST_USE_NOTE):
@@ -61,6 +73,15 @@ def main(argv=None):
         print("skelex: error: out of memory; decimate the scan (for example to 500K vertices) and retry.",
               file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("skelex: interrupted; nothing written.", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not the user's: one line (SKELEX_DEBUG=1 shows the traceback)
+        if os.environ.get("SKELEX_DEBUG"):
+            raise
+        print(f"skelex: error: unexpected failure ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); "
+              "please report it with the scan.", file=sys.stderr)
+        return 1
     if not doc["plausible"]:
         print(f"skelex: warning: {args.output} holds a best attempt that is no plausible standing human "
               "(\"plausible\": false)", file=sys.stderr)

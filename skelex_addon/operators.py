@@ -13,9 +13,10 @@ IMPORTERS = {
     ".obj": lambda p: bpy.ops.wm.obj_import(filepath=p),
     ".ply": lambda p: bpy.ops.wm.ply_import(filepath=p),
     ".stl": lambda p: bpy.ops.wm.stl_import(filepath=p),
-    ".glb": lambda p: bpy.ops.import_scene.gltf(filepath=p),
-    ".gltf": lambda p: bpy.ops.import_scene.gltf(filepath=p),
-    ".fbx": lambda p: bpy.ops.import_scene.fbx(filepath=p),
+    # images are referenced, never packed into the .blend (their paths are checked first)
+    ".glb": lambda p: bpy.ops.import_scene.gltf(filepath=p, import_pack_images=False),
+    ".gltf": lambda p: bpy.ops.import_scene.gltf(filepath=p, import_pack_images=False),
+    ".fbx": lambda p: bpy.ops.import_scene.fbx(filepath=p, use_image_search=False),
 }
 
 
@@ -116,31 +117,80 @@ class SKELEX_OT_import_scan(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+def precheck_scan(path):
+    """The bpy-free reader's checks on ``path`` before any Blender importer sees it.
+
+    OBJ, PLY, STL, glTF and GLB are read in full by the core's reader
+    (:func:`core.mesh_io.load_mesh`: a regular file in its folder, header
+    counts against the file size, references inside the folder, finite
+    coordinates, face indices in range, no OBJ index 0, no node cycle or
+    instancing bomb); FBX gets the file and signature checks.  A file the
+    core refuses never reaches Blender's importers, which crash on some
+    (PLY counts of 10^12), hang on others (FIFOs, /dev/zero) or silently
+    drop or accept bad data (PLY index 2^31-1 or -1, OBJ index 0, STL NaN).
+
+    Raises
+    ------
+    SkelexError
+    """
+    mesh_io = _core.module("mesh_io")
+    if os.path.splitext(path)[1].lower() == ".fbx":
+        mesh_io.read_scan(path)
+    else:
+        mesh_io.load_mesh(path)
+
+
+def _importer_message(exc):
+    """One line from an importer's failure (Python importers report their whole traceback)."""
+    lines = [ln.strip() for ln in str(exc).replace("Error: ", "").splitlines() if ln.strip()]
+    lines = [ln for ln in lines if not ln.startswith(("Traceback", "File \"", "^", "~"))] or ["unknown error"]
+    msg = lines[-1]
+    return msg if len(msg) <= 200 else msg[:197] + "..."
+
+
 def import_scan(path, orient="AUTO"):
-    """Import ``path`` with Blender's importer; returns the new mesh objects (first = the largest)."""
+    """Import ``path`` with Blender's importer; returns the new mesh objects (first = the largest).
+
+    The file passes :func:`precheck_scan` first; on any failure the objects the
+    importer made are removed again and a one-line ``SkelexError`` is raised.
+    """
+    path = os.path.abspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in IMPORTERS:
         raise _core.SkelexError(f"'{os.path.basename(path)}': unsupported type '{ext}'; use "
                                 + ", ".join(sorted(IMPORTERS)) + ".")
-    if not os.path.isfile(path):
-        raise _core.SkelexError(f"'{path}': no such file.")
+    precheck_scan(path)
     before = set(bpy.data.objects)
     try:
         IMPORTERS[ext](path)
-    except RuntimeError as exc:  # the importer's own error report
-        msg = str(exc).replace("Error: ", "").strip()
-        raise _core.SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: {msg}. "
-                                "The file may be truncated or not a mesh.") from None
+    except Exception as exc:  # the importer's own error report (RuntimeError, with a traceback for Python ones)
+        _remove_new_objects(before)
+        raise _core.SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: "
+                                f"{_importer_message(exc)}. The file may be truncated or not a mesh.") from None
     new = [o for o in bpy.data.objects if o not in before and o.type == "MESH"]
     if not new:
+        _remove_new_objects(before)
         raise _core.SkelexError(f"'{os.path.basename(path)}' holds no mesh.")
     new.sort(key=lambda o: -len(o.data.vertices))
     if orient == "AUTO":
-        sane_units_and_up(new[0])
+        try:
+            sane_units_and_up(new[0])
+        except _core.SkelexError:
+            _remove_new_objects(before)
+            raise
         for o in new[1:]:
             o.matrix_world = new[0].matrix_world.copy()
     bpy.context.view_layer.objects.active = new[0]
     return new
+
+
+def _remove_new_objects(before):
+    """Remove what a failed import added (the scene as it was)."""
+    for o in [o for o in bpy.data.objects if o not in before]:
+        data = o.data
+        bpy.data.objects.remove(o, do_unlink=True)
+        if data is not None and data.users == 0 and isinstance(data, bpy.types.Mesh):
+            bpy.data.meshes.remove(data)
 
 
 def menu_import(self, context):
