@@ -3,9 +3,16 @@
 Thin by design (STYLE.md): operators gather arrays, call the bpy-free core
 and turn its results into Blender data (:mod:`.rigging`).
 """
-import bpy
+import os
 
-from . import operators, props, ui
+from . import warmup
+
+# before anything imports a core stage: the kernel cache goes to the extension's user folder
+warmup.configure(__package__, os.path.dirname(os.path.abspath(__file__)))
+
+import bpy  # noqa: E402
+
+from . import operators, props, ui  # noqa: E402
 
 CLASSES = props.CLASSES + operators.CLASSES + ui.CLASSES
 
@@ -16,6 +23,9 @@ def register():
     props.register()
     bpy.types.Scene.skelex_legend = bpy.props.CollectionProperty(type=props.SkelexLegendItem)
     bpy.types.TOPBAR_MT_file_import.append(operators.menu_import)
+    if not bpy.app.background:  # (background: the first analysis compiles, synchronously)
+        if warmup.start() is not None:
+            bpy.app.timers.register(ui.redraw_while_warming, first_interval=0.5)
 
 
 def unregister():

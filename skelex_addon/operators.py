@@ -7,7 +7,7 @@ import numpy as np
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import _core, rigging
+from . import _core, rigging, warmup
 
 IMPORTERS = {
     ".obj": lambda p: bpy.ops.wm.obj_import(filepath=p),
@@ -24,7 +24,22 @@ def settings_of(scene):
     s = scene.skelex
     return rigging.RigSettings(preset=s.preset, weights=s.weights, max_influences=s.max_influences,
                                loa=s.loa, n_scales=s.n_scales,
-                               proxy_above=s.proxy_above)
+                               proxy_above=s.proxy_above, old_rig=s.old_rig)
+
+
+#: Seconds between the modal Rig Scan's timer events (progress refresh, stage hand-over).
+TIMER_S = 0.05
+#: The running modal Rig Scan's :class:`rigging.RigRunner` (at most one), for the panel.
+RUNNING = []
+
+
+def redraw_sidebars(context=None):
+    """Redraw the 3D Views (their sidebar shows Rig Scan's progress)."""
+    wm = (context or bpy.context).window_manager
+    for win in wm.windows:
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
 
 
 class SKELEX_OT_rig_scan(bpy.types.Operator):
@@ -36,11 +51,16 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
+        if RUNNING:
+            cls.poll_message_set("Rig Scan is running (Esc cancels it)")
+            return False
         obj = context.active_object
         return obj is not None and obj.type == "MESH" and context.mode == "OBJECT"
 
     def execute(self, context):
+        """Synchronous Rig Scan (scripts, ``blender -b``, the bpy module, redo)."""
         obj = context.active_object
+        warmup.wait()  # a warm-up under way ends first: nothing compiles twice
         progress = rigging.Progress(context)
         try:
             rep = rigging.rig_object(context, obj, settings_of(context.scene), progress)
@@ -53,6 +73,93 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
             return {"CANCELLED"}
         finally:
             progress.end()
+        self._done(context, obj, rep)
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        """The button: the analysis in a worker thread, a modal loop on a timer (UI live)."""
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._runner = rigging.RigRunner(context, context.active_object, settings_of(context.scene),
+                                             wait=warmup.waiting_text)
+        except _core.SkelexError as exc:
+            self.report({"ERROR"}, f"Skelex: {exc}")
+            return {"CANCELLED"}
+        except Exception as exc:
+            traceback.print_exc()
+            self.report({"ERROR"}, f"Skelex: unexpected failure ({type(exc).__name__}: {exc}).")
+            return {"CANCELLED"}
+        self._obj_name = context.active_object.name
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(TIMER_S, window=context.window)
+        wm.modal_handler_add(self)
+        RUNNING.append(self._runner)
+        self._shown = None
+        self._show(context)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        r = self._runner
+        if event.type in {"ESC", "RIGHTMOUSE"} and event.value == "PRESS":
+            r.cancel()
+        elif event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        state = r.step(context)
+        if state == "RUNNING":
+            self._show(context)
+            return {"RUNNING_MODAL"} if event.type != "TIMER" else {"PASS_THROUGH"}
+        self._finish(context)
+        if state == "FINISHED":
+            self._done(context, bpy.data.objects.get(self._obj_name), r.report)
+            return {"FINISHED"}
+        if state == "CANCELLED":
+            self.report({"INFO"}, "Skelex: Rig Scan cancelled; nothing was changed.")
+        else:
+            self.report({"ERROR"}, r.error)
+        return {"CANCELLED"}
+
+    def cancel(self, context):
+        """Blender ends the operator (window closed, file loaded): stop the run."""
+        self._runner.cancel()
+        self._runner.step(context)
+        self._finish(context)
+
+    def _show(self, context):
+        fraction, text = self._runner.status
+        if (fraction, text) == self._shown:
+            return
+        self._shown = (fraction, text)
+
+        def draw(header, _context):
+            row = header.layout.row(align=True)
+            if hasattr(row, "progress"):
+                row.progress(factor=fraction, type="BAR", text=f"Skelex: {text}")
+            else:
+                row.label(text=f"Skelex: {text} ({int(100 * fraction)}%)")
+            row.label(text="Esc: cancel")
+        try:
+            context.workspace.status_text_set(draw)
+        except (AttributeError, RuntimeError):
+            pass
+        redraw_sidebars(context)
+
+    def _finish(self, context):
+        if self._runner in RUNNING:
+            RUNNING.remove(self._runner)
+        if getattr(self, "_timer", None) is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        try:
+            context.workspace.status_text_set(None)
+        except (AttributeError, RuntimeError):
+            pass
+        redraw_sidebars(context)
+        stats = self._runner.stats()
+        print(f"Skelex: Rig Scan {stats['state']} after {stats['seconds']:.1f} s; main loop: "
+              f"{stats['steps']} timer steps, largest gap {stats['max_gap_s']:.3f} s while the worker ran")
+
+    def _done(self, context, obj, rep):
         legend = context.scene.skelex_legend
         legend.clear()
         from .palette import color_of
@@ -62,8 +169,26 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
             item.color = color_of(name, i)
         for w in rep.warnings:
             self.report({"WARNING"}, f"Skelex: {w}")
-        self.report({"INFO"}, f"Skelex: rigged '{obj.name}' with {rep.n_bones} bones ({rep.method}) "
+        for line in rep.old_rig:
+            self.report({"INFO"}, f"Skelex: {line}.")
+        name = obj.name if obj is not None else rep.armature.name
+        self.report({"INFO"}, f"Skelex: rigged '{name}' with {rep.n_bones} bones ({rep.method}) "
                               f"in {rep.timings_s.get('total', 0):.1f} s.")
+
+
+class SKELEX_OT_rig_cancel(bpy.types.Operator):
+    """Stop the running Rig Scan (nothing is changed)"""
+
+    bl_idname = "skelex.rig_cancel"
+    bl_label = "Cancel Rig Scan"
+
+    @classmethod
+    def poll(cls, context):
+        return bool(RUNNING)
+
+    def execute(self, context):
+        for r in RUNNING:
+            r.cancel()
         return {"FINISHED"}
 
 
@@ -197,4 +322,4 @@ def menu_import(self, context):
     self.layout.operator(SKELEX_OT_import_scan.bl_idname, text="Body Scan for Skelex (.obj/.ply/.stl/.glb/.fbx)")
 
 
-CLASSES = (SKELEX_OT_rig_scan, SKELEX_OT_import_scan)
+CLASSES = (SKELEX_OT_rig_scan, SKELEX_OT_rig_cancel, SKELEX_OT_import_scan)

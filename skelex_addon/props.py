@@ -37,6 +37,16 @@ class SkelexSettings(bpy.types.PropertyGroup):
                     "bone heat is skipped); 0 = never")
     n_scales: IntProperty(name="Scales", default=0, min=0, max=32,
                           description="Number of analysis scales (Tailor radii); 0 = the method's default")
+    old_rig: EnumProperty(
+        name="Old rig",
+        items=(("KEEP_DISABLED", "Keep disabled",
+                "Keep an existing rig that is not Skelex's (e.g. an imported Mixamo one): its Armature "
+                "modifiers are disabled, its vertex groups that a new bone's name takes get the suffix .old"),
+               ("REMOVE", "Remove",
+                "Delete an existing rig's Armature modifiers and bone vertex groups, unparent the mesh; its "
+                "armature is deleted too when it deforms nothing else")),
+        default="KEEP_DISABLED",
+        description="What Rig Scan does with a rig the mesh already has (Skelex's own is always replaced)")
 
 
 CLASSES = (SkelexLegendItem, SkelexSettings)

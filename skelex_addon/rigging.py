@@ -1,13 +1,17 @@
 """Rig Scan: the core's result turned into Blender data (armature, weights, part colours).
 
-The work is staged (STYLE.md): read the mesh arrays (``foreach_get``), run the
-core, build the armature in one edit-mode session, compute the weights (bone
-heat on a temporary copy of the mesh, the core solver as fallback), and only
-then *commit*: remove the previous rig and write vertex groups, the colour
-attribute, the Armature modifier and the parent.  Anything that fails before
-the commit removes what it created, so a failed run leaves the scene as it
-was; the user's geometry is never changed.
+The work is staged (STYLE.md, :class:`RigJob`): read the mesh arrays
+(``foreach_get``), run the core, build the armature in one edit-mode session,
+compute the weights (bone heat on a temporary copy of the mesh, the core solver
+as fallback), and only then *commit*: retire the previous rigs (Skelex's and any
+other, :func:`retire_foreign_rig`) and write vertex groups, the colour attribute,
+the Armature modifier and the parent.  Anything that fails before the commit
+removes what it created, so a failed run leaves the scene as it was; the user's
+geometry is never changed.  :func:`rig_object` runs the stages one after the
+other (scripts, headless Blender, ``execute``); :class:`RigRunner` runs the
+bpy-free ones in a worker thread for the modal operator (the UI stays live).
 """
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -51,6 +55,9 @@ class RigSettings:
     #: (solve there, barycentric transfer to every vertex): Blender's bone heat is slow on
     #: them and fails on holes.  0 = never (full resolution, also after a bone-heat failure).
     proxy_above: int = 60_000
+    #: What happens to a rig that is not Skelex's (e.g. an imported Mixamo one), see
+    #: :func:`retire_foreign_rig`: 'KEEP_DISABLED' or 'REMOVE'.
+    old_rig: str = "KEEP_DISABLED"
 
 
 @dataclass
@@ -64,6 +71,7 @@ class RigReport:
     n_vertices: int = 0
     n_bones: int = 0
     result: object = None
+    old_rig: list = field(default_factory=list)   # what was done to a rig that is not Skelex's
 
 
 class Progress:
@@ -420,10 +428,16 @@ def write_groups(obj, group_names, Q):
 
 # --------------------------------------------------------------------------- the rig
 
+def _is_ours(mod):
+    """Whether the Armature modifier ``mod`` is a Skelex one (its name, or a Skelex armature)."""
+    return mod.type == "ARMATURE" and (mod.name == MODIFIER_NAME
+                                       or (mod.object is not None and bool(mod.object.get(RIG_TAG))))
+
+
 def find_rig(obj):
     """The Skelex armature object currently rigging ``obj`` (or None)."""
     for m in obj.modifiers:
-        if m.type == "ARMATURE" and m.name == MODIFIER_NAME and m.object is not None:
+        if _is_ours(m) and m.object is not None:
             return m.object
     if obj.parent is not None and obj.parent.type == "ARMATURE" and obj.parent.get(RIG_TAG):
         return obj.parent
@@ -437,7 +451,7 @@ def remove_rig(obj):
     if arm_obj is not None:
         bone_names = {b.name for b in arm_obj.data.bones}
     for m in list(obj.modifiers):
-        if m.type == "ARMATURE" and m.name == MODIFIER_NAME:
+        if _is_ours(m):
             obj.modifiers.remove(m)
     for vg in list(obj.vertex_groups):
         if vg.name in bone_names or vg.name.startswith(PART_GROUP_PREFIX):
@@ -454,6 +468,111 @@ def remove_rig(obj):
         bpy.data.objects.remove(arm_obj, do_unlink=True)
         if data.users == 0:
             bpy.data.armatures.remove(data)
+
+
+#: What Rig Scan does with a rig that is not Skelex's (``RigSettings.old_rig``).
+OLD_RIG_MODES = ("KEEP_DISABLED", "REMOVE")
+#: Suffix of the old rig's vertex groups renamed because a new bone has their name.
+OLD_GROUP_SUFFIX = ".old"
+
+
+def foreign_rig(obj):
+    """The rig of ``obj`` that is not Skelex's: ``(modifiers, armatures, bone_names)``.
+
+    ``modifiers``: its Armature modifiers that are not Skelex's; ``armatures``: the
+    armature objects they use and an armature parent that is not Skelex's;
+    ``bone_names``: the set of those armatures' bone names.
+    """
+    mods = [m for m in obj.modifiers if m.type == "ARMATURE" and not _is_ours(m)]
+    arms = []
+    for m in mods:
+        if m.object is not None and m.object.type == "ARMATURE" and m.object not in arms:
+            arms.append(m.object)
+    p = obj.parent
+    if p is not None and p.type == "ARMATURE" and not p.get(RIG_TAG) and p not in arms:
+        arms.append(p)
+    bones = set()
+    for a in arms:
+        bones.update(b.name for b in a.data.bones)
+    return mods, arms, bones
+
+
+def _unparent_keep_world(obj):
+    mw = obj.matrix_world.copy()
+    obj.parent = None
+    obj.parent_type = "OBJECT"
+    obj.matrix_world = mw
+
+
+def _deforms_only(arm, obj):
+    """Whether nothing but ``obj`` (and the collections and scenes holding it) uses the
+    armature object ``arm``: no other object's modifier, child, constraint or driver."""
+    users = bpy.data.user_map(subset=[arm]).get(arm, set())
+    return all(u == obj or isinstance(u, (bpy.types.Collection, bpy.types.Scene)) for u in users)
+
+
+def retire_foreign_rig(obj, new_groups, mode="KEEP_DISABLED"):
+    """Make the rig that is not Skelex's stop deforming ``obj`` (the commit, before our groups).
+
+    ``REMOVE``: its Armature modifiers and the vertex groups named after its bones (or
+    after a new bone, ``new_groups``) are deleted, the mesh is unparented from its
+    armature keeping the world transform, and an armature object that then deforms or
+    parents nothing else is deleted too (its action, if any, is kept with a fake user, so
+    that it survives saving and can be retargeted).  ``KEEP_DISABLED``: the modifiers
+    stay, disabled in the viewport and render; vertex groups whose name a new bone or part
+    group takes are renamed with :data:`OLD_GROUP_SUFFIX` (so the new groups get the exact
+    bone names; an old modifier enabled again would drive the *new* groups, its own being
+    renamed), the armature objects stay.  Either way the mesh is then parented to the
+    Skelex rig, so an armature parent of the old rig stops deforming it.
+
+    Returns a list of what was done (for the report), empty when there was no old rig.
+    """
+    if mode not in OLD_RIG_MODES:
+        raise SkelexError(f"unknown old-rig mode '{mode}'; use one of {', '.join(OLD_RIG_MODES)}.")
+    mods, arms, bones = foreign_rig(obj)
+    new_groups = set(new_groups)
+    done = []
+    if mode == "REMOVE":
+        for m in mods:
+            obj.modifiers.remove(m)
+        drop = [vg for vg in obj.vertex_groups if vg.name in bones or vg.name in new_groups]
+        for vg in drop:
+            obj.vertex_groups.remove(vg)
+        if obj.parent is not None and obj.parent in arms:
+            _unparent_keep_world(obj)
+        removed = []
+        for a in arms:
+            if _deforms_only(a, obj):
+                ad = a.animation_data
+                if ad is not None and ad.action is not None:
+                    ad.action.use_fake_user = True
+                data, name = a.data, a.name
+                bpy.data.objects.remove(a, do_unlink=True)
+                if data.users == 0:
+                    bpy.data.armatures.remove(data)
+                removed.append(name)
+        if mods:
+            done.append(f"removed {len(mods)} Armature modifier(s) of the old rig")
+        if drop:
+            done.append(f"removed {len(drop)} vertex group(s) of the old rig")
+        if removed:
+            done.append("deleted the old armature " + ", ".join(f"'{n}'" for n in removed))
+    else:
+        for m in mods:
+            m.show_viewport = False
+            m.show_render = False
+            m.show_in_editmode = False
+            m.show_on_cage = False
+        renamed = 0
+        for vg in list(obj.vertex_groups):
+            if vg.name in new_groups:
+                vg.name = vg.name + OLD_GROUP_SUFFIX  # (Blender adds .001 if that exists too)
+                renamed += 1
+        if mods:
+            done.append(f"disabled {len(mods)} Armature modifier(s) of the old rig")
+        if renamed:
+            done.append(f"renamed {renamed} vertex group(s) of the old rig to '<name>{OLD_GROUP_SUFFIX}'")
+    return done
 
 
 def write_parts(obj, parts, part_names):
@@ -473,8 +592,255 @@ def write_parts(obj, parts, part_names):
     assert len(lab) == n
 
 
+# --------------------------------------------------------------------------- the staged run
+
+class _Cancelled(Exception):
+    """Rig Scan was cancelled (raised by the worker's progress callback between stages).
+
+    Not a SkelexError: the core catches only its own errors, so this one ends the
+    analysis wherever it is raised."""
+
+
+class RigJob:
+    """One Rig Scan in stages, shared by :func:`rig_object` (all on the calling thread) and
+    the modal operator (:class:`RigRunner`: the stages marked *any* in a worker thread).
+
+    =======  ======  ==================================================================
+    stage    thread  what
+    =======  ======  ==================================================================
+    gather   main    checks and the mesh arrays (the constructor)
+    analyse  any     the core's extraction, joints and bone names; the core solver's
+                     weights too when bone heat is not to be tried (bpy-free)
+    build    main    the armature (a new object; removed again on failure or cancel)
+    heat     main    Blender's bone heat (``bpy.ops``), when it is tried
+    solve    any     the core solver when bone heat was not used or failed, the
+                     quantized weights (bpy-free)
+    commit   main    the old rigs retired, groups, colours, modifier, parent
+    =======  ======  ==================================================================
+
+    Nothing in the scene changes before ``build``; ``discard`` removes what ``build``
+    made, so a failed or cancelled run leaves the scene as it was.  Between main-thread
+    stages the mesh object is looked up again by name and its geometry compared with the
+    analysed one (a modal run lets the user act in between).
+    """
+
+    def __init__(self, context, obj, settings=None, progress=None):
+        self.settings = settings or RigSettings()
+        self.progress = progress or (lambda f, t: None)
+        if obj is None or obj.type != "MESH":
+            raise SkelexError("select a mesh object (the scan) to rig.")
+        if len(obj.data.vertices) == 0:
+            raise SkelexError(f"the mesh '{obj.name}' has no vertices.")
+        if int(self.settings.max_influences) < 1:
+            raise SkelexError("max influences must be at least 1.")
+        if getattr(self.settings, "old_rig", "KEEP_DISABLED") not in OLD_RIG_MODES:
+            raise SkelexError(f"unknown old-rig mode '{self.settings.old_rig}'.")
+        self.rep = RigReport()
+        self.token = f"{time.time_ns()}-{id(self)}"  # marks the armature this run made
+        self.t0 = time.perf_counter()
+        self.progress(0.0, "reading the mesh")
+        self.obj_name = obj.name
+        self.V, self.F = mesh_arrays(obj)
+        self.stored = stored_coordinates(obj)  # (what the core analyses: run_core)
+        if len(self.F) == 0:
+            raise SkelexError(f"the mesh '{obj.name}' has no faces; a triangle mesh is needed.")
+        self.geometry = _geometry_hash(obj.data)
+        self.rep.n_vertices = len(self.V)
+        self.collection_name = obj.users_collection[0].name if obj.users_collection else None
+        self.result = None
+        self.arm_name = None
+        self.W = None
+        self.Q = None
+        self.plan = None          # 'heat', 'core' or 'core_proxy'
+        self.on_proxy = False
+
+    # ---- main-thread helpers
+
+    def target(self):
+        """The mesh object, looked up again; SkelexError if it is gone or its geometry changed."""
+        obj = bpy.data.objects.get(self.obj_name)
+        if obj is None or obj.type != "MESH":
+            raise SkelexError(f"the mesh '{self.obj_name}' was removed during Rig Scan.")
+        if _geometry_hash(obj.data) != self.geometry:
+            raise SkelexError(f"the mesh '{self.obj_name}' was edited during Rig Scan; run it again.")
+        return obj
+
+    def armature(self):
+        return None if self.arm_name is None else bpy.data.objects.get(self.arm_name)
+
+    def discard(self):
+        """Remove what the run created (the new armature), if anything."""
+        arm = self.armature()
+        self.arm_name = None
+        if arm is not None and arm.get("skelex_job") == self.token:
+            data = arm.data
+            bpy.data.objects.remove(arm, do_unlink=True)
+            if data is not None and data.users == 0:
+                bpy.data.armatures.remove(data)
+
+    def needs(self, stage):
+        """Whether ``stage`` has anything left to do (heat and solve may have none)."""
+        if stage == "heat":
+            return self.plan == "heat" and self.W is None and self.Q is None
+        if stage == "solve":
+            return self.Q is None
+        return True
+
+    # ---- stages
+
+    def analyse(self):
+        """The core's analysis and everything bpy-free that follows from it (any thread)."""
+        s, rep = self.settings, self.rep
+
+        def core_progress(frac, stage):
+            self.progress(0.05 + 0.5 * float(frac), f"analysing: {stage}")
+
+        result = run_core(self.V, self.F, s, core_progress, self.stored)
+        rep.timings_s["extract"] = time.perf_counter() - self.t0
+        for k, v in getattr(result, "timings_s", {}).items():
+            if k != "total":
+                rep.timings_s["extract." + k] = float(v)
+        rep.warnings.extend(str(w) for w in result.warnings)
+        self.names, self.parents, self.P, self.kinds, self.conf = rig_joints(result.skeleton, s.loa)
+        self.bone_names = bone_names_for(self.names, self.kinds, s.preset)
+        self.deform = [b for b in self.bone_names if b]
+        self.joint_of_bone = [n for n, b in zip(self.names, self.bone_names) if b]
+        n = len(self.V)
+        parts = np.asarray(result.parts if result.parts is not None else -np.ones(n), np.int64)
+        if parts.shape != (n,):
+            raise SkelexError(f"the core returned {parts.shape[0]} part labels for {n} vertices.")
+        self.parts = parts
+        self.frame = result.prepared.frame
+        self.result = result
+        prep = getattr(result, "prepared", None)
+        has_proxy = bool(s.proxy_above) and getattr(prep, "proxy_V", None) is not None \
+            and getattr(prep, "V", None) is not None and len(prep.V) == n
+        large = has_proxy and n > int(s.proxy_above)
+        # after a failed bone heat a decimated proxy (less than half the vertices) is the cheap solve
+        self.fallback_on_proxy = has_proxy and len(prep.proxy_V) < PROXY_FALLBACK_FRACTION * n
+        if s.weights == "AUTO" and large:
+            self.plan, self.on_proxy = "core_proxy", True
+            rep.method = "core solver (proxy)"
+        elif s.weights == "AUTO":
+            self.plan = "heat"
+        else:
+            self.plan, self.on_proxy = ("core_proxy", True) if large else ("core", False)
+        if self.plan != "heat":
+            self.solve()
+
+    def build(self, context):
+        """The armature, linked next to the mesh (main thread)."""
+        obj = self.target()
+        self.progress(0.6, "building the armature")
+        t = time.perf_counter()
+        collection = bpy.data.collections.get(self.collection_name) if self.collection_name else None
+        if collection is None or obj.name not in collection.objects:
+            collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
+        arm_obj = build_armature(context, "skelex_rig_tmp", self.names, self.parents, self.P, self.kinds,
+                                 self.bone_names, self.frame, collection)
+        arm_obj["skelex_job"] = self.token
+        self.arm_name = arm_obj.name
+        self.rep.timings_s["armature"] = time.perf_counter() - t
+
+    def heat(self, context):
+        """Blender's bone heat, judged; on failure the core solver is planned (main thread)."""
+        if self.plan != "heat" or self.W is not None:
+            return
+        obj, arm_obj = self.target(), self.armature()
+        self.progress(0.7, "skin weights")
+        t = time.perf_counter()
+        body = self.parts >= 0
+        if not body.any():
+            body = np.ones(len(self.V), bool)
+        W = bone_heat(context, obj, arm_obj, self.deform)
+        why = judge_bone_heat(W, body)
+        if why is None:
+            filled = fill_unweighted(W, self.V)
+            self.rep.method = "bone heat"
+            if filled:
+                self.rep.warnings.append(f"bone heat left {filled} vertices (debris) unweighted: they copy the "
+                                         "weights of the nearest weighted vertex.")
+            self.W = _core.module("weights").normalize_limit(W, self.settings.max_influences)
+        else:
+            self.rep.warnings.append(f"{why}; used the Skelex weight solver instead.")
+            self.on_proxy = self.fallback_on_proxy
+        self.rep.timings_s["weights"] = self.rep.timings_s.get("weights", 0.0) + time.perf_counter() - t
+
+    def solve(self):
+        """The core solver's weights when needed, then the quantized weights (any thread)."""
+        if self.Q is not None:
+            return
+        t = time.perf_counter()
+        weights_mod = _core.module("weights")
+        if self.W is None:
+            self.progress(0.8, "skin weights (Skelex solver)" + _core.module("pipeline").first_use_note(weights_mod))
+            self.W = self._core_weights(weights_mod, self.on_proxy)
+            how = "core solver (proxy)" if self.on_proxy else "core solver"
+            self.rep.method = self.rep.method or (how if self.settings.weights == "CORE"
+                                                  else how + " (bone heat failed)")
+        fill_unweighted(self.W, self.V)
+        self.Q = quantize(self.W)
+        self.rep.timings_s["weights"] = self.rep.timings_s.get("weights", 0.0) + time.perf_counter() - t
+
+    def _core_weights(self, weights_mod, on_proxy):
+        result, s = self.result, self.settings
+        prep, ann = getattr(result, "prepared", None), getattr(result, "annotation", None)
+        par_idx = [(-1 if p is None else p) for p in self.parents]
+        pb = weights_mod.part_bones_from_names(result.part_names, self.joint_of_bone)
+        if on_proxy:
+            pparts = None if ann is None else np.asarray(ann.parts, np.int64)
+            Wc, cols = weights_mod.solve_weights_on_proxy(prep, self.P, par_idx, self.bone_names, proxy_parts=pparts,
+                                                          part_bones=(pb or None) if pparts is not None else None,
+                                                          max_influences=s.max_influences)
+        else:
+            Wc, cols = weights_mod.solve_weights(self.V, self.F, self.P, par_idx, self.bone_names,
+                                                 parts=self.parts if result.parts is not None else None,
+                                                 part_bones=pb or None, max_influences=s.max_influences)
+        Wc = Wc.toarray() if hasattr(Wc, "toarray") else np.asarray(Wc)
+        return Wc[:, [cols.index(b) for b in self.deform]]
+
+    def commit(self, context):
+        """Everything is computed: retire the old rigs and write the new one (main thread)."""
+        obj, arm_obj = self.target(), self.armature()
+        if arm_obj is None:
+            raise SkelexError("the new armature was removed during Rig Scan; run it again.")
+        rep, result = self.rep, self.result
+        self.progress(0.9, "writing the rig")
+        t = time.perf_counter()
+        remove_rig(obj)
+        part_groups = [PART_GROUP_PREFIX + nm for nm in result.part_names]
+        done = retire_foreign_rig(obj, self.deform + part_groups, getattr(self.settings, "old_rig", "KEEP_DISABLED"))
+        del arm_obj["skelex_job"]
+        arm_obj.name = obj.name + "_rig"
+        arm_obj.data.name = obj.name + "_rig"
+        arm_obj["skelex_confidence"] = {n: float(c) for n, c in zip(self.names, self.conf)}
+        warnings = list(dict.fromkeys(rep.warnings + [str(w) for w in getattr(result.skeleton, "warnings", ())]))
+        rep.warnings = warnings
+        rep.old_rig = done
+        arm_obj["skelex_warnings"] = warnings
+        arm_obj["skelex_method"] = rep.method
+        arm_obj["skelex_parts"] = list(result.part_names)
+        arm_obj["skelex_preset"] = self.settings.preset
+        write_parts(obj, self.parts, result.part_names)
+        write_groups(obj, self.deform, self.Q)
+        mod = obj.modifiers.new(MODIFIER_NAME, "ARMATURE")
+        mod.object = arm_obj
+        mw = obj.matrix_world.copy()
+        obj.parent = arm_obj
+        obj.parent_type = "OBJECT"  # (an ARMATURE parent type would deform it a second time)
+        obj.matrix_parent_inverse = arm_obj.matrix_world.inverted()
+        obj.matrix_world = mw
+        rep.timings_s["write"] = time.perf_counter() - t
+        rep.timings_s["total"] = time.perf_counter() - self.t0
+        rep.armature = arm_obj
+        rep.result = result
+        rep.n_bones = len(self.deform)
+        self.progress(1.0, "done")
+        return rep
+
+
 def rig_object(context, obj, settings=None, progress=None):
-    """Rig the mesh object ``obj``: armature, skin weights, part labels.
+    """Rig the mesh object ``obj``: armature, skin weights, part labels (synchronously).
 
     Parameters
     ----------
@@ -493,140 +859,176 @@ def rig_object(context, obj, settings=None, progress=None):
     SkelexError
         Any problem, with a message for the user; the scene is then unchanged.
     """
-    settings = settings or RigSettings()
-    progress = progress or (lambda f, t: None)
-    if obj is None or obj.type != "MESH":
-        raise SkelexError("select a mesh object (the scan) to rig.")
-    if len(obj.data.vertices) == 0:
-        raise SkelexError(f"the mesh '{obj.name}' has no vertices.")
-    if int(settings.max_influences) < 1:
-        raise SkelexError("max influences must be at least 1.")
-    rep = RigReport()
-    t0 = time.perf_counter()
-    progress(0.0, "reading the mesh")
-    V, F = mesh_arrays(obj)
-    stored = stored_coordinates(obj)  # (what the core analyses: run_core)
-    if len(F) == 0:
-        raise SkelexError(f"the mesh '{obj.name}' has no faces; a triangle mesh is needed.")
-    rep.n_vertices = len(V)
-
-    def core_progress(frac, stage):
-        progress(0.05 + 0.5 * float(frac), f"analysing: {stage}")
-
-    result = run_core(V, F, settings, core_progress, stored)
-    rep.timings_s["extract"] = time.perf_counter() - t0
-    for k, v in getattr(result, "timings_s", {}).items():
-        if k != "total":
-            rep.timings_s["extract." + k] = float(v)
-    rep.warnings.extend(str(w) for w in result.warnings)
-    names, parents, P, kinds, conf = rig_joints(result.skeleton, settings.loa)
-    bone_names = bone_names_for(names, kinds, settings.preset)
-    deform = [b for b in bone_names if b]
-    joint_of_bone = [n for n, b in zip(names, bone_names) if b]
-    parts = np.asarray(result.parts if result.parts is not None else -np.ones(len(V)), np.int64)
-    if parts.shape != (len(V),):
-        raise SkelexError(f"the core returned {parts.shape[0]} part labels for {len(V)} vertices.")
-    frame = result.prepared.frame
-
-    created = []
-    collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
+    job = RigJob(context, obj, settings, progress)
     try:
-        progress(0.6, "building the armature")
-        t = time.perf_counter()
-        arm_obj = build_armature(context, "skelex_rig_tmp", names, parents, P, kinds, bone_names,
-                                 frame, collection)
-        created.append(arm_obj)
-        rep.timings_s["armature"] = time.perf_counter() - t
-
-        progress(0.7, "skin weights")
-        t = time.perf_counter()
-        weights_mod = _core.module("weights")
-        par_idx = [(-1 if p is None else p) for p in parents]
-        W = None
-        body = parts >= 0
-        if not body.any():
-            body = np.ones(len(V), bool)
-
-        prep = getattr(result, "prepared", None)
-        ann = getattr(result, "annotation", None)
-        has_proxy = bool(settings.proxy_above) and getattr(prep, "proxy_V", None) is not None \
-            and getattr(prep, "V", None) is not None and len(prep.V) == len(V)
-        large = has_proxy and len(V) > int(settings.proxy_above)
-        # after a failed bone heat a decimated proxy (less than half the vertices) is the cheap solve
-        fallback_on_proxy = has_proxy and len(prep.proxy_V) < PROXY_FALLBACK_FRACTION * len(V)
-
-        def core_weights(on_proxy):
-            pb = weights_mod.part_bones_from_names(result.part_names, joint_of_bone)
-            if on_proxy:
-                pparts = None if ann is None else np.asarray(ann.parts, np.int64)
-                Wc, cols = weights_mod.solve_weights_on_proxy(prep, P, par_idx, bone_names, proxy_parts=pparts,
-                                                              part_bones=(pb or None) if pparts is not None else None,
-                                                              max_influences=settings.max_influences)
-            else:
-                Wc, cols = weights_mod.solve_weights(V, F, P, par_idx, bone_names,
-                                                     parts=parts if result.parts is not None else None,
-                                                     part_bones=pb or None,
-                                                     max_influences=settings.max_influences)
-            Wc = Wc.toarray() if hasattr(Wc, "toarray") else np.asarray(Wc)
-            return Wc[:, [cols.index(b) for b in deform]]
-
-        if settings.weights == "AUTO" and large:
-            rep.method = "core solver (proxy)"
-        elif settings.weights == "AUTO":
-            W = bone_heat(context, obj, arm_obj, deform)
-            why = judge_bone_heat(W, body)
-            if why is None:
-                filled = fill_unweighted(W, V)
-                rep.method = "bone heat"
-                if filled:
-                    rep.warnings.append(f"bone heat left {filled} vertices (debris) unweighted: they copy the "
-                                        "weights of the nearest weighted vertex.")
-                W = weights_mod.normalize_limit(W, settings.max_influences)
-            else:
-                rep.warnings.append(f"{why}; used the Skelex weight solver instead.")
-                W = None
-        if W is None:
-            progress(0.8, "skin weights (Skelex solver)" + _core.module("pipeline").first_use_note(weights_mod))
-            on_proxy = large or (settings.weights == "AUTO" and fallback_on_proxy)
-            W = core_weights(on_proxy)
-            how = "core solver (proxy)" if on_proxy else "core solver"
-            rep.method = rep.method or (how if settings.weights == "CORE" else how + " (bone heat failed)")
-        fill_unweighted(W, V)
-        Q = quantize(W)
-        rep.timings_s["weights"] = time.perf_counter() - t
-    except Exception:
-        for o in created:
-            data = o.data
-            bpy.data.objects.remove(o, do_unlink=True)
-            if data is not None and data.users == 0:
-                bpy.data.armatures.remove(data)
+        job.analyse()
+        job.build(context)
+        job.heat(context)
+        job.solve()
+        return job.commit(context)
+    except BaseException:
+        job.discard()
         raise
 
-    # ---- commit: everything is computed; replace the old rig ----
-    progress(0.9, "writing the rig")
-    t = time.perf_counter()
-    remove_rig(obj)
-    arm_obj.name = obj.name + "_rig"
-    arm_obj.data.name = obj.name + "_rig"
-    arm_obj["skelex_confidence"] = {n: float(c) for n, c in zip(names, conf)}
-    warnings = list(dict.fromkeys(rep.warnings + [str(w) for w in getattr(result.skeleton, "warnings", ())]))
-    rep.warnings = warnings
-    arm_obj["skelex_warnings"] = warnings
-    arm_obj["skelex_method"] = rep.method
-    arm_obj["skelex_parts"] = list(result.part_names)
-    arm_obj["skelex_preset"] = settings.preset
-    write_parts(obj, parts, result.part_names)
-    write_groups(obj, deform, Q)
-    mod = obj.modifiers.new(MODIFIER_NAME, "ARMATURE")
-    mod.object = arm_obj
-    mw = obj.matrix_world.copy()
-    obj.parent = arm_obj
-    obj.matrix_parent_inverse = arm_obj.matrix_world.inverted()
-    obj.matrix_world = mw
-    rep.timings_s["write"] = time.perf_counter() - t
-    rep.timings_s["total"] = time.perf_counter() - t0
-    rep.armature = arm_obj
-    rep.result = result
-    rep.n_bones = len(deform)
-    progress(1.0, "done")
-    return rep
+
+# --------------------------------------------------------------------------- the modal run
+
+#: :meth:`RigRunner.stats` of the last modal run that ended (measurements, tests).
+LAST_RUN = {}
+#: Worker threads of cancelled runs that have not yet reached their next stage (a new
+#: run waits for them rather than competing for the CPU).
+_ABANDONED = []
+
+
+class RigRunner:
+    """Runs a :class:`RigJob` from a main-thread loop (the modal operator's timer events).
+
+    Each :meth:`step` does a little and returns ``'RUNNING'``, ``'FINISHED'``,
+    ``'CANCELLED'`` or ``'FAILED'`` (then :attr:`error` is the message for the user).  The
+    bpy-free stages run in a worker thread; their progress is recorded in :attr:`status`
+    (``(fraction, text)``) for the caller to show, and :meth:`cancel` makes the worker's
+    next progress call raise, and the run end at once with nothing created.
+
+    Parameters
+    ----------
+    context, obj, settings
+        As for :func:`rig_object`.
+    wait : callable() -> str or None, optional
+        While it returns a text (e.g. the kernels' first-use preparation), the run waits
+        and shows it.
+    """
+
+    MAIN_STAGES = ("build", "heat", "commit")
+
+    def __init__(self, context, obj, settings=None, wait=None):
+        self.status = (0.0, "starting")
+        self.error = None
+        self.report = None
+        self._cancel = False
+        self._wait = wait
+        self._thread = None
+        self._exc = None
+        self.waited_s = 0.0
+        self._t_wait = None
+        self.t_start = time.perf_counter()
+        self.state = "RUNNING"
+        self.steps = 0
+        self.max_gap_s = 0.0      # longest time between two steps while the worker ran
+        self._last_step = None
+        self.job = RigJob(context, obj, settings, self._progress)
+        self._stages = ["analyse", "build", "heat", "solve", "commit"]
+
+    def _progress(self, fraction, text):
+        # only the worker is stopped here: the main-thread stages are short and end cleanly
+        # (their cancel is the next step), and commit's last call must not undo a commit
+        if self._cancel and threading.current_thread() is not threading.main_thread():
+            raise _Cancelled()
+        self.status = (float(fraction), text)
+
+    def cancel(self):
+        """Stop the run: the worker stops at its next stage, the new armature is removed."""
+        self._cancel = True
+
+    def _start_thread(self, stage):
+        def work():
+            try:
+                getattr(self.job, stage)()
+            except BaseException as exc:  # (handed to the main thread)
+                self._exc = exc
+        self._exc = None
+        self._thread = threading.Thread(target=work, name=f"skelex-{stage}", daemon=True)
+        self._thread.start()
+
+    def stats(self):
+        """The run's figures: state, seconds, steps taken, ``max_gap_s`` (the longest the
+        main loop went without a step while the worker ran: how long the UI was starved)."""
+        return {"state": self.state, "seconds": time.perf_counter() - self.t_start, "steps": self.steps,
+                "max_gap_s": self.max_gap_s, "waited_s": self.waited_s}
+
+    def _end(self, state, error=None):
+        self.state = state
+        LAST_RUN.clear()
+        LAST_RUN.update(self.stats())
+        if self._thread is not None and self._thread.is_alive():
+            _ABANDONED.append(self._thread)
+        self._thread = None
+        if state != "FINISHED":
+            self.job.discard()
+        self.error = error
+        return state
+
+    def step(self, context):
+        """Advance the run; see the class docstring for the return values."""
+        t = time.perf_counter()
+        if self._last_step is not None and self._thread is not None:
+            self.max_gap_s = max(self.max_gap_s, t - self._last_step)
+        self._last_step = t
+        self.steps += 1
+        if self.state != "RUNNING":
+            return self.state
+        if self._cancel:
+            return self._end("CANCELLED")
+        if self._thread is not None:
+            if self._thread.is_alive():
+                return "RUNNING"
+            self._thread = None
+            exc, self._exc = self._exc, None
+            if exc is not None:
+                return self._failed(exc)
+            self._stages.pop(0)
+        elif self._stages and self._stages[0] == "analyse":
+            # before the analysis: wait for the kernels' preparation and cancelled runs
+            while _ABANDONED and not _ABANDONED[0].is_alive():
+                _ABANDONED.pop(0)
+            text = self._wait() if self._wait is not None else None
+            if text is None and _ABANDONED:
+                text = "waiting for the cancelled run to stop"
+            if text is not None:
+                if self._t_wait is None:
+                    self._t_wait = time.perf_counter()
+                self.status = (0.0, text)
+                return "RUNNING"
+            if self._t_wait is not None:
+                self.waited_s = time.perf_counter() - self._t_wait
+                self.job.rep.timings_s["wait"] = self.waited_s
+        while self._stages and not self.job.needs(self._stages[0]):
+            self._stages.pop(0)
+        if not self._stages:
+            return self._end("FINISHED")
+        stage = self._stages[0]
+        if stage not in self.MAIN_STAGES:
+            self.status = STAGE_PROGRESS[stage]
+            self._start_thread(stage)
+            return "RUNNING"
+        if context.mode != "OBJECT":
+            self.status = (self.status[0], "waiting for Object Mode to write the rig")
+            return "RUNNING"
+        try:
+            out = getattr(self.job, stage)(context)
+        except BaseException as exc:
+            return self._failed(exc)
+        self._stages.pop(0)
+        if stage == "commit":
+            self.report = out
+            return self._end("FINISHED")
+        while self._stages and not self.job.needs(self._stages[0]):
+            self._stages.pop(0)
+        if self._stages:
+            self.status = STAGE_PROGRESS[self._stages[0]]
+        return "RUNNING"
+
+    def _failed(self, exc):
+        if isinstance(exc, _Cancelled):
+            return self._end("CANCELLED")
+        if isinstance(exc, SkelexError):
+            return self._end("FAILED", f"Skelex: {exc}")
+        import traceback
+
+        traceback.print_exception(type(exc), exc, exc.__traceback__)  # details on the console
+        return self._end("FAILED", f"Skelex: unexpected failure ({type(exc).__name__}: {exc}).")
+
+
+#: The progress shown while a stage is about to run (what the stage itself reports first).
+STAGE_PROGRESS = {"analyse": (0.05, "analysing"), "build": (0.6, "building the armature"),
+                  "heat": (0.7, "skin weights"), "solve": (0.8, "skin weights"),
+                  "commit": (0.9, "writing the rig")}

@@ -1,7 +1,7 @@
 """The "Skelex" tab of the 3D View sidebar."""
 import bpy
 
-from . import rigging
+from . import operators, rigging, warmup
 
 
 class SKELEX_PT_main(bpy.types.Panel):
@@ -18,8 +18,38 @@ class SKELEX_PT_main(bpy.types.Panel):
         col.scale_y = 1.5
         col.enabled = obj is not None and obj.type == "MESH"
         col.operator("skelex.rig_scan", icon="ARMATURE_DATA")
-        if obj is None or obj.type != "MESH":
+        if operators.RUNNING:
+            fraction, text = operators.RUNNING[0].status
+            _progress(layout, fraction, text[:1].upper() + text[1:])
+            layout.operator("skelex.rig_cancel", icon="CANCEL", text="Cancel (Esc)")
+        elif obj is None or obj.type != "MESH":
             layout.label(text="Select a mesh (the scan).", icon="INFO")
+        st = warmup.STATE
+        if st["state"] == "running":
+            _progress(layout, st["fraction"], "Preparing the analysis (first use)…")
+        elif st["state"] == "ready":
+            took = f" (prepared in {st['seconds']:.0f} s)" if st["seconds"] else ""
+            layout.label(text="Analysis ready" + took, icon="CHECKMARK")
+        elif st["state"] == "failed":
+            for line in _wrap("Preparing the analysis failed; Rig Scan compiles it on first use: "
+                              + str(st["error"]), 48):
+                layout.label(text=line)
+
+
+def _progress(layout, fraction, text):
+    if hasattr(layout, "progress"):  # (Blender 4.0+)
+        layout.progress(factor=float(fraction), type="BAR", text=text)
+    else:
+        layout.label(text=f"{text} ({int(100 * fraction)}%)")
+
+
+def redraw_while_warming():
+    """A ``bpy.app.timers`` function: redraws the sidebars while the warm-up runs."""
+    try:
+        operators.redraw_sidebars()
+    except (AttributeError, RuntimeError):
+        pass
+    return 0.5 if warmup.busy() else None
 
 
 class SKELEX_PT_settings(bpy.types.Panel):
@@ -39,6 +69,7 @@ class SKELEX_PT_settings(bpy.types.Panel):
         layout.prop(s, "loa")
         layout.prop(s, "proxy_above")
         layout.prop(s, "n_scales")
+        layout.prop(s, "old_rig")
 
 
 def _rig_of(context):

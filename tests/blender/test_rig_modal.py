@@ -1,0 +1,226 @@
+"""The modal Rig Scan's engine (rigging.RigRunner) driven as its timer does, without a window:
+the analysis in a worker thread, progress, cancel, failures, the wait for the warm-up, and the
+main loop's responsiveness while the worker runs."""
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_helpers import BODIES, ROOT, scene, use_ground_truth, vertex_weights  # noqa: E402,F401
+
+needs_bodies = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
+SAMPLE = os.path.join(ROOT, "samples", "sample_body.ply")
+
+
+def _drive(runner, tick=0.01, on_step=None, limit=300.0):
+    """Step the runner as the modal timer does until it ends; returns its final state."""
+    t0 = time.perf_counter()
+    while True:
+        state = runner.step(bpy.context)
+        if on_step is not None:
+            on_step(runner)
+        if state != "RUNNING":
+            return state
+        assert time.perf_counter() - t0 < limit, "the run does not end"
+        time.sleep(tick)
+
+
+def _settings(**kw):
+    from skelex_addon import operators
+
+    s = operators.settings_of(bpy.context.scene)
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def _state():
+    """Objects, parents, modifiers, vertex groups with weights, attributes, data blocks."""
+    out = {"data": {k: sorted(x.name for x in getattr(bpy.data, k)) for k in ("objects", "meshes", "armatures")}}
+    for o in bpy.data.objects:
+        d = {"parent": (o.parent.name if o.parent else None, o.parent_type),
+             "matrix": np.round(np.array(o.matrix_world), 6).tolist(),
+             "modifiers": [(m.name, m.type, getattr(m, "object", None) and m.object.name, m.show_viewport)
+                           for m in o.modifiers]}
+        if o.type == "MESH":
+            names = [vg.name for vg in o.vertex_groups]
+            d.update(groups=names, weights=hash(vertex_weights(o, names).tobytes()),
+                     attributes=sorted(a.name for a in o.data.attributes))
+        out[o.name] = d
+    return out
+
+
+def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene):
+    """Real extraction of the sample: the runner's rig equals rig_object's, the worker leaves
+    the main loop (the modal timer) short gaps, and the progress goes forward."""
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=SAMPLE)
+    obj = bpy.context.active_object
+    seen = []
+    threads = []
+
+    def watch(r):
+        if not seen or seen[-1] != r.status:
+            seen.append(r.status)
+        threads.append(r._thread is not None)
+
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    assert _drive(runner, on_step=watch) == "FINISHED", runner.error
+    stats = runner.stats()
+    rep = runner.report
+    arm = rigging.find_rig(obj)
+    bones = [b.name for b in arm.data.bones]
+    W_modal = vertex_weights(obj, bones)
+    print(f"modal run: {stats['seconds']:.1f} s, {stats['steps']} steps, largest gap {stats['max_gap_s']:.3f} s")
+    # the analysis ran in a worker while the loop kept stepping
+    assert sum(threads) > 20
+    assert stats["max_gap_s"] < 1.0, stats
+    fr = [f for f, _ in seen]
+    assert fr == sorted(fr) and fr[-1] == 1.0
+    assert any(t.startswith("analysing: tailor") for _, t in seen)
+    # the synchronous path gives the same rig
+    assert rigging.rig_object(bpy.context, obj, _settings()).method == rep.method
+    arm = rigging.find_rig(obj)
+    assert [b.name for b in arm.data.bones] == bones
+    assert np.array_equal(vertex_weights(obj, bones), W_modal)
+    assert len([o for o in bpy.data.objects if o.type == "ARMATURE"]) == 1
+
+
+def _slow_extractor(res, stages=6, pause=0.3, started=None):
+    """A ground-truth 'extraction' that reports ``stages`` stages ``pause`` s apart."""
+    def extract(V, F, progress):
+        for i in range(stages):
+            progress(i / stages, f"stage {i}")
+            if started is not None:
+                started.set()
+            time.sleep(pause)
+        progress(1.0, "done")
+        return res
+    return extract
+
+
+@needs_bodies
+def test_cancel_during_the_analysis_ends_at_once_and_changes_nothing(scene):
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    res = use_ground_truth("dev01_m_avg_A", obj)
+    # a rigged mesh with another rig too: all of it must stay as it is
+    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    obj.modifiers.new("Other", "ARMATURE")
+    obj.vertex_groups.new(name="pin")
+    before = _state()
+    started = threading.Event()
+    rigging.EXTRACTOR = _slow_extractor(res, started=started)
+    runner = rigging.RigRunner(bpy.context, obj, _settings(preset="mixamo", old_rig="REMOVE"))
+    assert runner.step(bpy.context) == "RUNNING"
+    assert started.wait(5.0)
+    worker = runner._thread
+    t = time.perf_counter()
+    runner.cancel()
+    assert runner.step(bpy.context) == "CANCELLED"
+    latency = time.perf_counter() - t
+    worker.join(5.0)
+    stopped = time.perf_counter() - t
+    print(f"cancel: the run ended after {1000 * latency:.1f} ms, the worker stopped after {1000 * stopped:.0f} ms")
+    assert latency < 0.05 and not worker.is_alive() and stopped < 0.5
+    assert _state() == before
+    assert runner.step(bpy.context) == "CANCELLED"  # (further timer events change nothing)
+
+
+@needs_bodies
+@pytest.mark.parametrize("stage", ["heat", "solve"])
+def test_cancel_after_the_armature_was_built_removes_it(scene, stage):
+    """Cancelled just before ``stage`` (the solve: while its worker runs)."""
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    use_ground_truth("dev01_m_avg_A", obj)
+    before = _state()
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    made = []
+    while runner._stages and runner._stages[0] != stage:
+        assert runner.step(bpy.context) == "RUNNING"
+        if runner.job.arm_name:
+            made.append(runner.job.arm_name)
+        time.sleep(0.01)
+    assert made and made[0] in bpy.data.objects, "the armature was built before this stage"
+    if stage == "solve":
+        assert runner.step(bpy.context) == "RUNNING" and runner._thread is not None
+    runner.cancel()
+    assert runner.step(bpy.context) == "CANCELLED"
+    assert _state() == before
+    for t in rigging._ABANDONED:
+        t.join(10.0)
+
+
+@needs_bodies
+def test_failures_in_the_worker_are_reports_and_change_nothing(scene, monkeypatch):
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    use_ground_truth("dev01_m_avg_A", obj)
+    before = _state()
+
+    def refuse(V, F, progress):
+        progress(0.0, "prepare")
+        raise rigging.SkelexError("four limbs reach the floor")
+    monkeypatch.setattr(rigging, "EXTRACTOR", refuse)
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    assert _drive(runner) == "FAILED" and runner.error == "Skelex: four limbs reach the floor"
+    assert _state() == before
+
+    def crash(V, F, progress):
+        return None  # a broken result: the bpy-free stage fails with an AttributeError
+    monkeypatch.setattr(rigging, "EXTRACTOR", crash)
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    assert _drive(runner) == "FAILED"
+    assert runner.error.startswith("Skelex: unexpected failure (AttributeError")
+    assert _state() == before
+
+
+@needs_bodies
+def test_mesh_edited_during_the_analysis_is_refused(scene):
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    res = use_ground_truth("dev01_m_avg_A", obj)
+    started = threading.Event()
+    rigging.EXTRACTOR = _slow_extractor(res, stages=2, pause=0.2, started=started)
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner.step(bpy.context)
+    assert started.wait(5.0)
+    obj.data.vertices[0].co.x += 0.01
+    before = _state()
+    assert _drive(runner) == "FAILED" and "was edited during Rig Scan" in runner.error
+    assert _state() == before
+
+
+@needs_bodies
+def test_the_run_waits_for_the_warm_up(scene):
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    res = use_ground_truth("dev01_m_avg_A", obj)
+    calls = []
+    rigging.EXTRACTOR = lambda V, F, progress: calls.append(1) or res
+    until = time.perf_counter() + 0.3
+    texts = []
+
+    def warming():
+        return "preparing the analysis (first use): tailor" if time.perf_counter() < until else None
+    runner = rigging.RigRunner(bpy.context, obj, _settings(), wait=warming)
+    assert _drive(runner, on_step=lambda r: texts.append((bool(calls), r.status[1]))) == "FINISHED"
+    waiting = [c for c, t in texts if t.startswith("preparing the analysis")]
+    assert len(waiting) >= 5 and not any(waiting), "no analysis while the warm-up runs"
+    assert calls == [1] and 0.25 < runner.stats()["waited_s"] < 2.0
