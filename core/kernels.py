@@ -380,7 +380,7 @@ def pending():
         return [name for name, disp, sigs in _kernels() if not all(is_ready(disp, s) for s in sigs)]
 
 
-def warm_up(progress=None, names=None):
+def warm_up(progress=None, names=None, processes=0):
     """Compile, or load from the cache, every kernel now, so that later analyses start
     at once; afterwards :func:`pending` is ``[]``.
 
@@ -390,19 +390,124 @@ def warm_up(progress=None, names=None):
     Parameters
     ----------
     progress : callable, optional
-        ``progress(fraction, text)``, called before each kernel.
+        ``progress(fraction, text)``, called before each kernel (from several threads
+        when ``processes`` > 0, one call at a time).
     names : iterable of str, optional
         Only these kernels (names of :data:`KERNELS`).
+    processes : int
+        ``0``: compile in this process.  ``N`` > 0: the kernels still to compile are
+        compiled by ``N`` child interpreters (``sys.executable``), a module's kernels in
+        one child, and then loaded here from the cache: numba's compiler is Python code
+        that holds the GIL, so a compilation in a child leaves this process (Blender's
+        UI) responsive, and two children on two cores finish sooner (Tailor's kernel
+        alone is more than half of the work).  What a child could not compile is
+        compiled here.
     """
     kernels = _kernels(None if names is None else set(names))
     todo = [(name, disp, sig) for name, disp, sigs in kernels for sig in sigs]
-    for i, (name, disp, sig) in enumerate(todo):
+    lock = threading.Lock()
+
+    def report(fraction, text):
         if progress is not None:
-            verb = "loading" if is_ready(disp, sig) else "compiling"
-            progress(i / len(todo), f"{verb} kernel {name}")
+            with lock:
+                progress(fraction, text)
+
+    if processes and processes > 0:
+        missing = sorted({name for name, disp, sig in todo if not is_ready(disp, sig)})
+        if missing:
+            _compile_in_children(missing, int(processes), report)
+    for i, (name, disp, sig) in enumerate(todo):
+        verb = "loading" if is_ready(disp, sig) else "compiling"
+        report(i / len(todo), f"{verb} kernel {name}")
         disp.compile(sig)
-    if progress is not None:
-        progress(1.0, "kernels ready")
+    report(1.0, "kernels ready")
+
+
+#: Rough CPU seconds of each module's kernels compiled cold (numba 0.61, this project's
+#: 2-core host): how :func:`warm_up` shares them among child processes.
+COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "joints": 3.0, "weights": 1.5, "mesh": 1.0, "annotate": 0.5}
+
+#: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
+#: its own top-level name), configure the same cache folder, compile the kernels named.
+_CHILD = """
+import importlib, importlib.util, os, sys
+name, core_dir, cache_dir = sys.argv[1:4]
+if name == {alias!r}:
+    spec = importlib.util.spec_from_file_location(name, core_dir + "/__init__.py",
+                                                  submodule_search_locations=[core_dir])
+    pkg = importlib.util.module_from_spec(spec)
+    sys.modules[name] = pkg
+    spec.loader.exec_module(pkg)
+else:
+    sys.path.insert(0, os.path.dirname(core_dir))
+k = importlib.import_module(name + ".kernels")
+k.configure(cache_dir=None if cache_dir == "-" else cache_dir)
+k.warm_up(progress=lambda f, t: print(t, flush=True), names=sys.argv[4:])
+"""
+
+
+def _share(names, processes):
+    """The kernels ``names`` grouped by module and dealt to at most ``processes`` lists of
+    about equal compile time (longest first)."""
+    mods = {}
+    for n in names:
+        mods.setdefault(n.split(".")[0], []).append(n)
+    bins = [[] for _ in range(max(1, processes))]
+    load = [0.0] * len(bins)
+    for mod in sorted(mods, key=lambda m: -COMPILE_SECONDS.get(m, 1.0)):
+        i = load.index(min(load))
+        bins[i] += mods[mod]
+        load[i] += COMPILE_SECONDS.get(mod, 1.0)
+    return [b for b in bins if b]
+
+
+def _compile_in_children(names, processes, report):
+    """Compile ``names`` in child interpreters sharing this process's cache folder and
+    CPU model; returns quietly if children cannot be started (then the caller compiles)."""
+    import subprocess
+
+    exe = sys.executable or ""
+    if "python" not in os.path.basename(exe).lower():
+        return  # (an embedding application's binary, not an interpreter)
+    if _state["cache_dir"] is not None:
+        name, cache_dir = ALIAS, _state["cache_dir"]
+    elif "." not in __package__:
+        name, cache_dir = __package__, "-"
+    else:
+        return  # (numba's default cache of a sub-package: the children could not share it)
+    from numba.core import config
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
+    for var, value in (("NUMBA_CPU_NAME", config.CPU_NAME), ("NUMBA_CPU_FEATURES", config.CPU_FEATURES)):
+        if value is None:
+            env.pop(var, None)
+        else:
+            env[var] = value
+    flags = getattr(subprocess, "CREATE_NO_WINDOW", 0)
+    code = _CHILD.format(alias=ALIAS)
+    total, done = len(names), [0]
+
+    def follow(proc):
+        for line in proc.stdout:
+            text = line.strip()
+            if text.startswith("compiling kernel ") or text.startswith("loading kernel "):
+                done[0] += 1
+                report(min(done[0], total) / (total + 1), text)
+        proc.wait()
+
+    try:
+        procs = [subprocess.Popen([exe, "-c", code, name, _HERE, cache_dir, *group], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                                  text=True, creationflags=flags)
+                 for group in _share(names, processes)]
+    except OSError:
+        return
+    readers = [threading.Thread(target=follow, args=(p,), daemon=True) for p in procs]
+    for t in readers:
+        t.start()
+    for t in readers:
+        t.join()
 
 
 def status():

@@ -41,10 +41,11 @@ def run(code, path=ROOT, **env):
 #: per-dispatcher cache statistics and what is pending before and after.
 LOAD = """
 from core import kernels
-kernels.configure(cache_dir=sys.argv[1] if len(sys.argv) > 1 else CACHE, shipped_dir=SHIPPED)
+if CACHE is not None:
+    kernels.configure(cache_dir=CACHE, shipped_dir=SHIPPED)
 before = kernels.pending()
 t = time.perf_counter()
-kernels.warm_up(names=CHEAP)
+kernels.warm_up(names=CHEAP, processes=PROCESSES)
 dt = time.perf_counter() - t
 stats = {}
 for name, disp, sigs in kernels._kernels(set(CHEAP)):
@@ -55,8 +56,10 @@ print(json.dumps({"before": before, "after": kernels.pending(), "seconds": dt, "
 """
 
 
-def load(cache, path=ROOT, shipped=None):
-    code = f"CACHE = {str(cache)!r}\nSHIPPED = {None if shipped is None else str(shipped)!r}\nCHEAP = {CHEAP!r}\n"
+def load(cache, path=ROOT, shipped=None, processes=0):
+    """LOAD in a fresh interpreter (``cache`` None: numba's default cache, not configured)."""
+    code = (f"CACHE = {None if cache is None else str(cache)!r}\nSHIPPED = {None if shipped is None else str(shipped)!r}\n"
+            f"CHEAP = {CHEAP!r}\nPROCESSES = {processes!r}\n")
     return run(code + LOAD, path=path)
 
 
@@ -166,6 +169,21 @@ def test_prebuilt_caches_are_used_without_compiling_and_give_the_same_results(tm
     os.rename(shipped / tag, shipped / "cp27-numba0.1")
     other = load(tmp_path / "user_cache_2", shipped=shipped)
     assert other["cpu"] == "host" and all(st == [0, 1] for st in other["stats"].values())
+
+
+def test_warm_up_in_child_processes_leaves_nothing_to_compile_here(tmp_path):
+    """warm_up(processes=N): children compile, this process only loads (numba's statistics:
+    cache hits, no misses), configured or with numba's default cache beside the sources."""
+    from core import kernels
+
+    configured = load(tmp_path / "cache", processes=2)
+    assert configured["before"] == list(kernels.KERNELS)
+    assert all(st == [1, 0] for st in configured["stats"].values())
+    assert not set(CHEAP) & set(configured["after"])
+    src = copy_core(tmp_path / "repo")
+    default = load(None, path=tmp_path / "repo", processes=1)
+    assert all(st == [1, 0] for st in default["stats"].values())
+    assert any(f.startswith("annotate._dijkstra-") for f in os.listdir(os.path.join(src, "__pycache__")))
 
 
 def test_configure_refuses_a_cache_folder_it_cannot_write(tmp_path):
