@@ -11,6 +11,16 @@ import sys
 import _common
 
 
+def warm_up_kernels():
+    """Compile the analysis kernels on first use in two processes at once (about half
+    the wall time of compiling them in the extraction); later runs only find them cached."""
+    from core import kernels
+
+    if kernels.pending():
+        print("demo: compiling the analysis kernels (once on this machine, in two processes)")
+        kernels.warm_up(processes=2)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--mesh", default=_common.SAMPLE)
@@ -21,6 +31,7 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     name = os.path.splitext(os.path.basename(args.mesh))[0]
     j = os.path.join(args.out, name + ".skeleton.json")
+    warm_up_kernels()
     cmd = [py, os.path.join(here, "extract.py"), args.mesh, "-o", j,
            "--labels", os.path.join(args.out, name + ".labels.npy"),
            "--report", os.path.join(args.out, name + ".report.png")]
