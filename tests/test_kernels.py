@@ -186,6 +186,27 @@ def test_warm_up_in_child_processes_leaves_nothing_to_compile_here(tmp_path):
     assert any(f.startswith("annotate._dijkstra-") for f in os.listdir(os.path.join(src, "__pycache__")))
 
 
+def test_the_first_use_notice_counts_only_code_for_this_cpu_model(tmp_path):
+    """pipeline.uncompiled_kernels (the progress text's first-use notice) in a configured
+    process: pending until compiled; code cached for another CPU model does not count."""
+    code = f"""
+        from core import kernels
+        kernels.configure(cache_dir={str(tmp_path / 'cache')!r})
+        from core import annotate, pipeline
+        before = pipeline.uncompiled_kernels(annotate)
+        if COMPILE:
+            kernels.warm_up(names=["annotate._dijkstra"])
+        print(json.dumps({{"before": before, "after": pipeline.uncompiled_kernels(annotate)}}))
+        """
+    host = run("COMPILE = True\n" + textwrap.dedent(code))
+    assert "_dijkstra" in host["before"] and "_dijkstra" not in host["after"]
+    assert {"_topology", "iso_line_sums"} <= set(host["after"])   # (imported kernels count too)
+    again = run("COMPILE = False\n" + textwrap.dedent(code))
+    assert "_dijkstra" not in again["before"]
+    generic = run("COMPILE = False\n" + textwrap.dedent(code), NUMBA_CPU_NAME="generic", NUMBA_CPU_FEATURES="")
+    assert "_dijkstra" in generic["before"]
+
+
 def test_configure_refuses_a_cache_folder_it_cannot_write(tmp_path):
     res = run(f"""
         from core import kernels
