@@ -267,10 +267,67 @@ def precheck_scan(path):
 
 def _importer_message(exc):
     """One line from an importer's failure (Python importers report their whole traceback)."""
-    lines = [ln.strip() for ln in str(exc).replace("Error: ", "").splitlines() if ln.strip()]
-    lines = [ln for ln in lines if not ln.startswith(("Traceback", "File \"", "^", "~"))] or ["unknown error"]
-    msg = lines[-1]
+    import re
+
+    lines = [re.sub(r"^(Error: )?(Python: )?", "", ln.strip()) for ln in str(exc).splitlines() if ln.strip()]
+    errors = [ln for ln in lines if re.match(r"^[A-Za-z_.]*(Error|Exception)\b.*:", ln)]
+    plain = [ln for ln in lines if not ln.startswith(("Traceback", "File \"", "^", "~", "Location:"))]
+    msg = (errors or plain or ["unknown error"])[-1]
     return msg if len(msg) <= 200 else msg[:197] + "..."
+
+
+class _ImporterOutput:
+    """Headless: keep what an importer prints (a failed Python importer's traceback) off the terminal.
+
+    Blender prints a failed operator's report, traceback included, on stdout
+    and stderr.  While the importer runs, both go to a temporary file: copied
+    to stdout when the import succeeds, dropped when it fails (the error is
+    then reported as one line).  In the UI nothing changes.
+    """
+
+    def __enter__(self):
+        import sys
+        import tempfile
+
+        self.saved = []
+        if not bpy.app.background:
+            return self
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            self.tmp = tempfile.TemporaryFile()
+            for fd in (1, 2):
+                self.saved.append((fd, os.dup(fd)))
+                os.dup2(self.tmp.fileno(), fd)
+        except (OSError, ValueError, AttributeError):
+            self._restore()
+        return self
+
+    def _restore(self):
+        for fd, copy in self.saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        self.saved = []
+
+    def __exit__(self, exc_type, exc, tb):
+        if not self.saved:
+            return False
+        import sys
+
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):
+                pass
+        self._restore()
+        if exc_type is None:
+            self.tmp.seek(0)
+            text = self.tmp.read()
+            if text:
+                sys.stdout.write(text.decode("utf-8", "replace"))
+                sys.stdout.flush()
+        self.tmp.close()
+        return False
 
 
 def import_scan(path, orient="AUTO"):
@@ -287,7 +344,8 @@ def import_scan(path, orient="AUTO"):
     precheck_scan(path)
     before = set(bpy.data.objects)
     try:
-        IMPORTERS[ext](path)
+        with _ImporterOutput():
+            IMPORTERS[ext](path)
     except Exception as exc:  # the importer's own error report (RuntimeError, with a traceback for Python ones)
         _remove_new_objects(before)
         raise _core.SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: "

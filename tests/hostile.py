@@ -180,6 +180,51 @@ def glb(doc, blob, external=None):
     return b"glTF" + struct.pack("<II", 2, 12 + len(chunks)) + chunks
 
 
+def fbx(records, version=7400):
+    """A binary FBX file of ``records``: ``(name, [(type, payload bytes)], [children])``."""
+    head = struct.Struct("<QQQB" if version >= 7500 else "<IIIB")
+    sentinel = b"\0" * (25 if version >= 7500 else 13)
+
+    def rec(r, start):
+        name, props, children = r
+        body = b"".join(bytes([ord(t)]) + payload for t, payload in props)
+        pos = start + head.size + len(name) + len(body)
+        kids = b""
+        for c in children:
+            b = rec(c, pos)
+            kids += b
+            pos += len(b)
+        if children:
+            kids += sentinel
+        end = start + head.size + len(name) + len(body) + len(kids)
+        return head.pack(end, len(props), len(body), len(name)) + name.encode() + body + kids
+
+    out = b"Kaydara FBX Binary  \x00\x1a\x00" + struct.pack("<I", version)
+    for r in records:
+        out += rec(r, len(out))
+    return out + sentinel + b"\0" * 16
+
+
+def fbx_string(text):
+    b = text.encode()
+    return struct.pack("<I", len(b)) + b
+
+
+def fbx_array(kind, values=None, length=None, compressed=None):
+    import zlib
+
+    arr = np.asarray(values if values is not None else [], {"d": "<f8", "i": "<i4"}[kind])
+    raw = arr.tobytes()
+    if compressed is not None:
+        raw = compressed
+        enc = 1
+    else:
+        enc = 0
+    n = len(arr) if length is None else length
+    return struct.pack("<III", n, enc, len(raw)) + raw if compressed is None else \
+        struct.pack("<III", n, 1, len(zlib.compress(raw))) + zlib.compress(raw)
+
+
 # ----------------------------------------------------------------------------- the corpus
 
 def build(root):
@@ -436,6 +481,31 @@ def build(root):
     d2, b2 = gltf_parts(V, F, images=[os.path.join(outside, "secret.png")])
     put("glb_img_absolute.glb", glb(d2, b2), "external references", "glb")
     put("glb_garbage.glb", b"glTF" + np.random.RandomState(1).bytes(3000), "inconsistent", "glb")
+
+    # --- FBX (rig.py and Import Scan only)
+    geo = [("Vertices", [("d", fbx_array("d", tV.ravel()))], []),
+           ("PolygonVertexIndex", [("i", fbx_array("i", [0, 2, -2, 0, 1, -4, 0, 3, -3, 1, 2, -4]))], [])]
+    put("fbx_no_mesh.fbx", fbx([("FBXHeaderExtension", [("I", struct.pack("<i", 1003))], []),
+                                ("Objects", [], [("Geometry", [("L", struct.pack("<q", 1)),
+                                                               ("S", fbx_string("Mesh")), ("S", fbx_string("Mesh"))],
+                                                  geo)])]), "inconsistent", "fbx",
+        note="a structurally sound FBX without a model: Blender's importer makes nothing")
+    bomb = ("Vertices", [("d", fbx_array("d", length=1000, compressed=b"\0" * (64 << 20)))], [])
+    put("fbx_zlib_bomb.fbx", fbx([("Objects", [], [("Geometry", [], [bomb])])]), "huge declared counts", "fbx",
+        note="64 MB of zeros in a 64 KB array declared as 1,000 doubles")
+    put("fbx_array_1e9.fbx", fbx([("Objects", [], [("Geometry", [], [
+        ("Vertices", [("d", struct.pack("<III", 10**9, 0, 24) + b"\0" * 24)], [])])])]), "huge declared counts",
+        "fbx")
+    good = fbx([("Objects", [], [("Geometry", [], geo)])])
+    put("fbx_truncated.fbx", good[: len(good) - 40], "truncation", "fbx")
+    put("fbx_ascii.fbx", b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n}\n", "inconsistent", "fbx")
+    put("fbx_garbage.fbx", b"Kaydara FBX Binary  \x00\x1a\x00" + np.random.RandomState(2).bytes(4000),
+        "inconsistent", "fbx")
+    os.mkfifo(os.path.join(scans, "tex_pipe.png"))
+    put("fbx_texture_fifo.fbx", fbx([("Objects", [], [("Video", [("S", fbx_string("Video"))], [
+        ("FileName", [("S", fbx_string("tex_pipe.png"))], []),
+        ("RelativeFilename", [("S", fbx_string("tex_pipe.png"))], [])])])]), "FIFO", "fbx",
+        note="Blender's importer opens texture files")
 
     # --- what the path names
     os.mkdir(os.path.join(scans, "a_directory.ply"))

@@ -33,7 +33,7 @@ def corpus(tmp_path_factory):
 
 def test_refused_files_never_reach_an_importer(scene, corpus, monkeypatch):  # noqa: F811
     from core.errors import SkelexError
-    from core.mesh_io import load_mesh
+    from core.mesh_io import load_mesh, read_scan
     from skelex_addon import operators
 
     scans, cases = corpus
@@ -45,8 +45,8 @@ def test_refused_files_never_reach_an_importer(scene, corpus, monkeypatch):  # n
         path = os.path.join(scans, c.name)
         if os.path.splitext(c.name)[1] not in operators.IMPORTERS:
             continue
-        try:
-            load_mesh(path)
+        try:  # the whole bpy-free reader; FBX (no core reader): the file, structure and reference checks
+            (read_scan if c.name.endswith(".fbx") else load_mesh)(path)
             core_error = None
         except SkelexError as exc:
             core_error = str(exc)
@@ -60,7 +60,7 @@ def test_refused_files_never_reach_an_importer(scene, corpus, monkeypatch):  # n
         assert called == [], f"{c.name}: an importer saw a refused file"
         assert len(bpy.data.objects) == n_objects
         checked += 1
-    assert checked >= 90
+    assert checked >= 95
     names = {c.name for c in cases}
     assert set(SILENT_IN_BLENDER) <= names
 
