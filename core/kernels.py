@@ -412,13 +412,15 @@ def warm_up(progress=None, names=None, processes=0):
             with lock:
                 progress(fraction, text)
 
+    base = 0.0  # (the children's share of the progress bar)
     if processes and processes > 0:
         missing = sorted({name for name, disp, sig in todo if not is_ready(disp, sig)})
         if missing:
-            _compile_in_children(missing, int(processes), report)
+            base = 0.9
+            _compile_in_children(missing, int(processes), lambda f, text: report(base * f, text))
     for i, (name, disp, sig) in enumerate(todo):
         verb = "loading" if is_ready(disp, sig) else "compiling"
-        report(i / len(todo), f"{verb} kernel {name}")
+        report(base + (1.0 - base) * i / len(todo), f"{verb} kernel {name}")
         disp.compile(sig)
     report(1.0, "kernels ready")
 
@@ -486,14 +488,15 @@ def _compile_in_children(names, processes, report):
             env[var] = value
     flags = getattr(subprocess, "CREATE_NO_WINDOW", 0)
     code = _CHILD.format(alias=ALIAS)
-    total, done = len(names), [0]
+    total, done, lock = len(names), [0], threading.Lock()
 
     def follow(proc):
         for line in proc.stdout:
             text = line.strip()
             if text.startswith("compiling kernel ") or text.startswith("loading kernel "):
-                done[0] += 1
-                report(min(done[0], total) / (total + 1), text)
+                with lock:
+                    done[0] += 1
+                    report(min(done[0] - 1, total) / total, text)
         proc.wait()
 
     try:
