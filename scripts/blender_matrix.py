@@ -48,7 +48,7 @@ TARGETS = {
     "bpy5.3": {"prefix": TRIXIE, "python": "/opt/bpy53/bin/python", "install_python": "/opt/bpy53-bare/bin/python"},
     "blender4.3": {"prefix": TRIXIE, "binary": True},
 }
-VERSIONS = ("import sys, bpy, numpy; print('VERSIONS', bpy.app.version_string, sys.version.split()[0], "
+VERSIONS = ("import sys, bpy, numpy; print('VERSIONS', '.'.join(map(str, bpy.app.version)), sys.version.split()[0], "
             "numpy.__version__)")
 
 

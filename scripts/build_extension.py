@@ -16,8 +16,9 @@
    sees it (found by scanning ``core/*.py``).
 2. Per platform, copies the extension (root ``__init__.py``, ``core/``, ``skelex_addon/``),
    that platform's wheels and, when there are any, its prebuilt numba kernel caches
-   (``build/kernels/<platform>/`` or ``--kernels DIR`` holding ``<platform>/`` folders ->
-   ``kernels/<platform>/`` in the extension) into ``build/extension/<platform>/`` with a
+   (``build/kernels/<platform>/<tag>/`` or ``--kernels DIR`` holding ``<platform>/`` folders ->
+   ``kernels/<platform>/<tag>/`` in the extension; a cache whose kernel sources changed since
+   ``scripts/prebuild_kernels.py`` made it is left out, with a warning) into ``build/extension/<platform>/`` with a
    generated manifest (``wheels = [...]``, ``platforms = [<platform>]``).
 3. ``blender_ext.py validate`` and ``build --split-platforms`` (the tool inside the bpy
    wheel, or ``--blender-ext PATH``) into ``dist/``; prints each zip's size.
@@ -168,10 +169,22 @@ def blender_ext_tool():
     raise SystemExit("blender_ext.py not found inside the bpy module")
 
 
-def kernels_source(kernels_dir, platform):
-    """The prebuilt kernel cache folder of ``platform`` (None when there is none)."""
+def kernel_caches(kernels_dir, platform):
+    """``(fresh, stale)``: the prebuilt kernel cache folders (``<tag>`` as ``cp313-numba0.68.1``)
+    of ``platform`` whose kernel sources match the core now, and those that do not (numba
+    would miss them: they are left out); see ``scripts/prebuild_kernels.py``."""
     d = os.path.join(kernels_dir, platform)
-    return d if os.path.isdir(d) and os.listdir(d) else None
+    if not os.path.isdir(d):
+        return [], []
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("prebuild_kernels", os.path.join(ROOT, "scripts", "prebuild_kernels.py"))
+    pk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pk)
+    changed = pk.stale(kernels_dir)
+    tags = sorted(t for t in os.listdir(d) if os.path.isdir(os.path.join(d, t)))
+    fresh = [t for t in tags if f"{platform}/{t}" in changed and not changed[f"{platform}/{t}"]]
+    return fresh, [t for t in tags if t not in fresh]
 
 
 def main(argv=None):
@@ -220,9 +233,13 @@ def main(argv=None):
         os.makedirs(os.path.join(src, "wheels"))
         for w in chosen[p]:
             shutil.copy(os.path.join(a.wheels_dir, w), os.path.join(src, "wheels", w))
-        kernels = kernels_source(a.kernels, p)
-        if kernels:
-            shutil.copytree(kernels, os.path.join(src, "kernels", p), ignore=ignore)
+        fresh, stale = kernel_caches(a.kernels, p)
+        for t in fresh:
+            shutil.copytree(os.path.join(a.kernels, p, t), os.path.join(src, "kernels", p, t), ignore=ignore)
+        for t in stale:
+            print(f"WARNING: {os.path.join(a.kernels, p, t)} is stale (the kernel sources changed since it was "
+                  "prebuilt) and is not shipped; rerun scripts/prebuild_kernels.py for that Python", flush=True)
+        kernels = ", ".join(fresh) if fresh else None
         with open(os.path.join(src, "blender_manifest.toml"), "w", encoding="utf-8") as fh:
             fh.write(generated_manifest(os.path.join(ROOT, "blender_manifest.toml"), chosen[p], [p]))
         subprocess.run([sys.executable, tool, "validate", src], check=True)
@@ -233,7 +250,7 @@ def main(argv=None):
     for f, p, n, kernels in built:
         size = os.path.getsize(os.path.join(a.out, f))
         print(f"  {f}: {size / 1e6:.1f} MB ({n} wheels for Python {' and '.join(PYTHONS)}"
-              f"{', kernels from ' + kernels if kernels else ', no prebuilt kernels'})")
+              f"{', prebuilt kernels ' + kernels if kernels else ', no prebuilt kernels'})")
     return 0
 
 

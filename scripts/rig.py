@@ -149,7 +149,10 @@ def rig_one(a):
     from skelex_addon import operators, rigging
 
     t0 = time.perf_counter()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # an empty scene; not read_factory_settings: in a real Blender that also resets the
+    # preferences, which disables the installed extensions and removes their wheels (scipy,
+    # numba, trimesh) from the user's site-packages while this script still needs them
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     try:
         skelex_addon.register()
     except ValueError:
@@ -277,7 +280,7 @@ def check_gltf(path, bone_names, preset):
 
     from core.skeleton import bone_name_map
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # (see rig_one)
     bpy.ops.import_scene.gltf(filepath=os.path.abspath(path))
     arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
     meshes = [o for o in bpy.data.objects if o.type == "MESH"]

@@ -52,6 +52,7 @@ run_in_root() {  # run "$@" inside the root, cwd kept when it exists there
   unshare --mount --propagation private /bin/bash -euc '
     R=$1; cwd=$2; shift 2
     mkdir -p "$R/proc" "$R/sys" "$R/dev" "$R/tmp" "$R/work"
+    mount --bind "$R" "$R"  # the root a mount point: unshare/mount work inside too
     mount -t proc proc "$R/proc"
     mount --rbind /sys "$R/sys"
     mount --rbind /dev "$R/dev"
