@@ -243,9 +243,16 @@ def test_limits_measured(runs, capsys):
         table[tool][r.rc] += 1
         worst[tool][0] = max(worst[tool][0], r.peak_kb / 1024)
         worst[tool][1] = max(worst[tool][1], r.seconds)
+    by_class = collections.defaultdict(lambda: collections.defaultdict(collections.Counter))
+    for tool, case, r in runs["results"]:
+        by_class[case.cls][tool][r.rc] += 1
     with capsys.disabled():
+        print()
+        for cls in sorted(by_class):
+            row = "  ".join(f"{tool} {dict(sorted(by_class[cls][tool].items()))}" for tool in sorted(by_class[cls]))
+            print(f"  {cls:24s} {sum(by_class[cls]['extract'].values()):3d} cases  exit codes: {row}")
         for tool in table:
-            print(f"\n{tool}: exit codes {dict(sorted(table[tool].items()))}, peak {worst[tool][0]:.0f} MB, "
+            print(f"{tool}: exit codes {dict(sorted(table[tool].items()))}, peak {worst[tool][0]:.0f} MB, "
                   f"slowest {worst[tool][1]:.1f} s")
     assert all(w[0] * 1024 < PEAK_LIMIT_KB and w[1] < TIMEOUT_S for w in worst.values())
 
