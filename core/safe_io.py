@@ -501,9 +501,14 @@ def check_stl(data, name):
 
 
 def _check_stl_ascii(data, name):
-    facets = len(re.findall(rb"(?i)(?<![a-z])facet\s+normal", data))
-    ends = len(re.findall(rb"(?i)endfacet", data))
-    verts = len(re.findall(rb"(?i)(?<![a-z])vertex\s", data))
+    low = data.lower()
+    ends = low.count(b"endfacet")
+    facets = low.count(b"facet") - ends
+    verts = low.count(b"vertex")
+    if not (ends == facets and verts == 3 * facets):  # the words elsewhere (a solid's name): count exactly
+        facets = len(re.findall(rb"(?i)(?<![a-z])facet\s+normal", data))
+        ends = len(re.findall(rb"(?i)endfacet", data))
+        verts = len(re.findall(rb"(?i)(?<![a-z])vertex\s", data))
     if facets == 0:
         raise SkelexError(f"{name} holds no triangles (an ASCII STL without facets).")
     _count_limit(name, 3 * facets, "triangle corners", MAX_VERTICES)
@@ -566,22 +571,48 @@ def check_off(data, name):
                           f"({nv:,} vertices, {nf:,} faces): the header and the data disagree.")
 
 
-_OBJ_ZERO = re.compile(rb"(?<![^\s/])[+-]?0+(?![^\s/])")
+_OBJ_ZERO = re.compile(rb"(?:^|[\s/])[+-]?0+(?=[\s/]|$)")  # a token (or a/b/c part) that is zero
+_DELIM = np.zeros(256, bool)
+_DELIM[[9, 10, 11, 12, 13, 32, ord("/")]] = True
+
+
+def _obj_zero_face(data):
+    """The first face line of an OBJ holding an index 0 (any of v/vt/vn), or None.
+
+    Vectorised: the zero digits between delimiters are found with numpy, and
+    only the lines they lie on are looked at (a 100 MB scan in well under a
+    second).
+    """
+    a = np.frombuffer(data, np.uint8)
+    if a.size == 0:
+        return None
+    d = _DELIM[a]
+    z = a == ord("0")
+    nxt = np.append(d[1:], True)
+    prv = np.insert(d[:-1], 0, True) | np.insert(np.isin(a[:-1], (ord("+"), ord("-"), ord("0"))), 0, False)
+    cand = np.flatnonzero(z & nxt & prv)
+    if cand.size == 0:
+        return None
+    nl = np.flatnonzero(a == 10)
+    starts = np.concatenate([[0], nl + 1])[np.searchsorted(nl, cand)]
+    first = a[np.minimum(starts, a.size - 1)]
+    maybe = (first == ord("f")) | (first == 32) | (first == 9)
+    for st in np.unique(starts[maybe]):
+        end = data.find(b"\n", int(st))
+        text = data[int(st):end if end >= 0 else len(data)].split(b"#", 1)[0].strip()
+        if text[:1] == b"f" and text[1:2] in (b" ", b"\t") and _OBJ_ZERO.search(text[2:]):
+            return text.decode("utf-8", "replace")[2:]
+    return None
 _MTL_MAPS = re.compile(rb"(?im)^[ \t]*(map_\w+|bump|disp|decal|refl|norm)[ \t]+([^\r\n]*)$")
 
 
 def check_obj(data, name, folder):
     """Check an OBJ file: no face index 0 (OBJ counts from 1), material references in the folder."""
-    face_lines = re.findall(rb"(?m)^[ \t]*f[ \t]+([^\r\n#]*)", data)
-    chunk = b"\n".join(face_lines)
-    m = _OBJ_ZERO.search(chunk)
-    if m is not None:
-        a = chunk.rfind(b"\n", 0, m.start()) + 1
-        b = chunk.find(b"\n", m.end())
-        line = chunk[a:b if b >= 0 else len(chunk)].decode("utf-8", "replace").strip()
+    line = _obj_zero_face(data)
+    if line is not None:
         raise SkelexError(f"{name}: a face refers to vertex 0 ('f {line[:60]}'); OBJ indices start at 1: "
                           "the file is corrupt.")
-    for raw in re.findall(rb"(?m)^[ \t]*mtllib[ \t]+([^\r\n]*)", data):
+    for raw in re.findall(rb"(?m)^[ \t]*mtllib[ \t]+([^\r\n]*)", data) if b"mtllib" in data else ():
         ref = raw.decode("utf-8", "replace").strip()
         if not ref:
             continue
