@@ -126,11 +126,13 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
 
 
 def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
-    """The thin 100K scan remade at 22K vertices (as ``bench.py`` remakes bodies): on its
-    12K quadric proxy the head ends below the shoulders.  A 22K body is not clustered,
+    """The thin 100K scan remade at 23K vertices (as ``bench.py`` remakes bodies): on its
+    12K quadric proxy the head ends below the shoulders.  A 23K body is not clustered,
     so no other proxy exists: it is analysed again on itself, and every limb joint is
     within 3 cm of the ground truth.  (At 15K, in one vertex order, the proxy lost the
-    neck; the proxy no longer depends on the order.)"""
+    neck; the proxy no longer depends on the order.  The 22K remake had this case in
+    float64; read in float32, as the analysis now reads every mesh, its undecimated
+    analysis fails too and it is refused: the 22.5K remake has it.)"""
     import json
 
     import numpy as np
@@ -142,7 +144,7 @@ def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
 
     bid = "dev13_f_thin_A_scan100k"
     V, F = load_mesh(bodies.body_path(bid))
-    V, F = bench._resized(V, F, 22000)
+    V, F = bench._resized(V, F, 22500)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
     r = pipeline.extract(V, F)
     again = [w for w in r.warnings if "analysed again" in w]
