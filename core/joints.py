@@ -1904,7 +1904,13 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     e0, e1 = p.shoulder_elevation
     t = float(np.clip((elev - e0) / max(e1 - e0, 1e-6), 0.0, 1.0))
     w = t * t * (3.0 - 2.0 * t)
-    q_chest = _shoulder_from_chest(V, masks, arm, line, loop, p) if w > 0 else None
+    # the chest rule needs a line that runs out sideways (_shoulder_from_chest: |x| >= 0.2);
+    # a line fitted to sections still cut through the armpit junction can stand up steeper
+    # than the arm: then the arm's own chord (the centre line's start -> ``elbow``) is used.
+    # (The provisional shoulder of dev22's raised arm jumped 12 cm to the loop rule under
+    # 1 um of vertex noise, its elbow 4.4 cm with it: now 0.4; no dev body changes.)
+    steep = line is not None and abs(line[1][0]) < 0.2 and abs(u[0]) >= 0.2
+    q_chest = _shoulder_from_chest(V, masks, arm, (j0, -u) if steep else line, loop, p) if w > 0 else None
     if q_chest is None:
         return q_loop, 0.6, "under the top of the armpit junction loop"
     q = (1.0 - w) * q_loop + w * q_chest
