@@ -148,7 +148,8 @@ def _locator_class():
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if _state["cache_dir"] is None or os.path.dirname(os.path.abspath(py_file)) != _HERE:
+            here = os.path.normcase(os.path.dirname(os.path.abspath(py_file)))
+            if _state["cache_dir"] is None or here != os.path.normcase(_HERE):
                 return None
             _register_alias(py_func.__module__)
             self = cls(py_func, py_file)
