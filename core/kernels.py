@@ -20,8 +20,10 @@ modification times when Blender unpacks the zip, so the extension calls
   that CPU too (``NUMBA_CPU_NAME=generic``).
 
 :func:`pending` lists the kernels the next analysis would still compile and
-:func:`warm_up` compiles (or loads) them all ahead, for example in a background thread
-while Blender's UI stays live.
+:func:`warm_up` compiles (or loads) them all ahead, for example from a background
+thread while Blender's UI stays live; with ``processes=N`` child interpreters do the
+compiling (numba's compiler holds the GIL) and this process only loads the result.
+Every kernel releases the GIL while it runs (``nogil=True``).
 """
 from __future__ import annotations
 
