@@ -11,6 +11,7 @@ geometry is never changed.  :func:`rig_object` runs the stages one after the
 other (scripts, headless Blender, ``execute``); :class:`RigRunner` runs the
 bpy-free ones in a worker thread for the modal operator (the UI stays live).
 """
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -873,6 +874,39 @@ def rig_object(context, obj, settings=None, progress=None):
 
 # --------------------------------------------------------------------------- the modal run
 
+#: The interpreter's thread switch interval while a worker runs (Python's default is 5 ms).
+#: Blender's main thread takes the GIL for every Python callback (each panel and header
+#: draw, each event through a modal handler, each timer) and, while a worker runs Python
+#: code, waits up to one switch interval for it each time.  Measured in Blender 4.3's
+#: window with a pure-Python worker: 5 ms -> 4 main-loop timer ticks in 5 s (gaps of 2 s),
+#: 1 ms -> 52, 0.2 ms -> 204 of the 250 an idle loop gives (largest gap 0.05 s).
+WORKER_SWITCH_INTERVAL_S = 0.0002
+_switch = {"users": 0, "saved": None}
+_switch_lock = threading.Lock()
+
+
+class worker_priority:
+    """Context manager for a worker thread (the analysis, the kernels' warm-up): a short
+    thread switch interval (:data:`WORKER_SWITCH_INTERVAL_S`) while any worker runs.  (The
+    worker's CPU priority is left alone: a lowered one, holding the GIL on a busy machine,
+    kept the UI thread waiting for seconds.)"""
+
+    def __enter__(self):
+        with _switch_lock:
+            if _switch["users"] == 0:
+                _switch["saved"] = sys.getswitchinterval()
+                sys.setswitchinterval(min(WORKER_SWITCH_INTERVAL_S, _switch["saved"]))
+            _switch["users"] += 1
+        return self
+
+    def __exit__(self, *exc):
+        with _switch_lock:
+            _switch["users"] -= 1
+            if _switch["users"] == 0 and _switch["saved"] is not None:
+                sys.setswitchinterval(_switch["saved"])
+        return False
+
+
 #: :meth:`RigRunner.stats` of the last modal run that ended (measurements, tests).
 LAST_RUN = {}
 #: Worker threads of cancelled runs that have not yet reached their next stage (a new
@@ -914,6 +948,7 @@ class RigRunner:
         self.state = "RUNNING"
         self.steps = 0
         self.max_gap_s = 0.0      # longest time between two steps while the worker ran
+        self.long_gaps = []       # (gap over 0.1 s, the status then)
         self._last_step = None
         self.job = RigJob(context, obj, settings, self._progress)
         self._stages = ["analyse", "build", "heat", "solve", "commit"]
@@ -932,7 +967,8 @@ class RigRunner:
     def _start_thread(self, stage):
         def work():
             try:
-                getattr(self.job, stage)()
+                with worker_priority():
+                    getattr(self.job, stage)()
             except BaseException as exc:  # (handed to the main thread)
                 self._exc = exc
         self._exc = None
@@ -943,7 +979,7 @@ class RigRunner:
         """The run's figures: state, seconds, steps taken, ``max_gap_s`` (the longest the
         main loop went without a step while the worker ran: how long the UI was starved)."""
         return {"state": self.state, "seconds": time.perf_counter() - self.t_start, "steps": self.steps,
-                "max_gap_s": self.max_gap_s, "waited_s": self.waited_s}
+                "max_gap_s": self.max_gap_s, "waited_s": self.waited_s, "long_gaps": list(self.long_gaps[:20])}
 
     def _end(self, state, error=None):
         self.state = state
@@ -961,7 +997,10 @@ class RigRunner:
         """Advance the run; see the class docstring for the return values."""
         t = time.perf_counter()
         if self._last_step is not None and self._thread is not None:
-            self.max_gap_s = max(self.max_gap_s, t - self._last_step)
+            gap = t - self._last_step
+            self.max_gap_s = max(self.max_gap_s, gap)
+            if gap > 0.1:
+                self.long_gaps.append((round(gap, 3), self.status[1]))
         self._last_step = t
         self.steps += 1
         if self.state != "RUNNING":

@@ -28,11 +28,14 @@ class SKELEX_PT_main(bpy.types.Panel):
         if st["state"] == "running":
             _progress(layout, st["fraction"], "Preparing the analysis (first use)…")
         elif st["state"] == "ready":
-            took = f" (prepared in {st['seconds']:.0f} s)" if st["seconds"] else ""
+            took = f" (prepared in {st['seconds']:.0f} s)" if st["prepared"] else ""
             layout.label(text="Analysis ready" + took, icon="CHECKMARK")
         elif st["state"] == "failed":
             for line in _wrap("Preparing the analysis failed; Rig Scan compiles it on first use: "
                               + str(st["error"]), 48):
+                layout.label(text=line)
+        if st["cache_error"]:
+            for line in _wrap(st["cache_error"], 48):
                 layout.label(text=line)
 
 

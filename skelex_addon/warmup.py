@@ -20,9 +20,11 @@ from . import _core
 
 #: ``state``: 'idle' (nothing started), 'running', 'ready', 'failed' or 'unavailable'
 #: (no kernel module in this core); ``text``/``fraction``: the last progress;
-#: ``seconds``: how long the preparation took; ``error``: why it failed.
-STATE = {"state": "idle", "text": "", "fraction": 0.0, "seconds": None, "error": None,
-         "cache_dir": None, "shipped_dir": None}
+#: ``seconds``: how long the preparation took; ``prepared``: how many kernels it loaded or
+#: compiled (0: all were ready); ``error``: why it failed; ``cache_error``: why the cache
+#: could not be moved to the user folder (numba's default is used then).
+STATE = {"state": "idle", "text": "", "fraction": 0.0, "seconds": None, "prepared": None, "error": None,
+         "cache_dir": None, "shipped_dir": None, "cache_error": None}
 _thread = None
 
 
@@ -74,15 +76,18 @@ def configure(addon_package, addon_dir):
         return  # a repository checkout: the core's own default cache
     import bpy
 
-    cache_dir = bpy.utils.extension_path_user(ext, path="kernels", create=True)
     shipped = os.path.join(os.path.dirname(addon_dir), "kernels", platform_tag())
     shipped = shipped if os.path.isdir(shipped) else None
-    STATE.update(cache_dir=cache_dir, shipped_dir=shipped)
-    kernels.configure(cache_dir=cache_dir, shipped_dir=shipped)
+    try:
+        cache_dir = bpy.utils.extension_path_user(ext, path="kernels", create=True)
+        STATE.update(cache_dir=cache_dir, shipped_dir=shipped)
+        kernels.configure(cache_dir=cache_dir, shipped_dir=shipped)
+    except Exception as exc:  # (the add-on still works: numba's default cache, compiled on use)
+        STATE.update(cache_error=f"the kernel cache could not be set up ({exc})")
 
 
 def start(kernels=None):
-    """Load or compile every kernel in a daemon thread (once; again only after a failure)."""
+    """Load (from the cache) or compile every kernel in a daemon thread, once."""
     global _thread
     kernels = kernels or kernels_module()
     if kernels is None:
@@ -90,13 +95,6 @@ def start(kernels=None):
         return None
     if _thread is not None and _thread.is_alive():
         return _thread
-    try:
-        todo = kernels.pending()
-    except Exception:  # (best effort: then the warm-up finds out)
-        todo = ["?"]
-    if not todo:
-        STATE.update(state="ready", text="", fraction=1.0, seconds=0.0)
-        return None
 
     def progress(fraction, text=""):
         STATE.update(fraction=float(fraction), text=str(text))
@@ -104,7 +102,14 @@ def start(kernels=None):
     def work():
         t = time.perf_counter()
         try:
-            kernels.warm_up(progress=progress)
+            from .rigging import worker_priority
+
+            with worker_priority():
+                todo = kernels.pending()  # (imports the stages: ~0.6 s, so here and not in register)
+                # also when nothing is to compile: loading the cached kernels into the process
+                # holds the GIL in bursts (seconds in all), better now than during Rig Scan
+                kernels.warm_up(progress=progress)
+            STATE.update(prepared=len(todo))
         except Exception as exc:  # the analysis compiles on use then; the panel says why
             STATE.update(state="failed", error=f"{type(exc).__name__}: {exc}",
                          seconds=time.perf_counter() - t)
