@@ -1451,11 +1451,9 @@ def _narrowings(per, lo, hi, half, p, prominence=None):
     """Indices in ``[lo, hi)`` of the narrowings of the perimeter profile ``per (k,)``:
     its minima whose prominence within ``3 * half`` stations on each side is at least
     ``prominence`` (default ``narrowing_prominence``) of the median perimeter
-    (scipy.signal.find_peaks).  A
+    (as ``scipy.signal.find_peaks``: :func:`_prominent_peaks`).  A
     narrowing on a tapering limb (the forearm below the elbow is thinner than the
     elbow) is not the minimum of its whole window, but it is prominent."""
-    from scipy.signal import find_peaks
-
     x = np.asarray(per, dtype=np.float64)
     ok = x > 0
     if ok.sum() < 3:
@@ -1463,8 +1461,78 @@ def _narrowings(per, lo, hi, half, p, prominence=None):
     med = float(np.median(x[ok]))
     y = np.where(ok, x, x[ok].max())
     prom = p.narrowing_prominence if prominence is None else prominence
-    pk, _ = find_peaks(-y, prominence=prom * med, wlen=6 * half + 1, distance=2)
+    pk = _prominent_peaks(-y, prom * med, 6 * half + 1, 2)
     return [int(i) for i in pk if lo <= i < hi]
+
+
+def _prominent_peaks(x, min_prominence, wlen, distance):
+    """Indices of the peaks of ``x (k,)`` whose prominence within a window of ``wlen``
+    stations is at least ``min_prominence``, none closer than ``distance`` stations to a
+    higher one: ``scipy.signal.find_peaks(x, prominence=min_prominence, wlen=wlen,
+    distance=distance)[0]``, the same indices to the bit (its definitions of a peak, a
+    plateau's middle, the window and the prominence), without importing scipy.signal
+    (with scipy.stats, 0.2 s of every run's start-up).
+
+    Parameters
+    ----------
+    x : (k,) float64
+    min_prominence : float
+    wlen : int
+        At least 2 (the window is ``peak +- wlen // 2``).
+    distance : int
+        At least 1.
+
+    Returns
+    -------
+    peaks : list of int
+        Increasing.
+    """
+    v = np.asarray(x, dtype=np.float64).tolist()  # (Python floats: the same doubles, compared faster)
+    n = len(v)
+    peaks = []
+    i = 1
+    while i < n - 1:  # local maxima; a flat top counts once, at its middle (left one of two)
+        if v[i - 1] < v[i]:
+            j = i + 1
+            while j < n - 1 and v[j] == v[i]:
+                j += 1
+            if v[j] < v[i]:
+                peaks.append((i + j - 1) // 2)
+                i = j
+        i += 1
+    keep = [True] * len(peaks)
+    # the higher first (two peaks are at least 2 stations apart: ``distance <= 2`` keeps
+    # all; beyond, peaks of equal height closer than it keep the later one, where scipy's
+    # order among ties is unspecified)
+    for j in sorted(range(len(peaks)), key=lambda q: v[peaks[q]])[::-1]:
+        if not keep[j]:
+            continue
+        k = j - 1
+        while k >= 0 and peaks[j] - peaks[k] < distance:
+            keep[k] = False
+            k -= 1
+        k = j + 1
+        while k < len(peaks) and peaks[k] - peaks[j] < distance:
+            keep[k] = False
+            k += 1
+    half = int(wlen) // 2
+    out = []
+    for pk, ok in zip(peaks, keep):
+        if not ok:
+            continue
+        top = v[pk]
+        left = right = top
+        i = pk
+        while i >= max(pk - half, 0) and v[i] <= top:  # down the left side until a higher station
+            left = min(left, v[i])
+            i -= 1
+        i = pk
+        while i <= min(pk + half, n - 1) and v[i] <= top:
+            right = min(right, v[i])
+            i += 1
+        if min_prominence <= top - max(left, right):
+            out.append(pk)
+    return out
 
 
 def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):

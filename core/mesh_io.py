@@ -2,6 +2,7 @@
 import io
 import json
 import os
+import re
 import tempfile
 import warnings
 
@@ -51,6 +52,10 @@ def load_mesh(path):
             f"use one of {', '.join(SUPPORTED_EXTENSIONS)}."
         )
     data = read_scan(path)
+    simple = _read_simple(data, ext)
+    if simple is not None:
+        _check_arrays(*simple, name)
+        return simple
     try:
         import trimesh
     except ImportError as exc:  # pragma: no cover - dependency missing
@@ -102,6 +107,101 @@ def read_scan(path):
         raise SkelexError(f"'{os.path.basename(path)}' is empty (0 bytes).")
     safe_io.check_scan(path, data)
     return data
+
+
+_PLY_DTYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short": "i2", "ushort": "u2",
+               "int16": "i2", "uint16": "u2", "int": "i4", "uint": "u4", "int32": "i4", "uint32": "u4",
+               "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+#: vertex properties that make trimesh split vertices by texture coordinate (not read here)
+_PLY_TEXCOORDS = {"texture_u", "texture_v", "u", "v", "s", "t", "texcoord"}
+
+
+def _read_simple(data, ext):
+    """``(V (n, 3) float64, F (m, 3) int64)`` of a checked scan in one of the plain layouts
+    scanners write, read with numpy: a binary PLY of vertices (x, y, z and any other
+    scalars but texture coordinates) then triangles (one index list), or an OBJ of
+    ``v x y z`` and ``f a b c`` lines (and comments); the same arrays, to the bit, as
+    trimesh gives (``tests/test_mesh_io.py``).  None for anything else: trimesh reads it
+    (importing trimesh costs 0.1-0.3 s of start-up)."""
+    try:
+        if ext == ".ply":
+            return _simple_ply(data)
+        if ext == ".obj":
+            return _simple_obj(data)
+    except (ValueError, TypeError, IndexError, UnicodeDecodeError):
+        return None
+    return None
+
+
+def _simple_ply(data):
+    end = re.search(rb"end_header[ \t]*\r?\n", data[:1 << 20])  # (as safe_io.parse_ply_header)
+    if end is None or data.count(b"end_header", 0, end.end()) != 1:
+        return None
+    header, body = data[:end.start()].decode("ascii").splitlines(), end.end()
+    order, elements = None, []
+    for line in header[1:]:
+        tok = line.split()
+        if not tok or tok[0] in ("comment", "obj_info"):
+            continue
+        if tok[0] == "format" and order is None and not elements:
+            order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(tok[1])
+            if order is None:
+                return None  # (ASCII: trimesh's reading)
+        elif tok[0] == "element" and order is not None:
+            elements.append((tok[1], int(tok[2]), []))
+        elif tok[0] == "property" and elements:
+            elements[-1][2].append(tok[1:])
+        else:
+            return None
+    if [e[0] for e in elements] != ["vertex", "face"] or not elements[0][1] or not elements[1][1]:
+        return None
+    (_, n, vprops), (_, m, fprops) = elements
+    names = [p[-1] for p in vprops]
+    if (any(len(p) != 2 or p[0] not in _PLY_DTYPES for p in vprops) or len(set(names)) != len(names)
+            or not {"x", "y", "z"} <= set(names) or _PLY_TEXCOORDS & set(names)):
+        return None
+    if (len(fprops) != 1 or len(fprops[0]) != 4 or fprops[0][0] != "list"
+            or fprops[0][3] not in ("vertex_indices", "vertex_index")):
+        return None
+    ctype, itype = _PLY_DTYPES[fprops[0][1]], _PLY_DTYPES[fprops[0][2]]
+    if itype[0] == "f" or ctype[0] == "f":
+        return None
+    vdt = np.dtype([(nm, order + _PLY_DTYPES[p[0]]) for p, nm in zip(vprops, names)])
+    k = int(np.frombuffer(data, order + ctype, 1, body + n * vdt.itemsize)[0])
+    if k != 3:  # (safe_io checked that every face lists as many as the first)
+        return None
+    fdt = np.dtype([("k", order + ctype), ("i", order + itype, (3,))])
+    vert = np.frombuffer(data, vdt, n, body)
+    face = np.frombuffer(data, fdt, m, body + n * vdt.itemsize)
+    V = np.column_stack([vert[c] for c in "xyz"]).astype(np.float64)
+    return V, face["i"].astype(np.int64)
+
+
+def _simple_obj(data):
+    # the numbers are parsed as trimesh parses them (numpy's text reader on the joined
+    # values), so the doubles are the same
+    if not data.isascii() or b"\\" in data or b"+e" in data or b"-e" in data or b"/" in data:
+        return None
+    text = data.decode("ascii").replace("\r\n", "\n")
+    if "\r" in text:
+        return None
+    vs, fs = [], []
+    for line in text.split("\n"):
+        if line.startswith("v "):
+            vs.append(line[2:])
+        elif line.startswith("f "):
+            fs.append(line[2:])
+        elif line.strip() and not line.startswith("#"):
+            return None  # (vt, vn, o, g, usemtl, ...: trimesh's reading)
+    if not vs or not fs or len(vs[0].split()) != 3 or not all(len(f.split()) == 3 for f in fs):
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (numpy warns where a value does not parse: not read here)
+        V = np.fromstring(" ".join(vs), sep=" ", dtype=np.float64)
+        F = np.fromstring(" ".join(f.strip() for f in fs), sep=" ", dtype=np.int64)
+    if V.size != 3 * len(vs) or F.size != 3 * len(fs) or F.min() < 1 or F.max() > len(vs):
+        return None  # (trimesh's reading, or its message)
+    return V.reshape(-1, 3), F.reshape(-1, 3) - 1
 
 
 class _Buffers:

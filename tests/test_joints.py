@@ -1004,3 +1004,32 @@ def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forw
     assert np.allclose(_front_offset(fwd, 0.2, 0.1), 0.0)
     # the ankle's medial offset: towards the mid-plane (-x for the left leg)
     assert np.allclose(_front_offset(down, 0.2, 0.1, (-1.0, 0.0, 0.0)), [-0.005, 0.0, 0.0])
+
+
+def test_prominent_peaks_match_scipy_find_peaks():
+    """The narrowings' peak finder (written out to keep scipy.signal out of start-up) gives
+    scipy.signal.find_peaks's indices on profiles with noise, plateaus, ties and edges."""
+    import warnings
+
+    from scipy.signal import find_peaks
+
+    from core.joints import _prominent_peaks
+
+    rng = np.random.default_rng(7)
+    n_peaks = 0
+    for t in range(3000):
+        n = int(rng.integers(1, 200))
+        if t % 3 == 0:
+            x = rng.integers(0, 5, n).astype(np.float64)  # plateaus and ties everywhere
+        elif t % 3 == 1:
+            x = np.round(np.cumsum(rng.normal(size=n)), 1)
+        else:
+            x = -np.abs(np.sin(np.linspace(0, rng.uniform(1, 20), n))) + rng.normal(0, 0.01, n)
+        wlen, prom = int(rng.integers(2, 50)), float(rng.uniform(0, 2))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # (scipy warns of peaks of prominence 0)
+            want = find_peaks(x, prominence=prom, wlen=wlen, distance=2)[0].tolist()
+        got = _prominent_peaks(x, prom, wlen, 2)
+        assert got == want, (t, x.tolist(), wlen, prom)
+        n_peaks += len(got)
+    assert n_peaks > 3000  # (the cases hold peaks)
