@@ -13,10 +13,13 @@ extracting one; ``--parts FILE.npy`` gives its part labels.  ``--check``
 re-imports the exported glTF and verifies the joint names and that a rotated
 knee bends the shin (shin vertices move, thigh vertices do not).
 
-Batch mode runs one worker subprocess per scan (``--jobs`` at a time), skips
-scans whose outputs exist (resumable), prints a progress bar and writes
-``summary.csv`` (status, time, warnings, minimum joint confidence); one bad
-scan never stops the batch.  Distinct scans get distinct output names
+Batch mode runs ``--jobs`` long-lived worker processes (``rig.py --serve``: Blender
+or the ``bpy`` module started once, each scan rigged in a fresh empty scene), takes
+the scans from one queue, skips scans whose outputs exist (resumable), prints a
+progress bar and writes ``summary.csv`` (status, time, CPU seconds, warnings,
+minimum joint confidence); one bad scan never stops the batch: a scan the worker
+refuses is a failed row, a worker that dies (a crash, a signal, out of memory) or
+hangs past the time limit fails its scan and is started again for the next.  Distinct scans get distinct output names
 (``body.ply`` and ``body.obj`` in one folder give ``body.ply.blend`` and
 ``body.obj.blend``); OUT_DIR may not be IN_DIR nor lie inside it; a lock file
 (``.skelex-batch.lock``) keeps a second batch out of the same OUT_DIR; Ctrl-C
@@ -240,7 +243,7 @@ def export(path, inputs=()):
     folder, base = os.path.split(target)
     ext = os.path.splitext(target)[1].lower()
     os.makedirs(folder, exist_ok=True)
-    tmpdir = tempfile.mkdtemp(prefix=".skelex-", dir=folder)
+    tmpdir = tempfile.mkdtemp(prefix=f".skelex-{os.getpid()}-", dir=folder)  # (pid: a batch clears a dead worker's)
     try:
         tmp = os.path.join(tmpdir, base)
         if ext in (".glb", ".gltf"):
@@ -330,13 +333,19 @@ def check_gltf(path, bone_names, preset):
 
 # ----------------------------------------------------------------------------- batch
 
-def _worker_command(mesh, out_blend, export_path, a, summary):
-    script = os.path.abspath(__file__)
+def _worker_args(mesh, out_blend, export_path, a, summary):
+    """The single-scan arguments of one batch scan (what a worker rigs it with)."""
     rest = [mesh, "-o", out_blend, "--preset", a.preset, "--weights", a.weights,
             "--max-influences", str(a.max_influences), "--loa", a.loa, "--proxy-above", str(a.proxy_above),
             "--summary", summary]
     if export_path:
         rest += ["--export", export_path]
+    return rest
+
+
+def _worker_command(rest):
+    """The command of a worker process running this script with ``rest``."""
+    script = os.path.abspath(__file__)
     try:
         import bpy
 
@@ -349,6 +358,164 @@ def _worker_command(mesh, out_blend, export_path, a, summary):
         return [bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", expr, "--python", script,
                 "--"] + rest
     return [sys.executable, script] + rest
+
+
+#: Starts the line on which a ``--serve`` worker reports a scan (the rest is JSON); a line
+#: of Blender's own output may precede it on the same line.
+RESULT_MARK = "\x1eskelex-result "
+
+
+def serve():
+    """A batch worker (``rig.py --serve``): rig the scans sent on stdin, one JSON list of
+    single-scan arguments a line, until stdin closes; report each on stdout after
+    :data:`RESULT_MARK` (``status``, ``message``, ``cpu_s``: CPU seconds of the scan in
+    this process, threads included).  Blender and the core are loaded once.  A scan that
+    fails with a user error is reported and the next one is taken; after an unexpected
+    failure (or out of memory) the worker reports it and exits, and the batch starts a
+    fresh one.  Ctrl-C is the batch's: the worker ignores it (the batch stops it)."""
+    import signal
+
+    from core import mesh_io
+    from core.errors import SkelexError
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import bpy  # noqa: F401  (start-up once: Blender, then the add-on and the core)
+    import skelex_addon  # noqa: F401
+    from core import pipeline  # noqa: F401
+
+    cpu = _cpu_s
+    for line in sys.stdin:
+        c0, fatal = cpu(), False
+        try:
+            a = parse(json.loads(line))
+            prepare_single(a)
+            res = rig_one(a)
+            res["cpu_s"] = round(cpu() - c0, 2)
+            mesh_io.write_json(a.summary, res)
+            res = {"status": "ok", "cpu_s": res["cpu_s"]}
+        except SkelexError as exc:
+            res = {"status": "error", "message": " ".join(str(exc).split())}
+        except MemoryError:
+            res, fatal = {"status": "error", "message": "out of memory; decimate the scan (for example to 500K "
+                                                        "vertices) and retry."}, True
+        except (Exception, SystemExit) as exc:  # a bug, not the user's: reported, then a fresh worker
+            if os.environ.get("SKELEX_DEBUG"):
+                import traceback
+
+                traceback.print_exc()
+            res, fatal = {"status": "error", "message": f"unexpected failure ({type(exc).__name__}: "
+                                                        f"{' '.join(str(exc).split())[:200]}); please report it "
+                                                        "with the scan."}, True
+        res.setdefault("cpu_s", round(cpu() - c0, 2))
+        sys.stdout.write("\n" + RESULT_MARK + json.dumps(res) + "\n")
+        sys.stdout.flush()
+        if fatal:
+            return 1
+    return 0
+
+
+def _remove_temporaries(folder, pid):
+    """Remove what a worker that died left of its atomic writes in ``folder`` (named by its pid)."""
+    import shutil
+
+    prefix = f".skelex-{pid}-"
+    for f in os.listdir(folder):
+        if f.startswith(prefix):
+            p = os.path.join(folder, f)
+            if os.path.isdir(p) and not os.path.islink(p):
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                os.unlink(p)
+
+
+def _cpu_s(children=False):
+    """CPU seconds (user + system, all threads) of this process, or of its ended and
+    waited-for children (None where the platform does not count them)."""
+    try:
+        import resource
+    except ImportError:  # (Windows: the process's own time only)
+        return None if children else time.process_time()
+    r = resource.getrusage(resource.RUSAGE_CHILDREN if children else resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+class _Worker:
+    """One ``rig.py --serve`` process of a batch and the threads that read its output."""
+
+    def __init__(self, env):
+        import collections
+        import queue
+        import threading
+
+        self.p = subprocess.Popen(_worker_command(["--serve"]), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, errors="replace", env=env, bufsize=1)
+        self.results, self.err = queue.Queue(), collections.deque(maxlen=40)
+        self.readers = [threading.Thread(target=self._read_out, daemon=True),
+                        threading.Thread(target=self._read_err, daemon=True)]
+        for t in self.readers:
+            t.start()
+
+    def _read_out(self):
+        for line in self.p.stdout:
+            i = line.find(RESULT_MARK)
+            if i >= 0:
+                try:
+                    self.results.put(json.loads(line[i + len(RESULT_MARK):]))
+                except ValueError:
+                    pass
+        self.results.put(None)  # the worker ended
+
+    def _read_err(self):
+        for line in self.p.stderr:
+            if line.strip():
+                self.err.append(line.rstrip())
+
+    def rig(self, args, timeout):
+        """The worker's report on one scan, or None when the worker died; raises
+        ``subprocess.TimeoutExpired`` past ``timeout`` seconds (the worker is then killed)."""
+        import queue
+
+        self.err.clear()
+        try:
+            self.p.stdin.write(json.dumps(args) + "\n")
+            self.p.stdin.flush()
+        except OSError:  # (the worker already ended)
+            pass
+        try:
+            return self.results.get(timeout=timeout)
+        except queue.Empty:
+            self.kill()
+            raise subprocess.TimeoutExpired(self.p.args, timeout) from None
+
+    def death(self):
+        """Why the worker ended (after :meth:`rig` returned None): one line."""
+        try:
+            code = self.p.wait(30)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            code = self.p.returncode
+        for t in self.readers:
+            t.join(5)
+        lines = [ln for ln in self.err if ln.startswith("skelex: error:")] or list(self.err)
+        last = lines[-1].replace("skelex: error: ", "", 1) if lines else ""
+        if code is not None and code < 0:
+            return f"the worker died of signal {-code}" + (f": {last}" if last else "")
+        return f"the worker ended with exit code {code}" + (f": {last}" if last else "")
+
+    def close(self, timeout=60):
+        try:
+            self.p.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+
+    def kill(self):
+        if self.p.poll() is None:
+            self.p.kill()
+        self.p.wait()
 
 
 def output_names(scans):
@@ -496,7 +663,7 @@ def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
     import threading
 
     stop = threading.Event()
-    running, guard = set(), threading.Lock()
+    workers, guard, local = set(), threading.Lock(), threading.local()
 
     def run(f):
         if stop.is_set():
@@ -504,38 +671,37 @@ def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
         stem = names[f]
         js = os.path.join(out_dir, stem + ".summary.json")
         exp = None if a.export_format == "none" else os.path.join(out_dir, f"{stem}.{a.export_format}")
-        cmd = _worker_command(os.path.join(in_dir, f), os.path.join(out_dir, stem + ".blend"), exp, a,
-                              js + ".part")
+        args = _worker_args(os.path.join(in_dir, f), os.path.join(out_dir, stem + ".blend"), exp, a, js + ".part")
         t = time.perf_counter()
         try:
-            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                                 errors="replace")
-            with guard:
-                running.add(p)
-            try:
-                out, err = p.communicate(timeout=3600)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.communicate()
-                raise
-            finally:
+            w = getattr(local, "worker", None)
+            if w is None or w.p.poll() is not None:
                 with guard:
-                    running.discard(p)
+                    if stop.is_set():
+                        return
+                    w = local.worker = _Worker(env)
+                    workers.add(w)
+            try:
+                res = w.rig(args, timeout=3600)
+            except subprocess.TimeoutExpired:
+                local.worker = None
+                _remove_temporaries(out_dir, w.p.pid)
+                raise
+            if res is None:  # the worker died on this scan: the next one gets a fresh worker
+                local.worker = None
             if stop.is_set():
                 row = {"mesh": f, "status": "interrupted", "message": "stopped by Ctrl-C"}
-            elif p.returncode == 0 and os.path.isfile(js + ".part"):
+            elif res is None:
+                row = {"mesh": f, "status": "error", "message": w.death()[:300]}
+                _remove_temporaries(out_dir, w.p.pid)
+            elif res.get("status") == "ok" and os.path.isfile(js + ".part"):
                 os.replace(js + ".part", js)
                 row = dict(json.load(open(js)), mesh=f)
             else:
-                lines = [ln for ln in err.strip().splitlines() if ln.startswith("skelex: error:")] \
-                    or err.strip().splitlines() or out.strip().splitlines() \
-                    or [f"the worker ended with exit code {p.returncode}"]
-                msg = lines[-1].replace("skelex: error: ", "", 1)
-                if p.returncode < 0:
-                    msg = f"the worker died of signal {-p.returncode}: {msg}"
-                row = {"mesh": f, "status": "error", "message": msg[:300]}
+                row = {"mesh": f, "status": "error", "message": str(res.get("message") or "failed")[:300],
+                       "cpu_s": res.get("cpu_s")}
         except subprocess.TimeoutExpired:
-            row = {"mesh": f, "status": "error", "message": "timed out"}
+            row = {"mesh": f, "status": "error", "message": "timed out (3600 s); the worker was stopped"}
         except Exception as exc:  # one bad scan (or worker) never stops the batch
             row = {"mesh": f, "status": "error", "message": f"{type(exc).__name__}: {exc}"[:300]}
         if os.path.lexists(js + ".part"):
@@ -563,9 +729,10 @@ def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
         interrupted = True
         stop.set()
         with guard:
-            procs = list(running)
+            procs = [w.p for w in workers]
         for p in procs:
-            p.terminate()
+            if p.poll() is None:
+                p.terminate()
         deadline = time.time() + 10
         for p in procs:
             try:
@@ -574,27 +741,32 @@ def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
                 p.kill()
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
+        for w in list(workers):
+            w.close()
     for f in todo:
         rows.setdefault(f, {"mesh": f, "status": "interrupted" if interrupted else "error",
                             "message": "not run (Ctrl-C)" if interrupted else "not run"})
     path = os.path.join(out_dir, "summary.csv")
     with mesh_io.atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["mesh", "status", "resumed", "time_s", "vertices", "bones", "method", "extract_s", "weights_s",
-                    "min_confidence", "n_warnings", "warnings", "message"])
+        w.writerow(["mesh", "status", "resumed", "time_s", "cpu_s", "vertices", "bones", "method", "extract_s",
+                    "weights_s", "min_confidence", "n_warnings", "warnings", "message"])
         for f in sorted(rows):
             r = rows[f]
             ts = r.get("timings_s", {})
             w.writerow([f, r.get("status"), int(bool(r.get("resumed"))),
-                        r.get("time_s"), r.get("vertices", ""), r.get("bones", ""), r.get("method", ""),
+                        r.get("time_s"), "" if r.get("cpu_s") is None else r["cpu_s"],
+                        r.get("vertices", ""), r.get("bones", ""), r.get("method", ""),
                         round(ts["extract"], 2) if "extract" in ts else "",
                         round(ts["weights"], 2) if "weights" in ts else "",
                         r.get("min_confidence", ""), len(r.get("warnings", [])), " | ".join(r.get("warnings", [])),
                         r.get("message", "")])
     bad = sum(r.get("status") != "ok" for r in rows.values())
     word = "interrupted" if interrupted else "done"
+    kids = _cpu_s(children=True)  # (the workers: all ended and waited for by now)
+    cpu = "" if kids is None else f", {_cpu_s() + kids:.1f} CPU s, the workers' start-up included"
     print(f"batch {word}: {len(rows) - bad} ok, {bad} failed or not run in {time.perf_counter() - t_batch:.1f} s "
-          f"({max(1, a.jobs)} job(s)); summary: {path}", flush=True)
+          f"({max(1, a.jobs)} job(s){cpu}); summary: {path}", flush=True)
     if interrupted:
         return 130
     return 1 if bad else 0
@@ -650,7 +822,10 @@ def prepare_single(a):
 
 
 def main(argv=None):
-    a = parse(script_args(sys.argv if argv is None else argv))
+    args = script_args(sys.argv if argv is None else argv)
+    if args == ["--serve"]:  # a batch's worker (see serve)
+        return serve()
+    a = parse(args)
     from core.errors import SkelexError
 
     try:

@@ -86,6 +86,61 @@ def test_batch_is_resumable_and_survives_a_bad_scan(tmp_path):
     assert "1 already done, 2 to rig" in p.stdout
 
 
+def _children(pid):
+    """Pids of the live child processes of ``pid`` (Linux /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except (OSError, IndexError):
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the worker through /proc")
+def test_batch_worker_crash_fails_its_scan_and_a_fresh_worker_goes_on(tmp_path):
+    """One long-lived worker rigs the scans; killed (as a crash would end it) in the
+    middle of a scan, that scan is failed with the signal, a fresh worker rigs the rest,
+    every row has its CPU seconds, and the batch exits 1."""
+    import shutil
+    import signal
+    import time
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for n in ("a", "b", "c"):
+        shutil.copy(os.path.join(ROOT, "samples", "sample_body.ply"), src / f"{n}.ply")
+    dst = tmp_path / "out"
+    p = subprocess.Popen(script_command(SCRIPT, ["--batch", str(src), str(dst), "--jobs", "1",
+                                                 "--export-format", "none"]),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    deadline, killed = time.time() + 120, None
+    while killed is None and time.time() < deadline and p.poll() is None:
+        kids = _children(p.pid)
+        if kids:
+            time.sleep(1.5)  # (the worker has its first scan: it is sent at once)
+            os.kill(kids[0], signal.SIGKILL)
+            killed = kids[0]
+        time.sleep(0.05)
+    out, err = p.communicate(timeout=600)
+    assert killed is not None, (out[-1000:], err[-1000:])
+    assert p.returncode == 1, (out[-1500:], err[-1500:])
+    assert "Traceback" not in out + err
+    rows = {r["mesh"]: r for r in csv.DictReader(open(dst / "summary.csv"))}
+    assert sorted(rows) == ["a.ply", "b.ply", "c.ply"]
+    failed = [r for r in rows.values() if r["status"] != "ok"]
+    assert len(failed) == 1 and "died of signal 9" in failed[0]["message"], rows
+    for r in rows.values():
+        if r["status"] == "ok":
+            assert float(r["cpu_s"]) > 0.1 and os.path.getsize(dst / (r["mesh"][:-4] + ".blend")) > 100_000
+    assert not [f for f in os.listdir(dst) if f.startswith(".skelex-")]
+    assert not (dst / ".skelex-batch.lock").exists()
+
+
 def test_run_in_blender_runs_pytest(tmp_path):
     t = tmp_path / "test_tiny.py"
     t.write_text("import bpy\n\ndef test_bpy():\n    assert bpy.app.version >= (4, 2, 0)\n")
