@@ -132,9 +132,12 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
         self._shown = (fraction, text)
 
         def draw(header, _context):
-            row = header.layout.row(align=True)
-            if hasattr(row, "progress"):
-                row.progress(factor=fraction, type="BAR", text=f"Skelex: {text}")
+            row = header.layout.row()
+            if hasattr(row, "progress"):  # (Blender 4.0+) a bar, then the stage in full
+                bar = row.row()
+                bar.ui_units_x = 6
+                bar.progress(factor=fraction, type="BAR", text=f"{int(100 * fraction)}%")
+                row.label(text=f"Skelex: {text}")
             else:
                 row.label(text=f"Skelex: {text} ({int(100 * fraction)}%)")
             row.label(text="Esc: cancel")

@@ -101,6 +101,14 @@ def step():
             S["step"] = "press"
             return 0.2
         if S["step"] == "press":
+            win, area, _r = view3d()  # the sidebar on the Skelex tab: the progress is shown there too
+            area.spaces.active.show_region_ui = True
+            for r in area.regions:
+                if r.type == "UI":
+                    try:
+                        r.active_panel_category = "Skelex"
+                    except (AttributeError, TypeError):
+                        pass
             ob = bpy.data.objects[S["mesh"]]
             bpy.context.view_layer.objects.active = ob
             ob.select_set(True)
