@@ -11,6 +11,7 @@ geometry is never changed.  :func:`rig_object` runs the stages one after the
 other (scripts, headless Blender, ``execute``); :class:`RigRunner` runs the
 bpy-free ones in a worker thread for the modal operator (the UI stays live).
 """
+import os
 import sys
 import threading
 import time
@@ -625,6 +626,10 @@ class RigJob:
     analysed one (a modal run lets the user act in between).
     """
 
+    #: The analysis, ``run_core``'s signature; None: :func:`run_core` (the modal run sets
+    #: its child-process variant).
+    core = None
+
     def __init__(self, context, obj, settings=None, progress=None):
         self.settings = settings or RigSettings()
         self.progress = progress or (lambda f, t: None)
@@ -696,7 +701,7 @@ class RigJob:
         def core_progress(frac, stage):
             self.progress(0.05 + 0.5 * float(frac), f"analysing: {stage}")
 
-        result = run_core(self.V, self.F, s, core_progress, self.stored)
+        result = (self.core or run_core)(self.V, self.F, s, core_progress, self.stored)
         rep.timings_s["extract"] = time.perf_counter() - self.t0
         for k, v in getattr(result, "timings_s", {}).items():
             if k != "total":
@@ -909,6 +914,13 @@ class worker_priority:
 
 #: :meth:`RigRunner.stats` of the last modal run that ended (measurements, tests).
 LAST_RUN = {}
+#: Whether the modal run's analysis runs in a child process (:mod:`core.child`) rather
+#: than in its worker thread.  Measured in Blender 4.3's window, 20K scan, busy 2-core
+#: host: in a thread the main loop's median gap was 0.46-0.61 s (the Python/numpy parts
+#: of the core hold the GIL), with the (lower-priority) child 0.02 s; the child's
+#: start-up adds about 2 s to the run.  ``SKELEX_ANALYSIS_IN_THREAD=1`` in the
+#: environment selects the thread (measurements).
+ANALYSE_IN_CHILD = not os.environ.get("SKELEX_ANALYSIS_IN_THREAD")
 #: Worker threads of cancelled runs that have not yet reached their next stage (a new
 #: run waits for them rather than competing for the CPU).
 _ABANDONED = []
@@ -919,9 +931,11 @@ class RigRunner:
 
     Each :meth:`step` does a little and returns ``'RUNNING'``, ``'FINISHED'``,
     ``'CANCELLED'`` or ``'FAILED'`` (then :attr:`error` is the message for the user).  The
-    bpy-free stages run in a worker thread; their progress is recorded in :attr:`status`
-    (``(fraction, text)``) for the caller to show, and :meth:`cancel` makes the worker's
-    next progress call raise, and the run end at once with nothing created.
+    bpy-free stages run in a worker thread, the core's analysis in a child process that the
+    worker waits on (:data:`ANALYSE_IN_CHILD`); their progress is recorded in
+    :attr:`status` (``(fraction, text)``) for the caller to show, and :meth:`cancel` kills
+    the child, makes the worker's next progress call raise, and the run end at once with
+    nothing created.
 
     Parameters
     ----------
@@ -942,6 +956,8 @@ class RigRunner:
         self._wait = wait
         self._thread = None
         self._exc = None
+        self._child = None        # the analysis' ChildExtraction while it runs
+        self.in_child = False     # whether the analysis ran in a child process
         self.waited_s = 0.0
         self._t_wait = None
         self.t_start = time.perf_counter()
@@ -951,7 +967,35 @@ class RigRunner:
         self.long_gaps = []       # (gap over 0.1 s, the status then)
         self._last_step = None
         self.job = RigJob(context, obj, settings, self._progress)
+        if ANALYSE_IN_CHILD:
+            self.job.core = self._core_in_child
         self._stages = ["analyse", "build", "heat", "solve", "commit"]
+
+    def _core_in_child(self, V, F, settings, progress, stored=None):
+        """:func:`run_core` with the extraction in a child process (worker thread); in this
+        thread when no child can be started (or :data:`EXTRACTOR` is set)."""
+        child = _core.module("child")
+        if EXTRACTOR is not None or child.command() is None:
+            return run_core(V, F, settings, progress, stored)
+        pipeline = _core.module("pipeline")
+        local = stored is not None and pipeline.similarity_scale(stored[1]) is not None
+        try:
+            ch = child.ChildExtraction(stored[0] if local else V, F, n_scales=settings.n_scales)
+        except SkelexError:
+            return run_core(V, F, settings, progress, stored)
+        self._child, self.in_child = ch, True
+        try:
+            if self._cancel:
+                raise _Cancelled()
+            result = ch.run(progress)
+        except SkelexError:
+            if self._cancel:
+                raise _Cancelled() from None
+            raise
+        finally:
+            ch.terminate()
+            self._child = None
+        return pipeline.mapped_result(result, stored[1]) if local else result
 
     def _progress(self, fraction, text):
         # only the worker is stopped here: the main-thread stages are short and end cleanly
@@ -961,8 +1005,12 @@ class RigRunner:
         self.status = (float(fraction), text)
 
     def cancel(self):
-        """Stop the run: the worker stops at its next stage, the new armature is removed."""
+        """Stop the run: the analysis' child is killed, the worker stops at its next
+        stage, the new armature is removed."""
         self._cancel = True
+        ch = self._child
+        if ch is not None:
+            ch.terminate()
 
     def _start_thread(self, stage):
         def work():
@@ -979,10 +1027,14 @@ class RigRunner:
         """The run's figures: state, seconds, steps taken, ``max_gap_s`` (the longest the
         main loop went without a step while the worker ran: how long the UI was starved)."""
         return {"state": self.state, "seconds": time.perf_counter() - self.t_start, "steps": self.steps,
-                "max_gap_s": self.max_gap_s, "waited_s": self.waited_s, "long_gaps": list(self.long_gaps[:20])}
+                "max_gap_s": self.max_gap_s, "waited_s": self.waited_s, "long_gaps": list(self.long_gaps[:20]),
+                "in_child": self.in_child}
 
     def _end(self, state, error=None):
         self.state = state
+        ch = self._child
+        if ch is not None:
+            ch.terminate()
         LAST_RUN.clear()
         LAST_RUN.update(self.stats())
         if self._thread is not None and self._thread.is_alive():

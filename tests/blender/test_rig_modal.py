@@ -1,6 +1,6 @@
 """The modal Rig Scan's engine (rigging.RigRunner) driven as its timer does, without a window:
-the analysis in a worker thread, progress, cancel, failures, the wait for the warm-up, and the
-main loop's responsiveness while the worker runs."""
+the analysis in a child process (or a worker thread), progress, cancel, failures, the wait for
+the warm-up, and the main loop's responsiveness while the worker runs."""
 import os
 import threading
 import time
@@ -79,7 +79,7 @@ def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene)
     print(f"modal run: {stats['seconds']:.1f} s, {stats['steps']} steps, largest gap {stats['max_gap_s']:.3f} s")
     # the analysis ran in a worker while the loop kept stepping
     assert sum(threads) > 20
-    assert stats["max_gap_s"] < 1.0, stats
+    assert stats["in_child"] and stats["max_gap_s"] < 1.0, stats
     fr = [f for f, _ in seen]
     assert fr == sorted(fr) and fr[-1] == 1.0
     assert any(t.startswith("analysing: tailor") for _, t in seen)
@@ -89,6 +89,87 @@ def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene)
     assert [b.name for b in arm.data.bones] == bones
     assert np.array_equal(vertex_weights(obj, bones), W_modal)
     assert len([o for o in bpy.data.objects if o.type == "ARMATURE"]) == 1
+    # ... and the same analysis, to the bit (the child's result travels pickled)
+    sync = rigging.rig_object(bpy.context, obj, _settings()).result
+    a, b = rep.result, sync
+    assert a.skeleton.names == b.skeleton.names and a.skeleton.parents == b.skeleton.parents
+    assert np.array_equal(a.skeleton.positions, b.skeleton.positions)
+    assert np.array_equal(a.skeleton.confidence, b.skeleton.confidence)
+    assert np.array_equal(a.parts, b.parts) and list(a.part_names) == list(b.part_names)
+    assert type(a) is type(b) and type(a.skeleton) is type(b.skeleton)
+
+
+def _child_procs(runner, timeout=60.0):
+    """Wait until the run's analysis child reports a stage; returns its Popen."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        assert runner.step(bpy.context) == "RUNNING", runner.error
+        ch = runner._child
+        if ch is not None and runner.status[1].startswith("analysing: "):
+            return ch.proc
+        time.sleep(0.02)
+    raise AssertionError("the analysis child never reported a stage")
+
+
+@needs_bodies
+def test_cancel_kills_the_analysis_child_and_changes_nothing(scene):
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
+    obj = bpy.context.active_object
+    before = _state()
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    proc = _child_procs(runner)
+    worker = runner._thread
+    assert proc.poll() is None
+    t = time.perf_counter()
+    runner.cancel()
+    assert runner.step(bpy.context) == "CANCELLED"
+    proc.wait(1.0)
+    ended = time.perf_counter() - t
+    worker.join(1.0)
+    print(f"cancel: the child ended after {1000 * ended:.0f} ms (exit code {proc.returncode})")
+    assert ended < 1.0 and proc.returncode is not None and not worker.is_alive()
+    assert _state() == before
+
+
+def test_a_refused_mesh_in_the_child_is_an_error_report(scene):
+    """A non-human mesh: the child's SkelexError is the run's error; nothing is created."""
+    from skelex_addon import rigging
+
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=0.5)
+    obj = bpy.context.active_object
+    before = _state()
+    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    seen = []
+    assert _drive(runner, on_step=lambda r: seen.append(r._child is not None)) == "FAILED"
+    assert any(seen) and runner.stats()["in_child"], "the analysis ran in a child"
+    with pytest.raises(rigging.SkelexError) as exc:
+        rigging.rig_object(bpy.context, obj, _settings())
+    print(f"refused: {runner.error}")
+    assert runner.error == f"Skelex: {exc.value}"
+    assert _state() == before
+
+
+@needs_bodies
+def test_main_loop_gaps_child_process_vs_thread(scene, monkeypatch):
+    """The 20K scan: the longest main-loop gap with the analysis in a child vs a thread."""
+    from skelex_addon import rigging
+
+    bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev12_m_muscular_A_scan20k.ply"))
+    obj = bpy.context.active_object
+    gaps = {}
+    for mode in (True, False):
+        monkeypatch.setattr(rigging, "ANALYSE_IN_CHILD", mode)
+        runner = rigging.RigRunner(bpy.context, obj, _settings())
+        assert _drive(runner) == "FINISHED", runner.error
+        st = runner.stats()
+        assert st["in_child"] == mode
+        gaps["child" if mode else "thread"] = st
+    for k, st in gaps.items():
+        print(f"dev12 {k}: {st['seconds']:.1f} s, {st['steps']} steps, largest gap {st['max_gap_s']:.3f} s, "
+              f"long gaps {st['long_gaps'][:5]}")
+    assert gaps["child"]["max_gap_s"] < 0.5, gaps["child"]
 
 
 def _slow_extractor(res, stages=6, pause=0.3, started=None):
