@@ -101,21 +101,13 @@ _KERNEL_STAGES = ("tailor", "plumber", "annotate", "joints")
 
 def uncompiled_kernels(module):
     """Names of the numba kernels of ``module`` that the next call will compile: not
-    compiled in this process and not in numba's on-disk cache (the first run on a machine,
-    or after an update, compiles them once: up to a minute for all stages).  Best effort:
-    ``[]`` when numba's cache cannot be inspected."""
-    out = []
-    for name, obj in sorted(vars(module).items()):
-        if not (hasattr(obj, "py_func") and hasattr(obj, "signatures")) or obj.signatures:
-            continue
-        if getattr(obj, "targetoptions", {}).get("inline") == "always":
-            continue  # (inlined into its callers, never compiled on its own)
-        try:
-            if not obj._cache._cache_file._load_index():
-                out.append(name)
-        except Exception:  # (numba internals differ between versions: no notice then)
-            return []
-    return out
+    compiled in this process and not in the on-disk cache for this CPU model and these
+    sources (the first run on a machine, or after an update, compiles them once: up to a
+    minute for all stages, unless prebuilt caches were shipped; see :mod:`core.kernels`).
+    Best effort: ``[]`` when numba's cache cannot be inspected."""
+    from .kernels import uncompiled
+
+    return uncompiled(module)
 
 
 #: Added to a progress text when the step is about to compile numba kernels.
