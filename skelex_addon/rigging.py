@@ -315,6 +315,9 @@ def build_armature(context, name, names, parents, P, kinds, bone_names, frame, c
             bpy.ops.object.mode_set(mode="OBJECT")
     view_layer.objects.active = prev_active
     arm_obj[RIG_TAG] = True
+    # the bones lie inside the body: drawn in front of the mesh, or an artist sees no rig
+    arm_obj.show_in_front = True
+    arm.display_type = "STICK"
     return arm_obj
 
 
