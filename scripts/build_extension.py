@@ -1,7 +1,7 @@
 """Build the Skelex extension zips (one per platform) with the wheels the add-on needs.
 
     python scripts/build_extension.py [--platforms linux-x64 windows-x64 macos-arm64]
-                                      [--no-download] [--out dist] [--kernels DIR]
+                                      [--no-download] [--out dist] [--kernels DIR] [--prebuild auto|no]
     python scripts/build_extension.py --print-requirements 3.13   # the pins of one Python line
 
 1. ``pip download --only-binary=:all: --no-deps --python-version 3.11|3.13 --platform ...``
@@ -187,6 +187,42 @@ def kernel_caches(kernels_dir, platform):
     return fresh, [t for t in tags if t not in fresh]
 
 
+def prebuild_missing(kernels_dir, platforms):
+    """Prebuild the linux-x64 kernel caches that are missing or stale, where this host can:
+    Python 3.11 with this interpreter when it is 3.11 with the bundled numba pin, Python 3.13
+    inside the Debian trixie root of ``scripts/trixie_root.sh`` when it has been built.
+    Windows and macOS caches cannot be built here (their zips compile on first use)."""
+    import platform as _platform
+
+    if "linux-x64" not in platforms or sys.platform != "linux" or _platform.machine() != "x86_64":
+        return
+    fresh, _ = kernel_caches(kernels_dir, "linux-x64")
+    script = os.path.join(ROOT, "scripts", "prebuild_kernels.py")
+    for py in PYTHONS:
+        tag = f"cp{py.replace('.', '')}-numba{PINS[py]['numba']}"
+        if tag in fresh:
+            continue
+        if py == f"{sys.version_info[0]}.{sys.version_info[1]}":
+            try:
+                import numba
+            except ImportError:
+                numba = None
+            if numba is None or numba.__version__ != PINS[py]["numba"]:
+                print(f"prebuild: no numba {PINS[py]['numba']} in this Python: {tag} not prebuilt", flush=True)
+                continue
+            cmd = [sys.executable, script, "--out", kernels_dir, "-q"]
+        elif py == "3.13" and os.path.isdir(os.path.join(ROOT, ".cache", "trixie", "opt", "blender-site")):
+            cmd = ["bash", os.path.join(ROOT, "scripts", "trixie_root.sh"), "run", "env",
+                   "PYTHONPATH=/opt/blender-site", "/usr/bin/python3", script, "--out", os.path.abspath(kernels_dir),
+                   "-q"]
+        else:
+            print(f"prebuild: no Python {py} here (for 3.13: bash scripts/trixie_root.sh): {tag} not prebuilt; "
+                  "that line compiles its kernels on first use", flush=True)
+            continue
+        print(f"prebuild: compiling the kernels for {tag} (about a minute)", flush=True)
+        subprocess.run(cmd, check=True, cwd=ROOT)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--platforms", nargs="+", default=list(PLATFORMS), choices=list(PLATFORMS))
@@ -197,6 +233,9 @@ def main(argv=None):
     ap.add_argument("--kernels", default=os.path.join(ROOT, "build", "kernels"),
                     help="folder of prebuilt numba caches, one <platform>/ subfolder each (default build/kernels)")
     ap.add_argument("--blender-ext", help="path to blender_ext.py (default: inside the bpy module)")
+    ap.add_argument("--prebuild", choices=["auto", "no"], default="auto",
+                    help="auto (default): prebuild missing or stale linux-x64 kernel caches first "
+                         "(Python 3.11 here, 3.13 in the trixie root when built); no: ship what --kernels holds")
     ap.add_argument("--print-requirements", metavar="PYTHON", choices=PYTHONS,
                     help="print the wheel pins of one Python line (3.11 or 3.13) and exit")
     a = ap.parse_args(argv)
@@ -213,6 +252,8 @@ def main(argv=None):
             for py in PYTHONS:
                 download(requirements(mods, py), p, py, a.wheels_dir)
     chosen = {p: select_wheels(a.wheels_dir, mods, p) for p in a.platforms}
+    if a.prebuild == "auto":
+        prebuild_missing(a.kernels, a.platforms)
 
     manifest = open(os.path.join(ROOT, "blender_manifest.toml"), encoding="utf-8").read()
     ext_id = re.search(r'^id\s*=\s*"([^"]+)"', manifest, re.M).group(1)
