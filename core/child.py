@@ -16,6 +16,7 @@ import os
 import pickle
 import subprocess
 import sys
+import textwrap
 import threading
 
 from . import kernels
@@ -41,14 +42,7 @@ def send(*msg):
     pickle.dump(msg, out, protocol=pickle.HIGHEST_PROTOCOL)
     out.flush()
 try:
-    if name == {alias!r}:
-        spec = importlib.util.spec_from_file_location(name, core_dir + "/__init__.py",
-                                                      submodule_search_locations=[core_dir])
-        pkg = importlib.util.module_from_spec(spec)
-        sys.modules[name] = pkg
-        spec.loader.exec_module(pkg)
-    else:
-        sys.path.insert(0, os.path.dirname(core_dir))
+""" + textwrap.indent(kernels.CHILD_IMPORT, "    ") + """\
     importlib.import_module(name + ".kernels").configure(cache_dir=None if cache_dir == "-" else cache_dir)
     job = pickle.load(sys.stdin.buffer)
     child = importlib.import_module(name + ".child")

@@ -434,9 +434,10 @@ COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "joints": 3.0, "weights": 1.
 
 #: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
 #: its own top-level name), configure the same cache folder, compile the kernels named.
-_CHILD = """
-import importlib, importlib.util, os, sys
-name, core_dir, cache_dir = sys.argv[1:4]
+#: How a child interpreter imports the core (``name``, ``core_dir``): under ``ALIAS`` from
+#: its folder, or under its own top-level name (shared by the warm-up children and
+#: :mod:`core.child`; a ``str.format`` template taking ``alias``).
+CHILD_IMPORT = """\
 if name == {alias!r}:
     spec = importlib.util.spec_from_file_location(name, core_dir + "/__init__.py",
                                                   submodule_search_locations=[core_dir])
@@ -445,6 +446,12 @@ if name == {alias!r}:
     spec.loader.exec_module(pkg)
 else:
     sys.path.insert(0, os.path.dirname(core_dir))
+"""
+
+_CHILD = """
+import importlib, importlib.util, os, sys
+name, core_dir, cache_dir = sys.argv[1:4]
+""" + CHILD_IMPORT + """\
 k = importlib.import_module(name + ".kernels")
 k.configure(cache_dir=None if cache_dir == "-" else cache_dir)
 k.warm_up(progress=lambda f, t: print(t, flush=True), names=sys.argv[4:])
