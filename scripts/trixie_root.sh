@@ -67,6 +67,18 @@ run_in_root() {  # run "$@" inside the root, cwd kept when it exists there
   ' _ "$ROOT" "$cwd" "$@"
 }
 
+ensure_venv() {  # ensure_venv DIR STAMP "REQS": a venv at DIR in the root holding REQS (re-made when REQS change)
+  local dir=$1 stamp=$2 reqs=$3 want
+  want=$(echo "$reqs" | sha1sum | cut -d' ' -f1)
+  if [ "$(cat "$ROOT/$stamp" 2>/dev/null)" != "$want" ]; then
+    log "venv $dir in the root: $reqs"
+    [ -x "$ROOT$dir/bin/python" ] || run_in_root python3 -m venv "$dir"
+    # shellcheck disable=SC2086
+    run_in_root "$dir/bin/python" -m pip install -q $reqs
+    echo "$want" >"$ROOT/$stamp"
+  fi
+}
+
 copy_cas() {  # the host's CA bundle (and its local CAs, which survive update-ca-certificates)
   mkdir -p "$ROOT/usr/local/share/ca-certificates" "$ROOT/etc/ssl/certs"
   if compgen -G "/usr/local/share/ca-certificates/*.crt" >/dev/null; then
@@ -108,25 +120,10 @@ build() {
   local reqs
   reqs=$(python3 "$REPO/scripts/build_extension.py" --print-requirements 3.13)
   reqs=$(uniq_words "bpy==5.3.* numpy==2.3.5 $reqs $(test_reqs)")
-  want=$(echo "$reqs" | sha1sum | cut -d' ' -f1)
-  if [ "$(cat "$ROOT/.skelex-venv" 2>/dev/null)" != "$want" ]; then
-    log "venv $VENV in the root: $reqs"
-    [ -x "$ROOT$VENV/bin/python" ] || run_in_root python3 -m venv "$VENV"
-    # shellcheck disable=SC2086
-    run_in_root "$VENV/bin/python" -m pip install -q $reqs
-    echo "$want" >"$ROOT/.skelex-venv"
-  fi
+  ensure_venv "$VENV" .skelex-venv "$reqs"
   # a bare bpy 5.3 venv (bpy and numpy only): the zip's install check runs there, so the
   # extension's own cp313 wheels are what it imports
-  reqs="bpy==5.3.* numpy==2.3.5"
-  want=$(echo "$reqs" | sha1sum | cut -d' ' -f1)
-  if [ "$(cat "$ROOT/.skelex-bare" 2>/dev/null)" != "$want" ]; then
-    log "venv $BARE in the root: $reqs"
-    [ -x "$ROOT$BARE/bin/python" ] || run_in_root python3 -m venv "$BARE"
-    # shellcheck disable=SC2086
-    run_in_root "$BARE/bin/python" -m pip install -q $reqs
-    echo "$want" >"$ROOT/.skelex-bare"
-  fi
+  ensure_venv "$BARE" .skelex-bare "bpy==5.3.* numpy==2.3.5"
   # the real Blender's extra site folder, for the repository's scripts and tests run inside
   # it (rig.py, tests/run_in_blender.py): the same cp313 pins, numpy left to Debian's
   reqs=$(uniq_words "$(python3 "$REPO/scripts/build_extension.py" --print-requirements 3.13) $(test_reqs)")
