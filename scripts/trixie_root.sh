@@ -3,12 +3,13 @@
 # (Python 3.13, Debian's numpy) and a venv with the PyPI bpy 5.3 module.
 #
 #   bash scripts/trixie_root.sh              # build or top up the root (idempotent)
-#   bash scripts/trixie_root.sh run CMD ...  # run CMD inside it (as root, cwd kept if under /work)
+#   bash scripts/trixie_root.sh run CMD ...  # run CMD inside it (as root, cwd kept if bound)
 #   bash scripts/trixie_root.sh path         # print the root's directory
 #
 # Root directory: $TRIXIE_ROOT, default <repo>/.cache/trixie.  CMD runs through chroot in a
-# private mount namespace (unshare) with /proc, /sys, /dev, /dev/shm, /tmp and /work bind
-# mounted, so /work/... and /tmp/... are the same files inside and out; the mounts vanish
+# private mount namespace (unshare) with /proc, /sys, /dev, /dev/shm, /tmp, /work and the
+# folder holding the repository bind mounted, so those paths are the same files inside and
+# out, wherever the clone is (CI clones elsewhere than /work); the mounts vanish
 # when CMD exits.  Inside: /usr/bin/blender (Debian's 4.3), /opt/bpy53/bin/python
 # (Python 3.13 venv: bpy 5.3, numpy 2.3.5 and the zip's cp313 pins of scipy, numba,
 # fast-simplification, plus trimesh and pytest), /opt/bpy53-bare/bin/python (bpy 5.3 and
@@ -46,25 +47,40 @@ mirror() {  # the Debian mirror the host's apt uses (deb822 or one-line sources)
   echo "${m:-http://deb.debian.org/debian}"
 }
 
-run_in_root() {  # run "$@" inside the root, cwd kept when it exists there
-  local cwd=/
-  case "$PWD" in /work/*|/tmp/*|/work|/tmp) cwd=$PWD ;; esac
+# Host folders seen at the same path inside the root: /tmp, /work when it exists, and the
+# folder holding this repository (so a clone anywhere, with ../shared beside it, works).
+host_binds() {
+  local d out="/tmp"
+  for d in /work "$(dirname "$REPO")"; do
+    [ -d "$d" ] || continue
+    case "$d" in /) continue ;; esac
+    case " $out " in *" $d "*) continue ;; esac
+    out="$out $d"
+  done
+  echo "$out"
+}
+
+run_in_root() {  # run "$@" inside the root, cwd kept when it is under a bound folder
+  local cwd=/ binds d
+  binds=$(host_binds)
+  for d in $binds; do
+    case "$PWD" in "$d"|"$d"/*) cwd=$PWD ;; esac
+  done
   unshare --mount --propagation private /bin/bash -euc '
-    R=$1; cwd=$2; shift 2
-    mkdir -p "$R/proc" "$R/sys" "$R/dev" "$R/tmp" "$R/work"
+    R=$1; cwd=$2; binds=$3; shift 3
+    mkdir -p "$R/proc" "$R/sys" "$R/dev" "$R/tmp"
     mount --bind "$R" "$R"  # the root a mount point: unshare/mount work inside too
     mount -t proc proc "$R/proc"
     mount --rbind /sys "$R/sys"
     mount --rbind /dev "$R/dev"
     mountpoint -q "$R/dev/shm" || { mkdir -p "$R/dev/shm"; mount -t tmpfs shm "$R/dev/shm"; }
-    mount --bind /tmp "$R/tmp"
-    mount --bind /work "$R/work"
+    for d in $binds; do mkdir -p "$R$d"; mount --bind "$d" "$R$d"; done
     exec chroot "$R" /usr/bin/env -i PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
       HOME=/root LANG=C.UTF-8 TERM="${TERM:-dumb}" DEBIAN_FRONTEND=noninteractive \
       SSL_CERT_FILE=/etc/ssl/certs/ca-certificates.crt PIP_CERT=/etc/ssl/certs/ca-certificates.crt \
       PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_DEFAULT_TIMEOUT=180 \
       /bin/sh -c "cd \"\$0\" && exec \"\$@\"" "$cwd" "$@"
-  ' _ "$ROOT" "$cwd" "$@"
+  ' _ "$ROOT" "$cwd" "$binds" "$@"
 }
 
 ensure_venv() {  # ensure_venv DIR STAMP "REQS": a venv at DIR in the root holding REQS (re-made when REQS change)
