@@ -45,19 +45,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
 from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import chord_graph, corner_sums, face_areas, iso_line_sums
-from .plumber import _topology  # the mesh's edges and CSR incidences (numba, one pass)
+from .geometry import dijkstra, geodesic_profile, planar_profile
+from .mesh import chord_graph, corner_sums, face_areas, topology
+from .parts import PART_NAMES
 
 __all__ = ["PART_NAMES", "AnnotateParams", "Annotation", "annotate", "geodesic_profile"]
-
-#: Part labels (paper section 4.1 label set, with sides), index = value in ``parts``.
-
-PART_NAMES = ("trunk", "head", "neck", "l_arm", "r_arm", "l_hand", "r_hand",
-              "l_leg", "r_leg", "l_foot", "r_foot")
 
 
 @dataclass(frozen=True)
@@ -208,7 +203,7 @@ class _Graph:
 
     def __init__(self, V, F):
         n = V.shape[0]
-        topo = _topology(np.ascontiguousarray(F, dtype=np.int64), n)
+        topo = topology(np.ascontiguousarray(F, dtype=np.int64), n)
         self.E = E = topo[0]
         self.w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
         self.ptr, self.nbr = topo[3], topo[4]
@@ -226,103 +221,11 @@ class _Graph:
         Distances from one vertex are kept (the tips are asked for several times)."""
         src = np.atleast_1d(np.asarray(sources, np.int64))
         if src.size != 1:
-            return _dijkstra(self.gptr, self.gnbr, self.gwt, src)
+            return dijkstra(self.gptr, self.gnbr, self.gwt, src)
         key = int(src[0])
         if key not in self._from_vertex:
-            self._from_vertex[key] = _dijkstra(self.gptr, self.gnbr, self.gwt, src)
+            self._from_vertex[key] = dijkstra(self.gptr, self.gnbr, self.gwt, src)
         return self._from_vertex[key].copy()
-
-
-@njit(cache=True, nogil=True)
-def _dijkstra(ptr, nbr, wt, sources):
-    """Multi-source Dijkstra with a binary heap (lazy deletion)."""
-    n = ptr.size - 1
-    dist = np.full(n, np.inf)
-    done = np.zeros(n, np.bool_)
-    cap = sources.size + nbr.size + 1
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
-    size = 0
-    for s in sources:
-        if dist[s] > 0.0:
-            dist[s] = 0.0
-            # push (0, s)
-            i = size
-            size += 1
-            while i > 0:
-                par = (i - 1) // 2
-                if hk[par] <= 0.0:
-                    break
-                hk[i], hv[i] = hk[par], hv[par]
-                i = par
-            hk[i], hv[i] = 0.0, s
-    while size > 0:
-        d, u = hk[0], hv[0]
-        size -= 1
-        # pop: sift the last item down from the root
-        if size > 0:
-            kk, vv = hk[size], hv[size]
-            i = 0
-            while True:
-                ch = 2 * i + 1
-                if ch >= size:
-                    break
-                if ch + 1 < size and hk[ch + 1] < hk[ch]:
-                    ch += 1
-                if hk[ch] >= kk:
-                    break
-                hk[i], hv[i] = hk[ch], hv[ch]
-                i = ch
-            hk[i], hv[i] = kk, vv
-        if done[u]:
-            continue
-        done[u] = True
-        for j in range(ptr[u], ptr[u + 1]):
-            w = nbr[j]
-            nd = d + wt[j]
-            if nd < dist[w]:
-                dist[w] = nd
-                i = size
-                size += 1
-                while i > 0:
-                    par = (i - 1) // 2
-                    if hk[par] <= nd:
-                        break
-                    hk[i], hv[i] = hk[par], hv[par]
-                    i = par
-                hk[i], hv[i] = nd, w
-    return dist
-
-
-def geodesic_profile(V, F, dist, step, d_max):
-    """Length and barycentre of the iso-lines ``dist = k * step`` (k = 1 .. K).
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-    dist : (n,) float
-        A scalar field on the vertices (geodesic distance from a tip), linear on faces.
-    step : float
-        Level spacing.
-    d_max : float
-        Largest level.
-
-    Returns
-    -------
-    levels : (K,) float
-    lengths : (K,) float
-        Total iso-line length per level.
-    centroids : (K, 3) float
-        Length-weighted iso-line barycentres (NaN where a level has no iso-line).
-    """
-    K = max(int(d_max / step), 1)
-    levels = step * np.arange(1, K + 1)
-    lengths, cen = iso_line_sums(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                                 np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cen = cen / lengths[:, None]
-    return levels, lengths, cen
 
 
 def _smooth(x, w):
@@ -908,38 +811,6 @@ def _junction_level(lev, Ls, i_mid, step, slope_max):
             return lev_j, L0 / (2 * np.pi)
         prev = slope
     return None
-
-
-def planar_profile(V, F, mask, origin, u, h_lo, h_hi, step):
-    """Slices of the faces inside ``mask`` by the planes ``(x - origin) . u = h``.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-    mask : (n,) bool
-        Vertices of the region sliced (faces with all three corners inside).
-    origin : (3,) float
-    u : (3,) float
-        Unit normal of the planes.
-    h_lo, h_hi : float
-        Range of the plane offsets.
-    step : float
-
-    Returns
-    -------
-    levels : (K,) float
-        Plane offsets ``h``.
-    lengths : (K,) float
-        Slice length per plane (restricted to the region).
-    centroids : (K, 3) float
-    h : (n,) float
-        Offset of every vertex.
-    """
-    h = np.einsum("ij,j->i", V - origin, u)  # no BLAS call (its idle threads spin on a shared machine)
-    Fm = F[mask[F].all(1)]
-    lev, L, C = geodesic_profile(V, Fm, h - h_lo, step, max(h_hi - h_lo, step))
-    return lev + h_lo, L, C, h
 
 
 def _neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p, warnings):

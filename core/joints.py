@@ -82,20 +82,18 @@ All geometry is on the analysis mesh in the canonical frame (metres, +Y up,
 """
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse import csgraph
 
 from .errors import SkelexError
-from .mesh import edge_topology, iso_line_sums, vertex_normals
+from .geometry import (Polyline, catmull_rom, geodesic_distance, iso_centres, plane_sections, running_mean,
+                       sagittal_cut_depths, sphere_fit, unit)
+from .mesh import edge_topology, face_regions, vertex_normals
+from .parts import PART_NAMES
 
 # Tailor label codes (core/tailor.py; paper Table 1), repeated here so that this
 # module only depends on the TailorResult arrays.
 _DIP, _BLEND = 3, 4
 
-PART_NAMES = ("trunk", "head", "neck", "l_arm", "r_arm", "l_hand", "r_hand",
-              "l_leg", "r_leg", "l_foot", "r_foot")
 
 
 @dataclass(frozen=True)
@@ -693,111 +691,6 @@ class JointSet:
 # geometry helpers
 # --------------------------------------------------------------------------- #
 
-def _unit(v):
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
-
-
-@nb.njit(cache=True, nogil=True)
-def _project_on_segments(P, segs, A, dirs, seg_len, cum, extend):
-    """Kernel of :meth:`_Polyline.project`: each point ``P (m, 3)`` onto the nearest of
-    its candidate segments ``segs (m, c)`` (first on ties); the end segments are lines
-    beyond the ends with ``extend``.  Returns ``t (m,)``, ``Q (m, 3)``, ``d (m,)``."""
-    m, c = segs.shape
-    nseg = seg_len.shape[0]
-    t = np.empty(m)
-    Q = np.empty((m, 3))
-    d = np.empty(m)
-    for i in range(m):
-        best = np.inf
-        for j in range(c):
-            g = segs[i, j]
-            wx = P[i, 0] - A[g, 0]
-            wy = P[i, 1] - A[g, 1]
-            wz = P[i, 2] - A[g, 2]
-            s = wx * dirs[g, 0] + wy * dirs[g, 1] + wz * dirs[g, 2]
-            lo = -np.inf if (g == 0 and extend) else 0.0
-            hi = np.inf if (g == nseg - 1 and extend) else seg_len[g]
-            s = min(max(s, lo), hi)
-            qx = A[g, 0] + s * dirs[g, 0]
-            qy = A[g, 1] + s * dirs[g, 1]
-            qz = A[g, 2] + s * dirs[g, 2]
-            ex = P[i, 0] - qx
-            ey = P[i, 1] - qy
-            ez = P[i, 2] - qz
-            dd = np.sqrt(ex * ex + ey * ey + ez * ez)
-            if dd < best or j == 0:
-                best = dd
-                t[i] = cum[g] + s
-                Q[i, 0] = qx
-                Q[i, 1] = qy
-                Q[i, 2] = qz
-                d[i] = dd
-    return t, Q, d
-
-
-class _Polyline:
-    """An axis polyline with arc-length parameter, extended straight beyond its ends."""
-
-    def __init__(self, A):
-        A = np.asarray(A, dtype=np.float64)
-        keep = np.r_[True, np.linalg.norm(np.diff(A, axis=0), axis=1) > 1e-9]
-        A = A[keep]
-        if len(A) < 2:
-            raise SkelexError("joints: a tube axis needs at least two distinct points.")
-        self.A = A
-        seg = np.diff(A, axis=0)
-        self.seg_len = np.linalg.norm(seg, axis=1)
-        self.cum = np.r_[0.0, np.cumsum(self.seg_len)]
-        self.length = float(self.cum[-1])
-        self.dirs = seg / self.seg_len[:, None]
-
-    def project(self, P, extend=True):
-        """Arc-length parameter ``t (k,)``, nearest axis point ``(k, 3)``, distance ``(k,)``.
-
-        With ``extend``, points beyond an end project on the end segment's line
-        (``t < 0`` or ``t > length``).
-        """
-        from scipy.spatial import cKDTree
-
-        P = np.ascontiguousarray(np.atleast_2d(np.asarray(P, dtype=np.float64)))
-        nseg = len(self.seg_len)
-        if not hasattr(self, "_tree"):
-            self._tree = cKDTree(self.A)
-        # candidate segments: the ones around the few nearest axis vertices
-        kq = min(3, len(self.A))
-        _, J = self._tree.query(P, k=kq)
-        J = np.asarray(J).reshape(len(P), kq)
-        segs = np.ascontiguousarray(np.clip(np.concatenate([J, J - 1], axis=1), 0, nseg - 1), dtype=np.int64)
-        return _project_on_segments(P, segs, self.A, self.dirs, self.seg_len, self.cum, bool(extend))
-
-    def point(self, t):
-        """Axis point(s) at arc length ``t`` (extrapolated beyond the ends)."""
-        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        i = np.clip(np.searchsorted(self.cum, t, side="right") - 1, 0, len(self.seg_len) - 1)
-        return self.A[i] + (t - self.cum[i])[:, None] * self.dirs[i]
-
-
-def _catmull_rom(P, n_out):
-    """Centripetal-free (uniform) Catmull-Rom spline through ``P (m, d)``, resampled
-    uniformly by arc length to ``n_out`` points ``(n_out, d)``."""
-    P = np.asarray(P, dtype=np.float64)
-    if len(P) < 2:
-        return P.copy()
-    ext = np.vstack([2 * P[0] - P[1], P, 2 * P[-1] - P[-2]])
-    dense = []
-    s = np.linspace(0.0, 1.0, 12, endpoint=False)[:, None]
-    for i in range(1, len(ext) - 2):
-        p0, p1, p2, p3 = ext[i - 1], ext[i], ext[i + 1], ext[i + 2]
-        dense.append(0.5 * ((2 * p1) + (-p0 + p2) * s + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s ** 2
-                            + (-p0 + 3 * p1 - 3 * p2 + p3) * s ** 3))
-    dense.append(P[-1:])
-    D = np.vstack(dense)
-    cl = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(D, axis=0), axis=1))]
-    tt = np.linspace(0.0, cl[-1], n_out)
-    return np.stack([np.interp(tt, cl, D[:, j]) for j in range(D.shape[1])], axis=1)
-
-
 # --------------------------------------------------------------------------- #
 # limbs
 # --------------------------------------------------------------------------- #
@@ -807,56 +700,11 @@ class _Limb:
     name: str            # 'l_arm', ...
     side: str            # 'l' / 'r'
     kind: str            # 'arm' / 'leg'
-    axis: _Polyline
+    axis: Polyline
     radius: float        # typical tube radius, metres
     candidates: np.ndarray   # (c, 4): t, scale index, region size, stability (track std)
     cand_pos: np.ndarray     # (c, 3) centroid positions
     joints: dict = field(default_factory=dict)   # 'mid'/'end' -> (t, confidence, source)
-
-
-@nb.njit(cache=True, nogil=True)
-def _uniform_regions(F, good, n_vertices):
-    """Region of each good face, for :func:`_limb_candidates`: ``F (f, 3)`` faces,
-    ``good (c, f)`` bool (face uniform for combination c).  The good faces of one
-    combination that share a vertex are one region (union-find over their corners).
-    Returns ``(g,)`` region ids, in the order of ``np.nonzero(good)``, numbered
-    combination by combination in order of each region's first face."""
-    c, nf = good.shape
-    parent = np.arange(n_vertices)
-    rid = np.full(n_vertices, -1, np.int64)
-    out = np.empty(int(good.sum()), np.int64)
-    nreg = 0
-    pos = 0
-    for ci in range(c):
-        for i in range(nf):
-            if good[ci, i]:
-                for j in range(2):
-                    a = F[i, j]
-                    while parent[a] != a:
-                        parent[a] = parent[parent[a]]
-                        a = parent[a]
-                    b = F[i, j + 1]
-                    while parent[b] != b:
-                        parent[b] = parent[parent[b]]
-                        b = parent[b]
-                    if a != b:
-                        parent[b] = a
-        for i in range(nf):
-            if good[ci, i]:
-                a = F[i, 0]
-                while parent[a] != a:
-                    a = parent[a]
-                if rid[a] < 0:
-                    rid[a] = nreg
-                    nreg += 1
-                out[pos] = rid[a]
-                pos += 1
-        for i in range(nf):
-            if good[ci, i]:
-                for j in range(3):
-                    parent[F[i, j]] = F[i, j]
-                    rid[F[i, j]] = -1
-    return out
 
 
 def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius, p):
@@ -877,7 +725,7 @@ def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius,
         lab_f = tr_labels[F]                                    # (nf, 3 corners, scales)
         good = np.stack([(lab_f[:, :, k] == lab).all(axis=1) for k, lab in combos], 0)   # (c, nf)
         ci, fi_ = np.nonzero(good)
-        region = _uniform_regions(np.ascontiguousarray(F, dtype=np.int64), good, len(V))
+        region = face_regions(np.ascontiguousarray(F, dtype=np.int64), good, len(V))
         nreg = int(region.max()) + 1 if region.size else 0
         if nreg:
             cnt = np.bincount(region, minlength=nreg)
@@ -1065,161 +913,6 @@ def _edges(F):
     return np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
 
 
-def _geodesic_from(V, E, chain, sources):
-    """Shortest edge-path distance ``(n,) float`` within the ``chain (n,) bool``
-    vertices from the nearest of ``sources``; inf off the chain.  (Edge paths, not
-    :func:`core.mesh.chord_graph`: the chords moved the centre lines of 20K and 1M
-    remakes of a body no closer together and the joints 0.02 cm further from the
-    ground truth.)  ``E (e, 2)``: the mesh's unique edges (:func:`core.mesh.edge_topology`).
-    """
-    Ek = E[chain[E[:, 0]] & chain[E[:, 1]]]
-    w = np.linalg.norm(V[Ek[:, 0]] - V[Ek[:, 1]], axis=1)
-    G = sp.csr_matrix((np.r_[w, w], (np.r_[Ek[:, 0], Ek[:, 1]], np.r_[Ek[:, 1], Ek[:, 0]])),
-                      shape=(len(V), len(V)))
-    dist = csgraph.dijkstra(G, indices=sources, min_only=True)
-    dist[~chain] = np.inf
-    return dist
-
-
-def _iso_centres(V, F, dist, step):
-    """Barycentres and lengths of the iso-lines ``dist = k * step`` (k = 1..K)."""
-    fin = np.isfinite(dist)
-    K = max(int(dist[fin].max() / step), 1)
-    lengths, cen = iso_line_sums(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                                 np.ascontiguousarray(dist, dtype=np.float64), float(step), K)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cen = cen / lengths[:, None]
-    ok = np.isfinite(cen).all(1) & (lengths > 0)
-    return cen[ok], lengths[ok]
-
-
-def _running_mean(X, w):
-    """Mean over the window ``[i - w, i + w]`` (truncated at the ends) of ``X (k, d)``."""
-    X = np.asarray(X, dtype=np.float64)
-    n = len(X)
-    c = np.vstack([np.zeros((1,) + X.shape[1:]), np.cumsum(X, axis=0)])
-    i = np.arange(n)
-    a, b = np.maximum(i - w, 0), np.minimum(i + w + 1, n)
-    return (c[b] - c[a]) / (b - a).reshape((-1,) + (1,) * (X.ndim - 1))
-
-
-@nb.njit(cache=True, nogil=True)
-def _section_segments(X, P, T, rmax, mid, L, st):
-    """Kernel of :func:`_plane_sections`: the segments cut from the faces ``X (f, 3, 3)``
-    by the planes through ``P (k, 3)`` of unit normals ``T (k, 3)``, face by face and,
-    within a face, station by station.  A face is tried at a station when its barycentre
-    is within a face size of the plane and within ``rmax[station] + 2 cm`` of the
-    station; a segment is kept when the plane crosses exactly two of its sides and the
-    segment's middle is within ``rmax`` of the station.  Returns the number of segments;
-    the first ``len(L)`` of them are written: their middles (relative to the station)
-    ``mid (s, 3)``, lengths ``L (s,)`` and stations ``st (s,)``."""
-    f = X.shape[0]
-    k = P.shape[0]
-    pt = np.empty(k)
-    for j in range(k):
-        pt[j] = P[j, 0] * T[j, 0] + P[j, 1] * T[j, 1] + P[j, 2] * T[j, 2]
-    q = np.empty((3, 3))
-    dd = np.empty(3)
-    ends = np.empty((2, 3))
-    n = 0
-    cap = L.shape[0]
-    for i in range(f):
-        bx = (X[i, 0, 0] + X[i, 1, 0] + X[i, 2, 0]) / 3.0
-        by = (X[i, 0, 1] + X[i, 1, 1] + X[i, 2, 1]) / 3.0
-        bz = (X[i, 0, 2] + X[i, 1, 2] + X[i, 2, 2]) / 3.0
-        reach = 0.0
-        for c in range(3):
-            ex = X[i, c, 0] - bx
-            ey = X[i, c, 1] - by
-            ez = X[i, c, 2] - bz
-            reach = max(reach, np.sqrt(ex * ex + ey * ey + ez * ez))
-        for j in range(k):
-            if abs(bx * T[j, 0] + by * T[j, 1] + bz * T[j, 2] - pt[j]) > reach:
-                continue
-            gx = bx - P[j, 0]
-            gy = by - P[j, 1]
-            gz = bz - P[j, 2]
-            lim = rmax[j] + 0.02
-            if not gx * gx + gy * gy + gz * gz < lim * lim:
-                continue
-            for c in range(3):
-                q[c, 0] = X[i, c, 0] - P[j, 0]
-                q[c, 1] = X[i, c, 1] - P[j, 1]
-                q[c, 2] = X[i, c, 2] - P[j, 2]
-                dd[c] = q[c, 0] * T[j, 0] + q[c, 1] * T[j, 1] + q[c, 2] * T[j, 2]
-            ne = 0
-            for c in range(3):  # sides (0, 1), (1, 2), (2, 0)
-                c1 = (c + 1) % 3
-                if dd[c] * dd[c1] < 0:
-                    if ne < 2:
-                        u = dd[c] / (dd[c] - dd[c1])
-                        for a in range(3):
-                            ends[ne, a] = q[c, a] + u * (q[c1, a] - q[c, a])
-                    ne += 1
-            if ne != 2:
-                continue
-            mx = (ends[0, 0] + ends[1, 0]) / 2.0
-            my = (ends[0, 1] + ends[1, 1]) / 2.0
-            mz = (ends[0, 2] + ends[1, 2]) / 2.0
-            if not np.sqrt(mx * mx + my * my + mz * mz) < rmax[j]:
-                continue
-            if n < cap:
-                mid[n, 0] = mx
-                mid[n, 1] = my
-                mid[n, 2] = mz
-                lx = ends[1, 0] - ends[0, 0]
-                ly = ends[1, 1] - ends[0, 1]
-                lz = ends[1, 2] - ends[0, 2]
-                L[n] = np.sqrt(lx * lx + ly * ly + lz * lz)
-                st[n] = j
-            n += 1
-    return n
-
-
-def _plane_sections(V, F, fmask, P, T, rmax):
-    """Planar sections of the faces ``fmask`` perpendicular to ``T`` at ``P``.
-
-    Only intersection segments within ``rmax`` of the station are kept (the loop
-    around the limb, not the neighbouring limb or trunk).  Returns centres
-    ``(k, 3)`` (NaN where no section), perimeters ``(k,)`` and mean radii ``(k,)``.
-    The segments come from a compiled kernel (:func:`_section_segments`).
-    """
-    k = len(P)
-    cen = np.full((k, 3), np.nan)
-    per = np.zeros(k)
-    rad = np.zeros(k)
-    Fi = F[fmask]
-    if len(Fi) == 0 or k == 0:
-        return cen, per, rad
-    X = np.ascontiguousarray(V[Fi], dtype=np.float64)   # (f, 3 corners, 3)
-    P = np.ascontiguousarray(P, dtype=np.float64)
-    T = np.ascontiguousarray(T, dtype=np.float64)
-    rmax = np.ascontiguousarray(np.broadcast_to(np.asarray(rmax, dtype=np.float64), (k,)))
-    # room for a few segments per face (a face is cut by the few stations within its
-    # size); the kernel runs again only if they were more
-    cap = 4 * len(Fi)
-    while True:
-        mid, L, st = np.empty((cap, 3)), np.empty(cap), np.empty(cap, np.int64)
-        n = _section_segments(X, P, T, rmax, mid, L, st)
-        if n <= cap:
-            break
-        cap = n
-    if n == 0:
-        return cen, per, rad
-    mid, L, st = mid[:n], L[:n], st[:n]
-    n_seg = np.bincount(st, minlength=k)
-    Ls = np.bincount(st, weights=L, minlength=k)
-    good = (n_seg >= 4) & (Ls > 0)
-    c0 = np.stack([np.bincount(st, weights=L * mid[:, j], minlength=k) for j in range(3)], 1)
-    c0[good] /= Ls[good, None]
-    dmid = np.linalg.norm(mid - c0[st], axis=1)
-    rad_all = np.bincount(st, weights=dmid, minlength=k) / np.maximum(n_seg, 1)
-    cen[good] = P[good] + c0[good]
-    per[good] = Ls[good]
-    rad[good] = rad_all[good]
-    return cen, per, rad
-
-
 def _limb_profile(V, F, edges, masks, limb, distal, p):
     """Centre line (iso-line barycentres of the geodesic distance from the trunk
     junction) and planar cross-sections of a limb chain (limb + hand/foot); ``edges
@@ -1233,24 +926,24 @@ def _limb_profile(V, F, edges, masks, limb, distal, p):
         # no shared edge with the trunk (gap in the annotation): the chain vertices nearest the trunk
         d, _ = cKDTree(V[masks["trunk"]]).query(V[chain])
         sources = np.flatnonzero(chain)[d <= np.percentile(d, 2)]
-    dist = _geodesic_from(V, edges, chain, sources)
+    dist = geodesic_distance(V, edges, chain, sources)
     if not np.isfinite(dist).sum() > 20:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
                           f"its joints cannot be located.")
     step = p.profile_step
     # iso-lines every half step: the centre line through their barycentres is then
     # smoothed and resampled every step
-    C, L = _iso_centres(V, F, dist, 0.5 * step)
+    C, L = iso_centres(V, F, dist, 0.5 * step)
     if len(C) < 10:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is too short to be profiled.")
-    C = _running_mean(C, 3)
+    C = running_mean(C, 3)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))]
     ss = np.arange(0.0, s[-1], step)
     P = np.stack([np.interp(ss, s, C[:, j]) for j in range(3)], 1)
     Lr = np.interp(ss, s, L)
-    T = np.gradient(_running_mean(P, 4), axis=0)
+    T = np.gradient(running_mean(P, 4), axis=0)
     T /= np.maximum(np.linalg.norm(T, axis=1), 1e-12)[:, None]
-    c, per, r = _plane_sections(V, F, chain[F].any(1), P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
+    c, per, r = plane_sections(V, F, chain[F].any(1), P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
     per = _fill_zero(per)
     r = _fill_zero(r)
     per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(3) / 3, "valid")
@@ -1778,8 +1471,8 @@ def _pool_shoulders(joints, x0, p):
     if p.shoulder_pool_deg <= 0:
         return
     L, R = joints["l_shoulder"], joints["r_shoulder"]
-    ul = _unit(joints["l_elbow"].position - L.position)
-    ur = _unit(joints["r_elbow"].position - R.position) * np.array([-1.0, 1.0, 1.0])
+    ul = unit(joints["l_elbow"].position - L.position)
+    ur = unit(joints["r_elbow"].position - R.position) * np.array([-1.0, 1.0, 1.0])
     if np.degrees(np.arccos(np.clip(ul @ ur, -1.0, 1.0))) > p.shoulder_pool_deg:
         return
     mir = np.array([-1.0, 1.0, 1.0])
@@ -1796,7 +1489,7 @@ def _neck_axis(V, masks, annotation, warnings):
     ax = getattr(annotation, "axes", {}).get("neck") if getattr(annotation, "axes", None) else None
     if ax is not None and len(ax) >= 2:
         try:
-            return _Polyline(ax)
+            return Polyline(ax)
         except SkelexError:
             pass
     warnings.append("neck: the annotation gave no tube axis; it was derived from the neck vertices")
@@ -1810,7 +1503,7 @@ def _neck_axis(V, masks, annotation, warnings):
     b = Nk[dH <= np.percentile(dH, 10)].mean(0)
     if np.linalg.norm(b - a) < 1e-4:
         b = a + np.array([0.0, 0.05, 0.0])
-    return _Polyline(np.stack([a, b]))
+    return Polyline(np.stack([a, b]))
 
 
 def _crotch_height(V, F, masks, x0, p):
@@ -1863,7 +1556,7 @@ def _horizontal_centres(V, F, vmask, P, ys, x0, rmax):
     ys = np.asarray(ys, dtype=np.float64)
     st = np.column_stack([np.full(len(ys), P[0]), ys, np.full(len(ys), P[2])])
     T = np.tile([0.0, 1.0, 0.0], (len(ys), 1))
-    cen, per, _ = _plane_sections(V, F, fm, st, T, np.full(len(ys), rmax))
+    cen, per, _ = plane_sections(V, F, fm, st, T, np.full(len(ys), rmax))
     return cen[(per > 0) & np.isfinite(cen).all(1)]
 
 
@@ -2126,7 +1819,7 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
             name = f"{s}_{kind}"
             prof = _limb_profile(V, F, edges, masks, name, f"{s}_{distal}", p)
             profs[name] = prof
-            poly = _Polyline(prof.P)
+            poly = Polyline(prof.P)
             axes[name] = poly
             radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
             # the limb plus the first part of the hand / foot (the wrist / ankle zone)
@@ -2317,7 +2010,7 @@ def _spine(V, F, N, labels, masks, axes, p, warnings):
         raise SkelexError("joints: the back of the trunk could not be traced (too few points).")
     prof = np.stack([ys, zs], 1)
     prof = prof[np.argsort(prof[:, 0])]
-    C = _catmull_rom(prof, p.spine_samples)
+    C = catmull_rom(prof, p.spine_samples)
     y, z = C[:, 0], C[:, 1]
     # curvature of the (y, z) curve
     dy, dz = np.gradient(y), np.gradient(z)
@@ -2347,44 +2040,6 @@ def _spine(V, F, N, labels, masks, axes, p, warnings):
             "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
 
 
-@nb.njit(cache=True, nogil=True)
-def _back_cuts(T, xc, y_bot, y_top, yq, zbest):
-    """Kernel of :func:`_back_profile`: each face of ``T (f, 3, 3)`` cut by a plane
-    ``x = xc[p]`` on two of its sides gives a segment in the (y, z) plane (its crossing
-    sides in side order); at every height of ``yq (nb,)`` the segment spans, its depth
-    lowers ``zbest (nb,)`` (changed in place)."""
-    nb_ = yq.shape[0]
-    ey = np.empty(2)
-    ez = np.empty(2)
-    for pi in range(xc.shape[0]):
-        x = xc[pi]
-        for i in range(T.shape[0]):
-            ne = 0
-            for c in range(3):
-                c1 = (c + 1) % 3
-                da = T[i, c, 0] - x
-                db = T[i, c1, 0] - x
-                if da * db < 0:
-                    if ne < 2:
-                        u = da / (da - db)
-                        ey[ne] = T[i, c, 1] + u * (T[i, c1, 1] - T[i, c, 1])
-                        ez[ne] = T[i, c, 2] + u * (T[i, c1, 2] - T[i, c, 2])
-                    ne += 1
-            if ne != 2:
-                continue
-            y0, y1 = ey[0], ey[1]
-            lo, hi = min(y0, y1), max(y0, y1)
-            i0 = np.int64(np.ceil((lo - y_bot) / (y_top - y_bot) * nb_ - 0.5))
-            i1 = np.int64(np.floor((hi - y_bot) / (y_top - y_bot) * nb_ - 0.5))
-            i0 = min(max(i0, 0), nb_)
-            i1 = min(max(i1, -1), nb_ - 1)
-            for q in range(i0, i1 + 1):
-                t = (yq[q] - y0) / ((y1 - y0) if y1 != y0 else 1.0)
-                zq = ez[0] + t * (ez[1] - ez[0])
-                if zq < zbest[q]:
-                    zbest[q] = zq
-
-
 def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     """The back's depth profile: at ``nb`` heights from ``y_bot`` to ``y_top`` (bin
     centres) the most posterior point of ``n_planes`` sagittal cuts ``x = const`` across
@@ -2392,7 +2047,7 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     cuts are exact (edge intersections interpolated at each height), so the profile
     follows the surface, not where its vertices happen to lie.  Returns ``ys, zs``
     (lists of the heights with a cut and their depths); the cuts run in a compiled
-    kernel (:func:`_back_cuts`)."""
+    kernel (:func:`sagittal_cut_depths`)."""
     fm = vmask[F].all(1)
     xs = V[F, 0]
     fm &= (xs.max(1) >= x0 - band) & (xs.min(1) <= x0 + band)  # faces the strip can cut
@@ -2402,7 +2057,7 @@ def _back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
     if not len(T):
         return [], []
     xc = x0 + band * np.linspace(-1.0, 1.0, n_planes)
-    _back_cuts(np.ascontiguousarray(T), xc, float(y_bot), float(y_top), yq, zbest)
+    sagittal_cut_depths(np.ascontiguousarray(T), xc, float(y_bot), float(y_top), yq, zbest)
     ok = np.isfinite(zbest)
     return list(yq[ok]), list(zbest[ok])
 
@@ -2590,14 +2245,6 @@ def _skullbase(V, F, masks, p):
     return np.array([x, yc, zb[0] + p.skullbase_depth * (zc - zb[0])])
 
 
-def _sphere_fit(P):
-    """Least-squares sphere through ``P`` (m, 3): returns ``(centre (3,), radius)``."""
-    A = np.c_[2.0 * P, np.ones(len(P))]
-    x = np.linalg.lstsq(A, (P ** 2).sum(1), rcond=None)[0]
-    c = x[:3]
-    return c, float(np.sqrt(max(x[3] + c @ c, 0.0)))
-
-
 def _crown_apex(H, top, radius):
     """Apex ``(3,)`` of the paraboloid ``y = q(x, z)`` fitted (least squares) to the
     points of ``H (m, 3)`` within ``radius`` across and below the highest one ``top
@@ -2653,7 +2300,7 @@ def _skull_tip(H, p):
     cap = H[H[:, 1] > y1 - p.skull_cap_fraction * (y1 - y0)]
     if len(cap) < 10:
         return top, "mesh"
-    c, R = _sphere_fit(cap)
+    c, R = sphere_fit(cap)
     dome = c + R * up
     if np.isfinite(dome).all() and dome[1] > y1 + p.skull_hole_gap and R < (y1 - y0):
         return dome, "dome"
@@ -2671,7 +2318,7 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     if not fm.any():
         return None
     X = V[F[fm]] - an                                # (f, 3, 3) corners from the ankle
-    side = _unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
+    side = unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
     t = X @ d                                        # (f, 3) along the foot
     w = X @ side                                     # (f, 3) across
     st = np.linspace(p.foot_ball_range[0], p.foot_ball_range[1], p.foot_ball_stations) * L
@@ -2737,14 +2384,14 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         # the hand's direction: the bisector of the forearm (elbow -> wrist) and of the
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
         # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
-        d = _unit(_unit(wr - joints[f"{s}_elbow"].position) + _unit(H.mean(0) - wr))
+        d = unit(unit(wr - joints[f"{s}_elbow"].position) + unit(H.mean(0) - wr))
         tip = _cap_tip(H, wr, d, p.tip_cap_depth)
         joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: centre of its end")
         an = joints[f"{s}_talocrural"].position
         Ft = points(f"{s}_foot")
         d = Ft.mean(0) - an
         d[1] = 0.0
-        d = _unit(d)
+        d = unit(d)
         # ball of the foot: the widest foot section between the ankle and the tip
         if fine is None:
             mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
@@ -2758,8 +2405,8 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
             a = mtp - an
             a[1] = 0.0
             if np.linalg.norm(a) > 1e-6:
-                d = _unit(a)
-            side = _unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
+                d = unit(a)
+            side = unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
             near = np.abs((Ft - mtp) @ side) < p.foot_tip_halfwidth
             cand = Ft[near] if near.sum() >= 3 else Ft
         else:

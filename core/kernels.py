@@ -41,7 +41,7 @@ from .errors import SkelexError
 __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
 
 #: The core modules with numba kernels.
-STAGE_MODULES = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+STAGE_MODULES = ("mesh", "geometry", "tailor", "plumber", "annotate", "joints", "weights")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -56,18 +56,18 @@ KERNELS = {
         "float64[2] int32[1] int64[1] int32[1] int64[1] int32[2] int32[2] bool[1] float64[2] "
         "float64[1] float64[2] float64[1] float64 int64 int64 int64 int16[2] float32[3] "
         "float32[4] float32[2] bool[2] int32[2]"],
-    "plumber._topology": ["int64[2] int64"],
+    "mesh.topology": ["int64[2] int64"],
     "plumber._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
     "plumber._sorted_marked": ["int64[1] bool[1]"],
     "plumber._cut_kernel": [
         "float64[2] int64[2] int64[2] int64[1] int64[1] int64[1] int64[1] int64[1] float64[1] "
         "float64 int64[1] float64 int64[1] int64[1] int64[1] bool[1]"],
     "plumber._label_components": ["int64[1] int64[1] bool[1]"],
-    "annotate._dijkstra": ["int64[1] int64[1] float64[1] int64[1]"],
-    "joints._project_on_segments": ["float64[2] int64[2] float64[2] float64[2] float64[1] float64[1] bool"],
-    "joints._uniform_regions": ["int64[2] bool[2] int64"],
-    "joints._section_segments": ["float64[3] float64[2] float64[2] float64[1]r float64[2] float64[1] int64[1]"],
-    "joints._back_cuts": ["float64[3] float64[1] float64 float64 float64[1] float64[1]"],
+    "geometry.dijkstra": ["int64[1] int64[1] float64[1] int64[1]"],
+    "geometry._project_on_segments": ["float64[2] int64[2] float64[2] float64[2] float64[1] float64[1] bool"],
+    "mesh.face_regions": ["int64[2] bool[2] int64"],
+    "geometry._section_segments": ["float64[3] float64[2] float64[2] float64[1]r float64[2] float64[1] int64[1]"],
+    "geometry.sagittal_cut_depths": ["float64[3] float64[1] float64 float64 float64[1] float64[1]"],
     "weights._blend_prune": ["int64[2] float64[2] float64[2] int64 float64"],
     "weights._closest_triangles": ["float64[2] float64[2] int64[2] int64[2] int64[1]"],
 }
@@ -544,12 +544,30 @@ def _has_cached_code(dispatcher):
     return False
 
 
+def _core_modules_used(module):
+    """``module`` and the core modules its namespace draws on, transitively (a stage's
+    kernels may sit in :mod:`core.geometry` or :mod:`core.mesh`, called through helpers)."""
+    prefix = __package__ + "."
+    seen, order, todo = set(), [], [module]
+    while todo:
+        m = todo.pop()
+        if m.__name__ in seen:
+            continue
+        seen.add(m.__name__)
+        order.append(m)
+        for obj in vars(m).values():
+            name = obj.__name__ if isinstance(obj, type(sys)) else getattr(obj, "__module__", None)
+            if isinstance(name, str) and name.startswith(prefix) and name not in seen and name in sys.modules:
+                todo.append(sys.modules[name])
+    return order
+
+
 def uncompiled(module):
-    """Names of the kernels in ``module``'s namespace (its own and those it imports) that
-    its next call would compile: not compiled in this process and not in the on-disk
-    cache for this CPU model and these sources.  Kernels inlined into their callers are
-    never compiled alone and never listed.  Best effort: ``[]`` when numba's cache
-    cannot be inspected.
+    """Names of the kernels that a call of ``module``'s functions would compile: those in
+    its namespace and in the core modules it draws on (:func:`_core_modules_used`), not
+    compiled in this process and not in the on-disk cache for this CPU model and these
+    sources.  Kernels inlined into their callers are never compiled alone and never
+    listed.  Best effort: ``[]`` when numba's cache cannot be inspected.
 
     Parameters
     ----------
@@ -558,11 +576,16 @@ def uncompiled(module):
     Returns
     -------
     list of str
-        Names in ``module``, sorted.
+        Kernel names (as in their own module), sorted.
     """
+    found = {}
+    for m in _core_modules_used(module):
+        for name, obj in vars(m).items():
+            if hasattr(obj, "py_func") and hasattr(obj, "signatures"):
+                found.setdefault(name, obj)
     out = []
-    for name, obj in sorted(vars(module).items()):
-        if not (hasattr(obj, "py_func") and hasattr(obj, "signatures")) or obj.signatures:
+    for name, obj in sorted(found.items()):
+        if obj.signatures:
             continue
         if getattr(obj, "targetoptions", {}).get("inline") == "always":
             continue

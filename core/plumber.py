@@ -38,6 +38,7 @@ from scipy.sparse import csgraph
 from numba import njit
 
 from .errors import SkelexError
+from .mesh import topology
 
 __all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume"]
 
@@ -220,7 +221,7 @@ class _Mesh:
         n = V.shape[0]
         self.n = n
         (self.E, self.FE, self.efc, self.adj_ptr, self.adj_nbr, self.adj_eid, self.vf_ptr, self.vf_idx,
-         self.ef_ptr, self.ef_idx) = _topology(F, n)
+         self.ef_ptr, self.ef_idx) = topology(F, n)
         m = F.shape[0]
         ne = self.E.shape[0]
         # scratch buffers of the kernel (left reset after every use)
@@ -229,112 +230,6 @@ class _Mesh:
         self._fmark = np.zeros(m, np.bool_)
         self._pmask = np.zeros(n, np.bool_)
         self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
-
-
-@njit(cache=True, nogil=True)
-def _topology(F, n):
-    """Edges and incidences of a triangle mesh, in one pass.
-
-    Returns the arrays of :func:`core.mesh.edge_topology` (same edge numbering:
-    edges sorted by ``(lo, hi)``) and CSR incidences: vertex -> (neighbour, edge)
-    (edges with the vertex as ``lo`` first, then as ``hi``, by edge id), vertex ->
-    faces (ascending) and edge -> faces (ascending).
-    """
-    m = F.shape[0]
-    # vertex -> faces
-    vf_ptr = np.zeros(n + 1, np.int64)
-    for f in range(m):
-        for j in range(3):
-            vf_ptr[F[f, j] + 1] += 1
-    for v in range(n):
-        vf_ptr[v + 1] += vf_ptr[v]
-    vf_idx = np.empty(3 * m, np.int64)
-    fill = vf_ptr[:n].copy()
-    for f in range(m):
-        for j in range(3):
-            v = F[f, j]
-            vf_idx[fill[v]] = f
-            fill[v] += 1
-    # edges (lo, hi) in lexicographic order: per vertex, the distinct his of its sides
-    his = np.empty(3 * m, np.int64)
-    e_ptr = np.zeros(n + 1, np.int64)
-    buf = np.empty(64, np.int64)
-    ne = 0
-    for v in range(n):
-        k = 0
-        for t in range(vf_ptr[v], vf_ptr[v + 1]):
-            f = vf_idx[t]
-            for j in range(3):
-                a, b = F[f, j], F[f, (j + 1) % 3]
-                lo, hi = min(a, b), max(a, b)
-                if lo != v:
-                    continue
-                dup = False
-                for i in range(k):
-                    if buf[i] == hi:
-                        dup = True
-                        break
-                if dup:
-                    continue
-                if k == buf.size:
-                    nb = np.empty(2 * k, np.int64)
-                    nb[:k] = buf
-                    buf = nb
-                # insertion keeps the row sorted
-                i = k
-                while i > 0 and buf[i - 1] > hi:
-                    buf[i] = buf[i - 1]
-                    i -= 1
-                buf[i] = hi
-                k += 1
-        for i in range(k):
-            his[ne + i] = buf[i]
-        ne += k
-        e_ptr[v + 1] = ne
-    E = np.empty((ne, 2), np.int64)
-    for v in range(n):
-        for e in range(e_ptr[v], e_ptr[v + 1]):
-            E[e, 0] = v
-            E[e, 1] = his[e]
-    FE = np.empty((m, 3), np.int64)
-    efc = np.zeros(ne, np.int64)
-    for f in range(m):
-        for j in range(3):
-            a, b = F[f, j], F[f, (j + 1) % 3]
-            lo, hi = min(a, b), max(a, b)
-            for e in range(e_ptr[lo], e_ptr[lo + 1]):
-                if his[e] == hi:
-                    FE[f, j] = e
-                    efc[e] += 1
-                    break
-    # vertex -> (neighbour, edge)
-    adj_ptr = np.zeros(n + 1, np.int64)
-    for e in range(ne):
-        adj_ptr[E[e, 0] + 1] += 1
-        adj_ptr[E[e, 1] + 1] += 1
-    for v in range(n):
-        adj_ptr[v + 1] += adj_ptr[v]
-    adj_nbr = np.empty(2 * ne, np.int64)
-    adj_eid = np.empty(2 * ne, np.int64)
-    fill = adj_ptr[:n].copy()
-    for side in range(2):
-        for e in range(ne):
-            v, w = E[e, side], E[e, 1 - side]
-            adj_nbr[fill[v]] = w
-            adj_eid[fill[v]] = e
-            fill[v] += 1
-    # edge -> faces
-    ef_ptr = np.zeros(ne + 1, np.int64)
-    for e in range(ne):
-        ef_ptr[e + 1] = ef_ptr[e] + efc[e]
-    ef_idx = np.empty(3 * m, np.int64)
-    fill = ef_ptr[:ne].copy()
-    for f in range(m):
-        for j in range(3):
-            e = FE[f, j]
-            ef_idx[fill[e]] = f
-            fill[e] += 1
-    return E, FE, efc, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, ef_ptr, ef_idx
 
 
 @njit(cache=True, nogil=True)

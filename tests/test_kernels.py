@@ -20,7 +20,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 #: Two kernels that compile in about a second: the cases compile only these.
-CHEAP = ["annotate._dijkstra", "joints._uniform_regions"]
+CHEAP = ["geometry.dijkstra", "mesh.face_regions"]
 
 
 def run(code, path=ROOT, **env):
@@ -87,7 +87,7 @@ def test_a_cold_cache_lists_the_kernels_warm_up_fills_it_and_a_new_process_loads
     assert cold["after"] == [k for k in kernels.KERNELS if k not in CHEAP]
     assert all(st == [0, 1] for st in cold["stats"].values())  # compiled once each
     assert cold["cpu"] == "host"                               # no shipped caches: this CPU
-    assert any(f.startswith("annotate._dijkstra-") and f.endswith(".nbi") for f in os.listdir(cache))
+    assert any(f.startswith("geometry.dijkstra-") and f.endswith(".nbi") for f in os.listdir(cache))
 
     warm = load(cache)                                         # a fresh process, same folder
     assert warm["before"] == cold["after"]
@@ -115,15 +115,15 @@ def test_the_cache_survives_a_move_and_new_file_dates_and_the_source_folder_is_n
             os.chmod(p, stat.S_IRWXU)
     assert "__pycache__" not in os.listdir(src_a)
     # the stamp is the sources' content: an edited module's kernels compile again
-    with open(os.path.join(src_b, "annotate.py"), "a") as f:
+    with open(os.path.join(src_b, "geometry.py"), "a") as f:
         f.write("\n# edited\n")
     edited = load(tmp_path / "cache_b", path=tmp_path / "b")
-    assert edited["stats"]["annotate._dijkstra"] == [0, 1]
-    assert edited["stats"]["joints._uniform_regions"] == [1, 0]
+    assert edited["stats"]["geometry.dijkstra"] == [0, 1]
+    assert edited["stats"]["mesh.face_regions"] == [1, 0]
 
 
 def test_prebuilt_caches_are_used_without_compiling_and_give_the_same_results(tmp_path):
-    from core import annotate, kernels
+    from core import geometry, kernels
 
     out = tmp_path / "ship"
     p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "prebuild_kernels.py"), "--out", str(out),
@@ -141,10 +141,10 @@ def test_prebuilt_caches_are_used_without_compiling_and_give_the_same_results(tm
     p = subprocess.run(check, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and "up to date" in p.stdout, p.stdout + p.stderr
     edited = copy_core(tmp_path / "edited")
-    with open(os.path.join(edited, "joints.py"), "a") as f:
+    with open(os.path.join(edited, "mesh.py"), "a") as f:
         f.write("\n# edited\n")
     p = subprocess.run(check + ["--core", edited], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 1 and "stale: joints.py" in p.stdout, p.stdout + p.stderr
+    assert p.returncode == 1 and "stale: mesh.py" in p.stdout, p.stdout + p.stderr
 
     used = load(tmp_path / "user_cache", shipped=shipped)
     assert used["cpu"] == "generic"
@@ -158,13 +158,13 @@ def test_prebuilt_caches_are_used_without_compiling_and_give_the_same_results(tm
         from core import kernels
         import numpy as np
         kernels.configure(cache_dir={str(tmp_path / 'user_cache')!r}, shipped_dir={str(shipped)!r})
-        from core import annotate
-        d = annotate._dijkstra(np.array({ptr.tolist()}), np.array({nbr.tolist()}), np.array({wt.tolist()}),
+        from core import geometry
+        d = geometry.dijkstra(np.array({ptr.tolist()}), np.array({nbr.tolist()}), np.array({wt.tolist()}),
                                np.array([0]))
-        print(json.dumps({{"d": d.tolist(), "misses": sum(annotate._dijkstra.stats.cache_misses.values())}}))
+        print(json.dumps({{"d": d.tolist(), "misses": sum(geometry.dijkstra.stats.cache_misses.values())}}))
         """)
     assert res["misses"] == 0
-    assert res["d"] == annotate._dijkstra(ptr, nbr, wt, np.array([0])).tolist() == [0.0, 1.0, 1.5, 2.5]
+    assert res["d"] == geometry.dijkstra(ptr, nbr, wt, np.array([0])).tolist() == [0.0, 1.0, 1.5, 2.5]
     # a shipped folder for another numba (or Python) is not used
     os.rename(shipped / tag, shipped / "cp27-numba0.1")
     other = load(tmp_path / "user_cache_2", shipped=shipped)
@@ -183,7 +183,7 @@ def test_warm_up_in_child_processes_leaves_nothing_to_compile_here(tmp_path):
     src = copy_core(tmp_path / "repo")
     default = load(None, path=tmp_path / "repo", processes=1)
     assert all(st == [1, 0] for st in default["stats"].values())
-    assert any(f.startswith("annotate._dijkstra-") for f in os.listdir(os.path.join(src, "__pycache__")))
+    assert any(f.startswith("geometry.dijkstra-") for f in os.listdir(os.path.join(src, "__pycache__")))
 
 
 def test_the_first_use_notice_counts_only_code_for_this_cpu_model(tmp_path):
@@ -195,16 +195,16 @@ def test_the_first_use_notice_counts_only_code_for_this_cpu_model(tmp_path):
         from core import annotate, pipeline
         before = pipeline.uncompiled_kernels(annotate)
         if COMPILE:
-            kernels.warm_up(names=["annotate._dijkstra"])
+            kernels.warm_up(names=["geometry.dijkstra"])
         print(json.dumps({{"before": before, "after": pipeline.uncompiled_kernels(annotate)}}))
         """
     host = run("COMPILE = True\n" + textwrap.dedent(code))
-    assert "_dijkstra" in host["before"] and "_dijkstra" not in host["after"]
-    assert {"_topology", "iso_line_sums"} <= set(host["after"])   # (imported kernels count too)
+    assert "dijkstra" in host["before"] and "dijkstra" not in host["after"]
+    assert {"topology", "iso_line_sums"} <= set(host["after"])   # (imported kernels count too)
     again = run("COMPILE = False\n" + textwrap.dedent(code))
-    assert "_dijkstra" not in again["before"]
+    assert "dijkstra" not in again["before"]
     generic = run("COMPILE = False\n" + textwrap.dedent(code), NUMBA_CPU_NAME="generic", NUMBA_CPU_FEATURES="")
-    assert "_dijkstra" in generic["before"]
+    assert "dijkstra" in generic["before"]
 
 
 def test_configure_refuses_a_cache_folder_it_cannot_write(tmp_path):

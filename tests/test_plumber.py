@@ -96,10 +96,10 @@ def test_bad_input():
 
 def test_topology_matches_edge_topology(ybranch):
     from core.mesh import edge_topology
-    from core.plumber import _topology
+    from core.mesh import topology
     V, F, _ = ybranch
     E, FE, efc = edge_topology(F, len(V))
-    E2, FE2, efc2, ptr, nbr, eid, vf_ptr, vf_idx, ef_ptr, ef_idx = _topology(np.asarray(F, np.int64), len(V))
+    E2, FE2, efc2, ptr, nbr, eid, vf_ptr, vf_idx, ef_ptr, ef_idx = topology(np.asarray(F, np.int64), len(V))
     assert np.array_equal(E, E2) and np.array_equal(FE, FE2) and np.array_equal(efc, efc2)
     for v in (0, len(V) // 2, len(V) - 1):
         row = set(nbr[ptr[v]:ptr[v + 1]])
