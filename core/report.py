@@ -1,37 +1,12 @@
 """A report image a person wants to see: the body's parts, the skeleton, the joint table.
 
-Uses matplotlib (Agg) lazily; bpy-free.
+Uses matplotlib (Agg) lazily; bpy-free.  Parts are coloured with the one palette of
+:mod:`core.parts`.
 """
 import numpy as np
 
 from .mesh_io import atomic_path
-
-#: Fixed part palette (RGB 0..1), shared with the Blender layer's colour attribute.
-PART_COLOURS = {
-    "trunk": (0.80, 0.72, 0.55),
-    "head": (0.95, 0.80, 0.30),
-    "neck": (0.85, 0.45, 0.20),
-    "l_arm": (0.20, 0.55, 0.90),
-    "r_arm": (0.90, 0.30, 0.30),
-    "l_hand": (0.10, 0.30, 0.60),
-    "r_hand": (0.60, 0.10, 0.15),
-    "l_leg": (0.30, 0.75, 0.40),
-    "r_leg": (0.75, 0.40, 0.75),
-    "l_foot": (0.10, 0.45, 0.20),
-    "r_foot": (0.45, 0.15, 0.45),
-    "palm": (0.35, 0.35, 0.35),
-    "finger": (0.55, 0.55, 0.55),
-    "fingertip": (0.75, 0.75, 0.75),
-}
-UNASSIGNED = (0.6, 0.6, 0.6)
-
-
-def part_colours(parts, part_names):
-    """Per-vertex RGB ``(n, 3) float`` for part ids ``(n,)`` (-1: grey)."""
-    table = np.array([PART_COLOURS.get(n, UNASSIGNED) for n in part_names] + [UNASSIGNED], float)
-    idx = np.where(np.asarray(parts) >= 0, parts, len(part_names))
-    return table[idx]
-
+from .parts import part_colours
 
 def _draw_mesh(ax, V, F, colours, view):
     """Painter's-algorithm render of a mesh projected on a view.

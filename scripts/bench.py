@@ -29,9 +29,8 @@ import time
 import numpy as np
 
 import _common
-
-
-from evaluate import LIMB as LIMB_JOINTS  # noqa: E402  (the 12 limb joints of the evaluation's limb mean)
+from core import evaluation as ev  # noqa: E402
+from core.evaluation import LIMB_JOINTS  # noqa: E402  (the 12 limb joints of the evaluation's limb mean)
 
 
 #: Issue 8's targets on this machine type (the bench prints whether they are met).
@@ -46,10 +45,9 @@ FLOOR_FACTOR = 1.2
 FLOOR = "floor"
 
 
-#: The host check: seconds of a 10M-step pure-Python loop on this machine type when it
-#: runs at full speed (2026-12-15, when the sample body's extraction took 0.74 s).  Shared
-#: hosts of the type were measured at 0.7 to 1.9 s; the ratio says how far the timings
-#: below stand from a full-speed run (the targets are judged on the raw timings).
+#: The host check: seconds of a 10M-step pure-Python loop on this machine type at full
+#: speed (s; the printed ratio says how far the timings stand from a full-speed run, the
+#: targets are judged on the raw timings; measurements: docs/tuning/evaluation.md).
 HOST_LOOP_REFERENCE_S = 0.70
 
 
@@ -83,17 +81,6 @@ def _time_extract(V, F, runs):
         for k, v in r.timings_s.items():
             per.setdefault(k, []).append(v)
     return {k: statistics.median(v) for k, v in per.items()}
-
-
-def subdivided(V, F, target):
-    """Loop-free midpoint subdivision of the sample body until about ``target`` vertices."""
-    import trimesh
-
-    m = trimesh.Trimesh(V, F, process=False)
-    while len(m.vertices) < target:
-        v, f = trimesh.remesh.subdivide(m.vertices, m.faces)
-        m = trimesh.Trimesh(v, f, process=False)
-    return np.asarray(m.vertices), np.asarray(m.faces)
 
 
 def end_to_end(path, out_dir):
@@ -154,7 +141,7 @@ def scale_table(sizes, runs=1):
     for s in sizes:
         import trimesh
 
-        V, F = _resized(V0, F0, s)
+        V, F = ev.remeshed(V0, F0, s)
         p = os.path.join(tmp, f"body_{s}.ply")
         trimesh.Trimesh(V, F, process=False).export(p)
         res = []
@@ -197,16 +184,6 @@ def scale_table(sizes, runs=1):
     print(_host_line("after"))
 
 
-def _resized(V, F, s):
-    """The body subdivided, then uniformly re-clustered to about ``s`` vertices."""
-    V, F = subdivided(V, F, s)
-    if len(V) > 1.3 * s:  # down to the size asked for, keeping the density uniform like a scan's
-        from core.prepare import cluster_decimate  # (quadric decimation would make it adaptive)
-
-        V, F = cluster_decimate(V, F, s)
-    return V, F
-
-
 def _shuffled(V, F, seed):
     """The same mesh with its vertices and faces in a seeded random order."""
     rng = np.random.default_rng(seed)
@@ -231,7 +208,7 @@ def _body_scale_row(args):
     out = {}
     # the first size is also remade a little larger: the repeatability floor
     for key, s in [(s, s) for s in sizes] + [(FLOOR, int(round(FLOOR_FACTOR * sizes[0])))]:
-        V, F = _resized(V0, F0, s)
+        V, F = ev.remeshed(V0, F0, s)
         if shuffle:  # (the remakes of one body otherwise share their vertex and face order)
             V, F = _shuffled(V, F, s)
         try:
@@ -284,14 +261,12 @@ def scale_bodies_table(ids, sizes, jobs=1, shuffle=True):
             if truth is None:
                 line += f"{'-':>8s} "
                 continue
-            u = _common.UNIT_M.get(truth.get("units", "m"), 1.0)
-            J = out[s][1]
-            e = [np.linalg.norm(J[k] - np.asarray(truth["joints"][k])) * 100 * u for k in LIMB_JOINTS]
-            line += f"{np.mean(e):8.2f} "
+            u = ev.UNIT_M.get(truth.get("units", "m"), 1.0)
+            line += f"{ev.limb_error_cm(out[s][1], truth['joints'], u):8.2f} "
         J0 = out[sizes[0]][1]
-        u = _common.UNIT_M.get(truth.get("units", "m"), 1.0) if truth else 1.0
+        u = ev.UNIT_M.get(truth.get("units", "m"), 1.0) if truth else 1.0
         for c, _ in comps:
-            d = {k: float(np.linalg.norm(out[c][1][k] - J0[k]) * 100 * u) for k in J0}
+            d = ev.joint_shifts_cm(out[c][1], J0, u)
             k = max(d, key=d.get)
             limb = max(d[j] for j in LIMB_JOINTS)
             worst[c].append(d[k])
@@ -356,7 +331,7 @@ def main(argv=None):
     if args.sizes:
         V0, F0 = mesh_io.load_mesh(_common.SAMPLE)
         for s in [int(x) for x in args.sizes.split(",") if x]:
-            V, F = subdivided(V0, F0, s)
+            V, F = ev.subdivided(V0, F0, s)
             cases.append((f"sample x{len(V) // 1000}K", V, F))
     rows = []
     host_before = _host_line("before")

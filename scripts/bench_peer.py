@@ -35,7 +35,7 @@ import numpy as np
 
 import _common
 from bench import _host_line  # noqa: E402
-from evaluate import LIMB  # noqa: E402
+from core import evaluation as ev  # noqa: E402
 
 #: Pinocchio's HumanSkeleton joints, in the order of its ``-skelOut`` lines, and the
 #: H-ANIM limb joint each stands for (its ``r*`` side is the character's left).
@@ -89,10 +89,7 @@ def read_peer_skeleton(path):
 def limb_error_cm(pos, gt):
     """Mean distance (cm) of the 12 limb joints ``pos`` to the ground truth ``gt`` (a joints.json
     document); None when a joint is missing."""
-    s = _common.UNIT_M[gt.get("units", "m")] * 100.0
-    if any(j not in pos for j in LIMB):
-        return None
-    return float(np.mean([np.linalg.norm(np.subtract(pos[j], gt["joints"][j])) * s for j in LIMB]))
+    return ev.limb_error_cm(pos, gt["joints"], ev.UNIT_M[gt.get("units", "m")])
 
 
 def run_skelex(mesh, tmp):
@@ -124,9 +121,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.peer and not (os.path.isfile(a.peer) and os.access(a.peer, os.X_OK)):
         ap.error(f"--peer '{a.peer}' is not an executable file")
-    man = json.load(open(os.path.join(a.bodies, "manifest.json")))
     ids = a.only or [f"dev{i:02d}" for i in range(1, 11)]
-    entries = [e for e in man["bodies"] if any(e["id"] == i or e["id"].startswith(i + "_") for i in ids)]
+    entries = [e for e in ev.body_entries(a.bodies) if any(e["id"] == i or e["id"].startswith(i + "_") for i in ids)]
     print(_host_line("before"), flush=True)
     tools = ["skelex"] + (["peer"] if a.peer else [])
     rows = []

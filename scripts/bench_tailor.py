@@ -21,6 +21,8 @@ import numpy as np
 import _common
 
 DEFAULT_MESH = os.path.join(_common.DEFAULT_BODIES, "dev12_m_muscular_A_scan20k.ply")
+#: A remade mesh is decimated when it has more than this factor of its target vertices (ratio).
+RESIZE_SLACK = 1.02
 
 
 def resized(V, F, target):
@@ -32,7 +34,7 @@ def resized(V, F, target):
     F = np.asarray(F, dtype=np.int64)
     while len(V) < target:
         V, F = trimesh.remesh.subdivide(V, F)
-    if len(V) > 1.02 * target:
+    if len(V) > RESIZE_SLACK * target:
         V, F = fast_simplification.simplify(V, F, target_reduction=1.0 - target / len(V))
     return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
 

@@ -8,8 +8,6 @@ per-joint errors in cm against the ground-truth joints (``<id>.joints.json``)
 and the part-label agreement against ``<id>.parts.npy``.
 """
 import argparse
-import json
-import os
 import sys
 import time
 from multiprocessing import Pool
@@ -17,9 +15,8 @@ from multiprocessing import Pool
 import numpy as np
 
 import _common
+from core.evaluation import LIMB_JOINTS as LIMB  # noqa: E402  (the 12 joints of the limb mean)
 
-LIMB = ["l_hip", "r_hip", "l_knee", "r_knee", "l_talocrural", "r_talocrural",
-        "l_shoulder", "r_shoulder", "l_elbow", "r_elbow", "l_radiocarpal", "r_radiocarpal"]
 SHORT = {"l_hip": "lHip", "r_hip": "rHip", "l_knee": "lKne", "r_knee": "rKne", "l_talocrural": "lAnk",
          "r_talocrural": "rAnk", "l_shoulder": "lSho", "r_shoulder": "rSho", "l_elbow": "lElb",
          "r_elbow": "rElb", "l_radiocarpal": "lWri", "r_radiocarpal": "rWri", "humanoid_root": "root",
@@ -27,20 +24,25 @@ SHORT = {"l_hip": "lHip", "r_hip": "rHip", "l_knee": "lKne", "r_knee": "rKne", "
          "sacroiliac": "sacr", "skull_tip": "skTp", "l_hand_tip": "lHTp", "r_hand_tip": "rHTp",
          "l_forefoot_tip": "lFTp", "r_forefoot_tip": "rFTp", "l_sternoclavicular": "lStc",
          "r_sternoclavicular": "rStc"}
+#: The table's columns after the limb figures, and the joints only the per-joint means show.
+COLUMNS = list(LIMB) + ["humanoid_root", "skullbase"]
+EXTRA = ["sacroiliac", "vl5", "vl1", "vt10", "vt1", "vc4", "l_sternoclavicular", "r_sternoclavicular",
+         "skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"]
 
 
 def evaluate_body(args):
+    """One body's row: ``{"id", "ok", "time_s", "errors_cm", "parts_agreement", ...}`` or its error."""
     bodies_dir, entry, proxy = args
+    from core import evaluation as ev
     from core import mesh_io, pipeline
-    from core.prepare import PrepareParams
     from core.errors import SkelexError
+    from core.prepare import PrepareParams
 
     out = {"id": entry["id"], "ok": False}
-    gt = json.load(open(os.path.join(bodies_dir, entry["joints"])))
-    s = _common.UNIT_M[gt.get("units", "m")]
+    gt = ev.load_ground_truth(bodies_dir, entry)
     t = time.perf_counter()
     try:
-        V, F = mesh_io.load_mesh(os.path.join(bodies_dir, entry["file"]))
+        V, F = mesh_io.load_mesh(gt.mesh_path)
         params = pipeline.Params(prepare=PrepareParams(proxy_vertices=proxy)) if proxy else None
         res = pipeline.extract(V, F, params)
         pipeline.require_complete(res)
@@ -51,34 +53,14 @@ def evaluate_body(args):
     out["time_s"] = time.perf_counter() - t
     out["ok"] = True
     out["warnings"] = list(res.warnings)
-    doc = res.to_json()["joints"]
-    errs = {}
-    for name, p in gt["joints"].items():
-        if name in doc:
-            errs[name] = float(np.linalg.norm(np.subtract(doc[name]["position"], p)) * s * 100.0)
-        else:
-            errs[name] = None
-    out["errors_cm"] = errs
-    parts_file = entry.get("parts") or gt.get("parts", {}).get("file")
-    if parts_file and os.path.exists(os.path.join(bodies_dir, parts_file)):
-        gtp = np.load(os.path.join(bodies_dir, parts_file)).astype(np.int64)
-        gt_names = gt["parts"]["names"]
-        pred_names = res.part_names
-        # compare by name (ids may differ); vertices that are debris in the ground truth are skipped
-        mapping = np.array([pred_names.index(n) if n in pred_names else -99 for n in gt_names])
-        body = gtp >= 0
-        pred = res.parts.astype(np.int64)
-        # finer parts of the hand (palm/finger/fingertip) count as the hand of that side
-        agree = mapping[gtp[body]] == pred[body]
-        out["parts_agreement"] = float(agree.mean())
-        per = {}
-        for k, n in enumerate(gt_names):
-            m = gtp == k
-            if m.any():
-                per[n] = float((pred[m] == mapping[k]).mean())
-        out["parts_per_name"] = per
-        found = set(pred_names[i] for i in np.unique(pred[pred >= 0]))
-        out["parts_missing"] = [n for n in gt_names if n not in found]
+    found = {n: j["position"] for n, j in res.to_json()["joints"].items()}
+    out["errors_cm"] = ev.joint_errors_cm(found, gt.joints, gt.scale_m)
+    if gt.parts is not None:
+        # compared by name; vertices that are debris in the ground truth are skipped
+        pa = ev.part_agreement(res.parts, res.part_names, gt.parts, gt.part_names)
+        out["parts_agreement"] = pa.agreement
+        out["parts_per_name"] = pa.per_part
+        out["parts_missing"] = ev.missing_parts(res.parts, res.part_names, expected=gt.part_names)
     return out
 
 
@@ -86,30 +68,16 @@ def fmt(x, w=5):
     return ("-" if x is None else f"{x:.1f}").rjust(w)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("bodies", nargs="?", default=_common.DEFAULT_BODIES)
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--json", help="write all figures to this JSON file")
-    ap.add_argument("--only", nargs="*", help="body ids to evaluate")
-    ap.add_argument("--proxy", type=int, default=0, help="analysis proxy size (default: the pipeline's)")
-    args = ap.parse_args(argv)
-    man = json.load(open(os.path.join(args.bodies, "manifest.json")))
-    entries = [b for b in man["bodies"] if not args.only or b["id"] in args.only]
-    work = [(args.bodies, e, args.proxy) for e in entries]
-    if args.jobs > 1:
-        with Pool(args.jobs) as pool:
-            rows = list(pool.imap(evaluate_body, work))
-    else:
-        rows = [evaluate_body(w) for w in work]
-    cols = LIMB + ["humanoid_root", "skullbase"]
-    extra = ["sacroiliac", "vl5", "vl1", "vt10", "vt1", "vc4", "l_sternoclavicular", "r_sternoclavicular",
-             "skull_tip", "l_hand_tip", "r_hand_tip", "l_forefoot_tip", "r_forefoot_tip"]
+def print_table(rows):
+    """Print the per-body table, the per-joint means and the summary line; returns the summary."""
+    from core.evaluation import limb_summary
+
+    cols = COLUMNS
     print("Joint errors (cm) per body; limb = mean of the 12 limb joints; parts = vertex agreement (%)")
     head = f"{'body':34s} {'limb':>5s} {'max':>5s} " + " ".join(SHORT[c].rjust(5) for c in cols) + \
         f" {'parts':>6s} {'time':>5s}"
     print(head)
-    per_joint = {c: [] for c in cols + extra}
+    per_joint = {c: [] for c in cols + EXTRA}
     limb_means, failures = [], 0
     for r in rows:
         if not r["ok"]:
@@ -117,12 +85,10 @@ def main(argv=None):
             print(f"{r['id']:34s} FAILED: {r.get('error', '?')[:150]}")
             continue
         e = r["errors_cm"]
-        limb = [e.get(c) for c in LIMB]
-        lm = None if any(x is None for x in limb) else float(np.mean(limb))
-        mx = None if any(x is None for x in limb) else float(np.max(limb))
+        lm, mx = limb_summary(e)
         if lm is not None:
             limb_means.append(lm)
-        for c in cols + extra:
+        for c in cols + EXTRA:
             if e.get(c) is not None:
                 per_joint[c].append(e[c])
         pa = r.get("parts_agreement")
@@ -138,6 +104,26 @@ def main(argv=None):
     if pas:
         summary += f"; parts agreement mean {100 * np.mean(pas):.1f}%, min {100 * np.min(pas):.1f}%"
     print(summary)
+    return summary
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("bodies", nargs="?", default=_common.DEFAULT_BODIES)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--json", help="write all figures to this JSON file")
+    ap.add_argument("--only", nargs="*", help="body ids to evaluate")
+    ap.add_argument("--proxy", type=int, default=0, help="analysis proxy size (default: the pipeline's)")
+    args = ap.parse_args(argv)
+    from core.evaluation import body_entries
+
+    work = [(args.bodies, e, args.proxy) for e in body_entries(args.bodies, args.only)]
+    if args.jobs > 1:
+        with Pool(args.jobs) as pool:
+            rows = list(pool.imap(evaluate_body, work))
+    else:
+        rows = [evaluate_body(w) for w in work]
+    summary = print_table(rows)
     if args.json:
         from core.mesh_io import write_json
 

@@ -16,24 +16,13 @@ blobs in grey tones).
 import argparse
 import json
 import os
-import sys
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-BODIES = os.path.join(os.path.dirname(ROOT), "shared", "bodies")
+import _common
 
-#: One colour per part of ``core.annotate.PART_NAMES`` (RGB in [0, 1]); debris grey.
-PART_COLOURS = {
-    "trunk": (0.80, 0.80, 0.75), "head": (0.95, 0.75, 0.20), "neck": (0.55, 0.35, 0.10),
-    "l_arm": (0.15, 0.45, 0.90), "r_arm": (0.90, 0.20, 0.20),
-    "l_hand": (0.40, 0.80, 1.00), "r_hand": (1.00, 0.55, 0.55),
-    "l_leg": (0.10, 0.65, 0.30), "r_leg": (0.65, 0.15, 0.65),
-    "l_foot": (0.55, 0.95, 0.45), "r_foot": (0.95, 0.50, 0.95),
-    "palm": (0.3, 0.3, 0.3), "finger": (0.5, 0.5, 0.5), "fingertip": (0.7, 0.7, 0.7),
-}
-NONE_COLOUR = (0.25, 0.25, 0.25)
+ROOT = _common.ROOT
+BODIES = _common.DEFAULT_BODIES
 
 
 def render_views(ax_front, ax_back, V, F, face_rgb, title=""):
@@ -71,13 +60,13 @@ def render_views(ax_front, ax_back, V, F, face_rgb, title=""):
 
 
 def part_face_colours(F, parts, names):
-    """Face colours from per-vertex part ids (majority of the three corners)."""
-    lut = np.array([PART_COLOURS.get(n, NONE_COLOUR) for n in names] + [NONE_COLOUR])
-    p = np.where(parts < 0, len(names), parts)
-    pf = p[F]
-    # majority vote, ties to the first corner
+    """Face colours ``(m, 3)`` from per-vertex part ids ``(n,)`` (majority of the three
+    corners, ties to the first), in the palette of :mod:`core.parts`."""
+    from core.parts import part_colours
+
+    pf = np.asarray(parts)[F]
     maj = np.where(pf[:, 1] == pf[:, 2], pf[:, 1], pf[:, 0])
-    return lut[maj]
+    return part_colours(maj, names)
 
 
 def segment_face_colours(F, seg):

@@ -19,26 +19,23 @@ clean body's skeleton per copy and the joint that moved most (the floor under wh
 two triangulations of one body cannot be expected to agree, joint by joint).
 """
 import argparse
-import json
-import os
 import sys
 
 import numpy as np
 
 import _common
+from core import evaluation as ev  # noqa: E402
 
-sys.path.insert(0, os.path.join(_common.ROOT, "tests"))
-from evaluate import LIMB  # noqa: E402
-
-Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
-
-
-def _yaw(deg):
-    t = np.radians(deg)
-    return np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]])
+#: The frame change: mm, Z-up, yawed and off-origin.
+FRAME = ev.FrameChange()
+#: The normal noise column's seed, the remesh column's vertices, the repeatability copies' seeds.
+NOISE_SEED = 11
+REMESH_VERTICES = 20000
+REPEAT_SEEDS = (1, 2, 3)
 
 
 def joints_of(V, F):
+    """``{name: (3,) position}`` of the complete extraction of ``V (n, 3), F (m, 3)``."""
     from core import pipeline
 
     r = pipeline.extract(V, F)
@@ -46,65 +43,63 @@ def joints_of(V, F):
     return {k: np.array(v["position"]) for k, v in r.to_json()["joints"].items()}
 
 
-def limb_error(J, gt, s=1.0):
-    return float(np.mean([np.linalg.norm(J[k] * s - np.asarray(gt[k]) * s) * 100 for k in LIMB]))
+def _degraded_columns(V, F, G, seeds, noise_mm, remesh):
+    """The limb errors of the degraded copies: ``{"degraded_cm", "seed<k>_cm", ...}``."""
+    out = {}
+    for k, seed in enumerate(seeds):
+        Vd, Fd = ev.scan_like(V, F, seed=seed)
+        e = ev.limb_error_cm(joints_of(Vd, Fd), G)
+        if k == 0:
+            out["degraded_cm"] = e
+        out[f"seed{seed}_cm"] = e
+    if noise_mm > 0:
+        Vn, Fn = ev.normal_noise(V, F, noise_mm / 1000.0, NOISE_SEED)
+        out["noise_cm"] = ev.limb_error_cm(joints_of(Vn, Fn), G)
+    if remesh:
+        import trimesh
+
+        from core.prepare import cluster_decimate
+
+        v, f = trimesh.remesh.subdivide(V, F)
+        v, f = cluster_decimate(v, f, REMESH_VERTICES)
+        out["remesh_cm"] = ev.limb_error_cm(joints_of(v, f), G)
+    return out
+
+
+def _repeat(V, F, Jc, repeat_mm):
+    """Per noisy copy: ``(largest joint shift, its joint, mean shift)`` in cm from ``Jc``."""
+    shifts = []
+    for seed in REPEAT_SEEDS:
+        rng = np.random.default_rng(seed)
+        Jr = joints_of(V + rng.normal(0.0, repeat_mm / 1000.0, V.shape), F)
+        d = ev.joint_shifts_cm(Jr, Jc)
+        k = max(d, key=d.get)
+        shifts.append((d[k], k, float(np.mean(list(d.values())))))
+    return shifts
+
+
+def _frame_shift(V, F, Jc):
+    """The largest joint shift (cm) of the body in mm, Z-up, yawed and off-origin."""
+    Jf = joints_of(FRAME.apply(V), F)
+    back = {k: FRAME.invert(p) for k, p in Jf.items()}
+    return float(max(ev.joint_shifts_cm(back, Jc).values()))
 
 
 def run(body_id, bodies=_common.DEFAULT_BODIES, seeds=(7,), noise_mm=0.0, remesh=False, repeat_mm=0.0):
-    import degrade
+    """The robustness figures of one clean dev body: ``{"id", "clean_cm", "degraded_cm",
+    "seed<k>_cm", "noise_cm", "remesh_cm", "repeat", "frame_shift_cm"}`` (cm), or
+    ``{"id", "error"}`` when an extraction is refused."""
     from core.errors import SkelexError
-    from core.mesh_io import load_mesh
 
-    man = {b["id"]: b for b in json.load(open(os.path.join(bodies, "manifest.json")))["bodies"]}
-    b = man[body_id]
-    gt = json.load(open(os.path.join(bodies, b["joints"])))
-    V, F = load_mesh(os.path.join(bodies, b["file"]))
-    # to the canonical frame of the generator (metres, +Y up, facing +Z), where the
-    # degradations (holes at the crown and soles, a floor) are defined
-    M = np.asarray(gt["recipe"]["canonical_to_file_matrix"], float)
-    Minv = np.linalg.inv(M)
-
-    def canon(P):
-        P = np.asarray(P, float)
-        return P @ Minv[:3, :3].T + Minv[:3, 3]
-
-    V = canon(V)
-    G = {k: canon(np.asarray(v)[None])[0] for k, v in gt["joints"].items()}
+    V, F, G = ev.canonical_body(bodies, body_id)
     out = {"id": body_id}
     try:
         Jc = joints_of(V, F)
-        out["clean_cm"] = limb_error(Jc, G)
-        for k, seed in enumerate(seeds):
-            Vd, Fd = degrade.scan_like(V, F, seed=seed)
-            e = limb_error(joints_of(Vd, Fd), G)
-            if k == 0:
-                out["degraded_cm"] = e
-            out[f"seed{seed}_cm"] = e
-        if noise_mm > 0:
-            Vn, Fn = degrade.normal_noise(V, F, noise_mm / 1000.0, 11)
-            out["noise_cm"] = limb_error(joints_of(Vn, Fn), G)
-        if remesh:
-            import trimesh
-
-            from core.prepare import cluster_decimate
-
-            v, f = trimesh.remesh.subdivide(V, F)
-            v, f = cluster_decimate(v, f, 20000)
-            out["remesh_cm"] = limb_error(joints_of(v, f), G)
+        out["clean_cm"] = ev.limb_error_cm(Jc, G)
+        out.update(_degraded_columns(V, F, G, seeds, noise_mm, remesh))
         if repeat_mm > 0:
-            shifts = []
-            for seed in (1, 2, 3):
-                rng = np.random.default_rng(seed)
-                Jr = joints_of(V + rng.normal(0.0, repeat_mm / 1000.0, V.shape), F)
-                d = {k: float(np.linalg.norm(Jr[k] - Jc[k]) * 100) for k in Jc}
-                k = max(d, key=d.get)
-                shifts.append((d[k], k, float(np.mean(list(d.values())))))
-            out["repeat"] = shifts
-        M = Z_UP @ _yaw(211.0)
-        t = np.array([0.3, -1.2, 2.0])
-        Jf = joints_of((V @ M.T + t) * 1000.0, F)
-        back = {k: (p / 1000.0 - t) @ M for k, p in Jf.items()}
-        out["frame_shift_cm"] = float(max(np.linalg.norm(back[k] - Jc[k]) * 100 for k in Jc))
+            out["repeat"] = _repeat(V, F, Jc, repeat_mm)
+        out["frame_shift_cm"] = _frame_shift(V, F, Jc)
     except SkelexError as exc:
         out["error"] = str(exc)
     return out

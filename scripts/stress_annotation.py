@@ -7,7 +7,7 @@ Variants of every ground-truth body (``../shared/bodies``):
 
 * ``p7000``, ``p9000``, ``p12000``: the file as it is, analysis proxy of that size;
 * ``scan0``, ``scan1``: clean bodies (not the ``_scan`` ones) in metres, +Y up, degraded
-  by ``tests/degrade.py`` ``scan_like`` with that seed (noise, holes, flipped faces,
+  by ``core.evaluation.scan_like`` with that seed (noise, holes, flipped faces,
   unwelded seams, debris, a floor fragment); ground truth applies to the first ``n``
   vertices;
 * ``mirror``: ``x -> -x`` in the file frame with the face winding reversed (the
@@ -34,13 +34,17 @@ from multiprocessing import Pool
 import numpy as np
 
 import _common
+from core import evaluation as ev  # noqa: E402
 
 ROOT = _common.ROOT
-sys.path.insert(0, os.path.join(ROOT, "tests"))
 CACHE = os.path.join(ROOT, "out", "cache_stress")
 KINDS = ("p7000", "p9000", "p12000", "scan0", "scan1", "mirror", "rot")
+#: A variant passes with at least this vertex agreement (fraction).
 MIN_AGREEMENT = 0.90
-MIN_SIDE = 0.9
+#: ... and each ground-truth limb at least this share on its own side (fraction).
+MIN_SIDE = ev.MIN_SIDE_SHARE
+#: The proxy size of the variants that do not set it (the pipeline's default).
+DEFAULT_PROXY = 12000
 
 
 def _src_key():
@@ -49,15 +53,6 @@ def _src_key():
         with open(os.path.join(ROOT, "core", f), "rb") as fh:
             h.update(fh.read())
     return h.hexdigest()[:10]
-
-
-def _canonical_metres(V, gt):
-    """File coordinates -> metres, +Y up, +Z front, +X the body's left, floor at 0."""
-    s = _common.UNIT_M[gt.get("units", "m")]
-    up = np.array([0, 1, 0] if gt.get("up", "+Y") == "+Y" else [0, 0, 1], float)
-    front, left = np.asarray(gt["front"], float), np.asarray(gt["left"], float)
-    Vc = (V @ np.stack([left, up, front], axis=1)) * s
-    return Vc - [Vc[:, 0].mean(), Vc[:, 1].min(), Vc[:, 2].mean()]
 
 
 def _rotation(seed):
@@ -77,19 +72,17 @@ def make_variant(entry, kind, bodies_dir):
     """Return ``V, F, gt_parts (n_gt,), gt_names, proxy_vertices, note``."""
     from core.mesh_io import load_mesh
 
-    import degrade
-
-    gt = json.load(open(os.path.join(bodies_dir, entry["joints"])))
-    V, F = load_mesh(os.path.join(bodies_dir, entry["file"]))
-    parts = np.load(os.path.join(bodies_dir, entry["parts"])).astype(np.int64)
-    names = list(gt["parts"]["names"])
-    proxy, note = 12000, ""
+    truth = ev.load_ground_truth(bodies_dir, entry)
+    gt = truth.doc
+    V, F = load_mesh(truth.mesh_path)
+    parts, names = truth.parts, list(truth.part_names)
+    proxy, note = DEFAULT_PROXY, ""
     idx = int(entry["id"][3:5])
     if kind.startswith("p"):
         proxy = int(kind[1:])
     elif kind.startswith("scan"):
-        V = _canonical_metres(V, gt)
-        V, F = degrade.scan_like(V, F, seed=int(kind[4:]))
+        V = ev.canonical_metres(V, gt)
+        V, F = ev.scan_like(V, F, seed=int(kind[4:]))
     elif kind == "mirror":
         V = V * [-1.0, 1.0, 1.0]
         F = F[:, ::-1].copy()
@@ -97,7 +90,7 @@ def make_variant(entry, kind, bodies_dir):
                  for n in names]
     elif kind == "rot":
         R, tilt, yaw = _rotation(idx)
-        V = _canonical_metres(V, gt) @ R.T
+        V = ev.canonical_metres(V, gt) @ R.T
         note = f"tilt {tilt:.1f} yaw {yaw:.0f}"
     else:
         raise ValueError(kind)
@@ -159,26 +152,12 @@ def run_variant(args):
     n_gt = len(gt)
     pred = np.asarray(ann.parts)[d["poi"][:n_gt]].astype(np.int64)
     pred[~d["body"][:n_gt]] = -1
-    mapping = np.array([ann.part_names.index(nm) for nm in names])
-    body = gt >= 0
-    row["agreement"] = float((mapping[gt[body]] == pred[body]).mean())
-    rec = {}
-    for k, nm in enumerate(names):
-        m = gt == k
-        if m.any():
-            rec[nm] = float((pred[m] == mapping[k]).mean())
-    row["recall"] = rec
-    counts = np.bincount(np.asarray(ann.parts)[np.asarray(ann.parts) >= 0], minlength=len(ann.part_names))
-    row["missing"] = [nm for nm, c in zip(ann.part_names, counts) if c == 0]
+    pa = ev.part_agreement(pred, ann.part_names, gt, names)
+    row["agreement"] = pa.agreement
+    row["recall"] = pa.per_part
+    row["missing"] = ev.missing_parts(ann.parts, ann.part_names)
     # sides: the ground-truth left arm+hand (leg+foot) is mostly labelled left, not right
-    swapped = []
-    for side, other in (("l_", "r_"), ("r_", "l_")):
-        for limb, ext in (("arm", "hand"), ("leg", "foot")):
-            m = np.isin(gt, [names.index(side + limb), names.index(side + ext)])
-            own = np.isin(pred[m], [ann.part_names.index(side + limb), ann.part_names.index(side + ext)]).sum()
-            opp = np.isin(pred[m], [ann.part_names.index(other + limb), ann.part_names.index(other + ext)]).sum()
-            if m.any() and own < MIN_SIDE * (own + opp):
-                swapped.append(side + limb)
+    swapped = ev.wrong_side_limbs(pred, ann.part_names, gt, names, MIN_SIDE)
     row["swapped"] = swapped
     row["ok"] = not row["missing"] and not swapped and row["agreement"] >= MIN_AGREEMENT
     if not row["ok"]:
@@ -196,8 +175,7 @@ def main(argv=None):
     ap.add_argument("--bodies", nargs="*", help="body ids")
     ap.add_argument("--json", help="write the rows to this JSON file")
     args = ap.parse_args(argv)
-    man = json.load(open(os.path.join(args.bodies_dir, "manifest.json")))
-    entries = [b for b in man["bodies"] if not args.bodies or b["id"] in args.bodies]
+    entries = ev.body_entries(args.bodies_dir, args.bodies)
     kinds = args.only or KINDS
     work = []
     for e in entries:

@@ -13,12 +13,11 @@ vertices of each label (e.g. how much of the arms and legs reads as Limb).
 import argparse
 import json
 import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import _common  # noqa: E402,F401  (puts the repo root on sys.path)
 
 import matplotlib  # noqa: E402
 

@@ -227,157 +227,177 @@ def fbx_array(kind, values=None, length=None, compressed=None):
 
 # ----------------------------------------------------------------------------- the corpus
 
-def build(root):
-    """Write the corpus under ``root``; return the cases (a list of :class:`Case`).
+class _Corpus:
+    """The folders, meshes and cases of a corpus being written (see :func:`build`)."""
 
-    ``root/scans`` is the scans' folder, ``root/outside`` the files beside it
-    that hold :data:`SECRET`.
-    """
-    scans, outside = os.path.join(root, "scans"), os.path.join(root, "outside")
-    os.makedirs(scans)
-    os.makedirs(outside)
-    cases = []
+    def __init__(self, root):
+        self.scans, self.outside = os.path.join(root, "scans"), os.path.join(root, "outside")
+        os.makedirs(self.scans)
+        os.makedirs(self.outside)
+        self.cases = []
+        self.sec = os.path.join(self.outside, "secret.bin")
+        self.tV, self.tF = _tetra()
+        self.V, self.F = _sample()
 
-    def put(name, data, cls, fmt, expect="error", note=""):
-        with open(os.path.join(scans, name), "wb") as fh:
+    def put(self, name, data, cls, fmt, expect="error", note=""):
+        """Write ``data`` as ``scans/name`` and note its case."""
+        with open(os.path.join(self.scans, name), "wb") as fh:
             fh.write(data)
-        cases.append(Case(name, cls, fmt, expect, note))
+        self.add(name, cls, fmt, expect, note)
 
-    def add(name, cls, fmt, expect="error", note=""):
-        cases.append(Case(name, cls, fmt, expect, note))
+    def add(self, name, cls, fmt, expect="error", note=""):
+        """Note the case of ``scans/name`` (written already)."""
+        self.cases.append(Case(name, cls, fmt, expect, note))
 
-    # the secret: a valid-looking float buffer, an "image", a material, a body
+
+def _secrets(c):
+    """The secret: a valid-looking float buffer, an "image", a material, a body."""
     secret_bin = (SECRET * 64)[: (len(SECRET) * 64) // 12 * 12]
     for n, data in {"secret.bin": secret_bin, "secret.png": b"\x89PNG\r\n\x1a\n" + SECRET * 8,
                     "secret.mtl": b"newmtl m\nKd 1 1 1\n# " + SECRET + b"\n",
                     "secret.txt": SECRET + b"\n"}.items():
-        with open(os.path.join(outside, n), "wb") as fh:
+        with open(os.path.join(c.outside, n), "wb") as fh:
             fh.write(data)
-    sec = os.path.join(outside, "secret.bin")
-    tV, tF = _tetra()
-    V, F = _sample()
 
-    # --- PLY, ASCII
-    put("ply_a_body.ply", ply_ascii(V, F), "correct file", "ply ascii", "ok")
-    put("ply_a_truncated.ply", ply_ascii(V, F, nf=len(F), rows_f=[f"3 {a} {b} {c}" for a, b, c in F[:len(F) * 5 // 6].tolist()]),
+
+def _ply_ascii_cases(c):
+    """The PLY, ASCII cases."""
+    tV, tF, V, F = c.tV, c.tF, c.V, c.F
+    c.put("ply_a_body.ply", ply_ascii(V, F), "correct file", "ply ascii", "ok")
+    c.put("ply_a_truncated.ply", ply_ascii(V, F, nf=len(F), rows_f=[f"3 {a} {b} {c}" for a, b, c in F[:len(F) * 5 // 6].tolist()]),
         "truncation", "ply ascii", note="5/6 of the declared faces")
-    put("ply_a_1e12_vertices.ply", ply_ascii(tV, tF, nv=10**12), "huge declared counts", "ply ascii")
-    put("ply_a_1e8_faces.ply", ply_ascii(tV, tF, nf=10**8), "huge declared counts", "ply ascii")
-    put("ply_a_fewer_declared.ply", ply_ascii(tV, tF, nf=2), "wrong counts", "ply ascii")
-    put("ply_a_index_2p31.ply", ply_ascii(tV, tF, rows_f=["3 0 1 2147483647", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
+    c.put("ply_a_1e12_vertices.ply", ply_ascii(tV, tF, nv=10**12), "huge declared counts", "ply ascii")
+    c.put("ply_a_1e8_faces.ply", ply_ascii(tV, tF, nf=10**8), "huge declared counts", "ply ascii")
+    c.put("ply_a_fewer_declared.ply", ply_ascii(tV, tF, nf=2), "wrong counts", "ply ascii")
+    c.put("ply_a_index_2p31.ply", ply_ascii(tV, tF, rows_f=["3 0 1 2147483647", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
         "bad indices", "ply ascii")
-    put("ply_a_index_neg.ply", ply_ascii(tV, tF, rows_f=["3 0 1 -1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
+    c.put("ply_a_index_neg.ply", ply_ascii(tV, tF, rows_f=["3 0 1 -1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
         "bad indices", "ply ascii")
-    put("ply_a_nan.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1 0 nan", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "ply ascii")
-    put("ply_a_inf.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1 0 inf", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "ply ascii")
-    put("ply_a_1e300.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1e300 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300",
+    c.put("ply_a_nan.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1 0 nan", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "ply ascii")
+    c.put("ply_a_inf.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1 0 inf", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "ply ascii")
+    c.put("ply_a_1e300.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "1e300 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300",
         "ply ascii", note="float32 property: inf")
-    put("ply_a_letters.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "a b c", "0 1 0", "0 0 1"]), "inconsistent",
+    c.put("ply_a_letters.ply", ply_ascii(tV, tF, rows_v=["0 0 0", "a b c", "0 1 0", "0 0 1"]), "inconsistent",
         "ply ascii")
-    put("ply_a_short_rows.ply", ply_ascii(tV, tF, rows_v=["0 0", "1 0 0", "0 1 0", "0 0 1"]), "inconsistent",
+    c.put("ply_a_short_rows.ply", ply_ascii(tV, tF, rows_v=["0 0", "1 0 0", "0 1 0", "0 0 1"]), "inconsistent",
         "ply ascii")
-    put("ply_a_list_mismatch.ply", ply_ascii(tV, tF, rows_f=["3 0 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
+    c.put("ply_a_list_mismatch.ply", ply_ascii(tV, tF, rows_f=["3 0 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]),
         "truncation", "ply ascii")
-    put("ply_no_end_header.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n" + b"0\n" * 100,
+    c.put("ply_no_end_header.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n" + b"0\n" * 100,
         "inconsistent", "ply ascii")
-    put("ply_header_only.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+    c.put("ply_header_only.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
         b"property float z\nend_header\n", "truncation", "ply ascii")
 
-    # --- PLY, binary
-    put("ply_b_1e12_vertices.ply", ply_binary(tV, tF, nv=10**12), "huge declared counts", "ply binary",
+
+def _ply_binary_cases(c):
+    """The PLY, binary cases."""
+    tV, tF, V, F = c.tV, c.tF, c.V, c.F
+    c.put("ply_b_1e12_vertices.ply", ply_binary(tV, tF, nv=10**12), "huge declared counts", "ply binary",
         note="Blender's importer: SIGABRT (stoi)")
     big = ply_binary(V, F)
-    put("ply_b_1e8_faces.ply", ply_binary(V, F[:30000], nf=10**8), "huge declared counts", "ply binary",
+    c.put("ply_b_1e8_faces.ply", ply_binary(V, F[:30000], nf=10**8), "huge declared counts", "ply binary",
         note="Blender's importer: 4.9 GB, SIGSEGV")
-    put("ply_b_2e9_faces.ply", ply_binary(tV, tF, nf=2**31 + 5), "huge declared counts", "ply binary")
-    put("ply_b_truncated.ply", big[: len(big) // 3], "truncation", "ply binary")
-    put("ply_b_trailing_bytes.ply", big + b"\0" * 13, "wrong counts", "ply binary")
-    put("ply_b_index_2p31m1.ply", ply_binary(tV, [[0, 1, 2**31 - 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]),
+    c.put("ply_b_2e9_faces.ply", ply_binary(tV, tF, nf=2**31 + 5), "huge declared counts", "ply binary")
+    c.put("ply_b_truncated.ply", big[: len(big) // 3], "truncation", "ply binary")
+    c.put("ply_b_trailing_bytes.ply", big + b"\0" * 13, "wrong counts", "ply binary")
+    c.put("ply_b_index_2p31m1.ply", ply_binary(tV, [[0, 1, 2**31 - 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]),
         "bad indices", "ply binary", note="Blender drops the face")
-    put("ply_b_index_neg1.ply", ply_binary(tV, [[0, 1, -1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]), "bad indices",
+    c.put("ply_b_index_neg1.ply", ply_binary(tV, [[0, 1, -1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]), "bad indices",
         "ply binary")
-    put("ply_b_index_uint_huge.ply", ply_binary(tV, [[0, 1, 4000000000], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    c.put("ply_b_index_uint_huge.ply", ply_binary(tV, [[0, 1, 4000000000], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
                                                 idtype="u4"), "bad indices", "ply binary")
     Vn = tV.copy()
     Vn[1, 0] = np.nan
-    put("ply_b_nan.ply", ply_binary(Vn, tF), "NaN/inf/1e300", "ply binary")
+    c.put("ply_b_nan.ply", ply_binary(Vn, tF), "NaN/inf/1e300", "ply binary")
     Vi = tV.copy()
     Vi[2, 1] = np.inf
-    put("ply_b_inf.ply", ply_binary(Vi, tF), "NaN/inf/1e300", "ply binary")
+    c.put("ply_b_inf.ply", ply_binary(Vi, tF), "NaN/inf/1e300", "ply binary")
     Vh = tV.copy()
     Vh[3, 2] = 1e300
-    put("ply_b_1e300_double.ply", ply_binary(Vh, tF, vdtype="f8"), "NaN/inf/1e300", "ply binary")
-    put("ply_b_mixed_lists.ply", ply_binary(tV, tF, counts=[3, 4, 3, 3]), "inconsistent", "ply binary")
-    put("ply_b_big_endian_body.ply", ply_binary(V, F, endian=">"), "correct file", "ply binary", "ok")
-    put("ply_garbage.ply", np.random.RandomState(0).bytes(20000), "inconsistent", "ply")
-    put("ply_b_zero_faces.ply", ply_binary(tV, np.zeros((0, 3), int)), "empty", "ply binary")
+    c.put("ply_b_1e300_double.ply", ply_binary(Vh, tF, vdtype="f8"), "NaN/inf/1e300", "ply binary")
+    c.put("ply_b_mixed_lists.ply", ply_binary(tV, tF, counts=[3, 4, 3, 3]), "inconsistent", "ply binary")
+    c.put("ply_b_big_endian_body.ply", ply_binary(V, F, endian=">"), "correct file", "ply binary", "ok")
+    c.put("ply_garbage.ply", np.random.RandomState(0).bytes(20000), "inconsistent", "ply")
+    c.put("ply_b_zero_faces.ply", ply_binary(tV, np.zeros((0, 3), int)), "empty", "ply binary")
 
-    # --- OBJ
-    put("obj_index_0.obj", obj(tV, tF, face_rows=["f 0 1 2", "f 1 2 4", "f 1 4 3", "f 2 3 4"]), "bad indices", "obj",
+
+def _obj_cases(c):
+    """The OBJ cases."""
+    scans, outside, tV, tF, V, F = c.scans, c.outside, c.tV, c.tF, c.V, c.F
+    c.put("obj_index_0.obj", obj(tV, tF, face_rows=["f 0 1 2", "f 1 2 4", "f 1 4 3", "f 2 3 4"]), "bad indices", "obj",
         note="Blender accepts it")
-    put("obj_index_0_slashes.obj", obj(tV, tF, face_rows=["f 1/1 2/0 3/1", "f 1 2 4", "f 1 4 3", "f 2 3 4"]),
+    c.put("obj_index_0_slashes.obj", obj(tV, tF, face_rows=["f 1/1 2/0 3/1", "f 1 2 4", "f 1 4 3", "f 2 3 4"]),
         "bad indices", "obj")
-    put("obj_index_99.obj", obj(tV, tF, face_rows=["f 1 2 99", "f 1 2 4", "f 1 4 3", "f 2 3 4"]), "bad indices", "obj")
-    put("obj_index_neg_beyond.obj", obj(tV, tF, face_rows=["f -1 -2 -99", "f 1 2 4", "f 1 4 3", "f 2 3 4"]),
+    c.put("obj_index_99.obj", obj(tV, tF, face_rows=["f 1 2 99", "f 1 2 4", "f 1 4 3", "f 2 3 4"]), "bad indices", "obj")
+    c.put("obj_index_neg_beyond.obj", obj(tV, tF, face_rows=["f -1 -2 -99", "f 1 2 4", "f 1 4 3", "f 2 3 4"]),
         "bad indices", "obj")
-    put("obj_1e300.obj", obj(tV, tF, vrows=["v 0 0 0", "v 1e300 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj",
+    c.put("obj_1e300.obj", obj(tV, tF, vrows=["v 0 0 0", "v 1e300 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj",
         note="was an OverflowError traceback")
-    put("obj_1e400.obj", obj(tV, tF, vrows=["v 0 0 0", "v 1e400 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj")
-    put("obj_nan.obj", obj(tV, tF, vrows=["v 0 0 0", "v nan 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj")
-    put("obj_mtllib_dev_zero.obj", obj(tV, tF, extra_head="mtllib /dev/zero\n"), "external references", "obj",
+    c.put("obj_1e400.obj", obj(tV, tF, vrows=["v 0 0 0", "v 1e400 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj")
+    c.put("obj_nan.obj", obj(tV, tF, vrows=["v 0 0 0", "v nan 0 0", "v 0 1 0", "v 0 0 1"]), "NaN/inf/1e300", "obj")
+    c.put("obj_mtllib_dev_zero.obj", obj(tV, tF, extra_head="mtllib /dev/zero\n"), "external references", "obj",
         note="read until memory ran out")
-    put("obj_mtllib_dotdot.obj", obj(tV, tF, extra_head="mtllib ../outside/secret.mtl\n"), "external references", "obj")
-    put("obj_mtllib_absolute.obj", obj(tV, tF, extra_head=f"mtllib {outside}/secret.mtl\n"), "external references",
+    c.put("obj_mtllib_dotdot.obj", obj(tV, tF, extra_head="mtllib ../outside/secret.mtl\n"), "external references", "obj")
+    c.put("obj_mtllib_absolute.obj", obj(tV, tF, extra_head=f"mtllib {outside}/secret.mtl\n"), "external references",
         "obj")
     os.mkfifo(os.path.join(scans, "pipe.mtl"))
-    put("obj_mtllib_fifo.obj", obj(tV, tF, extra_head="mtllib pipe.mtl\n"), "FIFO", "obj")
+    c.put("obj_mtllib_fifo.obj", obj(tV, tF, extra_head="mtllib pipe.mtl\n"), "FIFO", "obj")
     with open(os.path.join(scans, "tex_out.mtl"), "w") as fh:
         fh.write("newmtl skin\nKd 1 1 1\nmap_Kd ../outside/secret.png\n")
-    put("obj_texture_outside.obj", obj(tV, tF, extra_head="mtllib tex_out.mtl\nusemtl skin\n"),
+    c.put("obj_texture_outside.obj", obj(tV, tF, extra_head="mtllib tex_out.mtl\nusemtl skin\n"),
         "external references", "obj")
     with open(os.path.join(scans, "tex_dev.mtl"), "w") as fh:
         fh.write("newmtl skin\nmap_Kd -s 1 1 1 /dev/urandom\n")
-    put("obj_texture_urandom.obj", obj(tV, tF, extra_head="mtllib tex_dev.mtl\nusemtl skin\n"), "devices", "obj")
-    put("obj_mtllib_missing_body.obj", obj(V, F, extra_head="mtllib not_here.mtl\n"), "correct file", "obj", "ok",
+    c.put("obj_texture_urandom.obj", obj(tV, tF, extra_head="mtllib tex_dev.mtl\nusemtl skin\n"), "devices", "obj")
+    c.put("obj_mtllib_missing_body.obj", obj(V, F, extra_head="mtllib not_here.mtl\n"), "correct file", "obj", "ok",
         note="a missing material is no error")
     Fd = np.vstack([F, [[0, 0, 1], [5, 5, 5], [1, 2, 1]]])  # degenerate faces: dropped with a warning
-    put("obj_degenerate_body.obj", obj(V, Fd), "zero-area/degenerate", "obj", "ok")
-    put("obj_all_degenerate.obj", obj(tV, [[0, 0, 1], [1, 1, 2], [2, 3, 3]]), "zero-area/degenerate", "obj")
-    put("obj_points_only.obj", obj(tV, np.zeros((0, 3), int)), "empty", "obj")
-    put("obj_garbage.obj", bytes(range(256)) * 40, "inconsistent", "obj")
+    c.put("obj_degenerate_body.obj", obj(V, Fd), "zero-area/degenerate", "obj", "ok")
+    c.put("obj_all_degenerate.obj", obj(tV, [[0, 0, 1], [1, 1, 2], [2, 3, 3]]), "zero-area/degenerate", "obj")
+    c.put("obj_points_only.obj", obj(tV, np.zeros((0, 3), int)), "empty", "obj")
+    c.put("obj_garbage.obj", bytes(range(256)) * 40, "inconsistent", "obj")
 
-    # --- STL
+
+def _stl_cases(c):
+    """The STL cases."""
+    tV, tF, V, F = c.tV, c.tF, c.V, c.F
     stlb = stl_binary(V, F)
-    put("stl_b_body.stl", stlb, "correct file", "stl binary", "ok")
-    put("stl_b_truncated.stl", stlb[: len(stlb) // 2], "truncation", "stl binary", note="was '(0, 3) array'")
-    put("stl_b_1e8_triangles.stl", stl_binary(tV, tF, count=10**8), "huge declared counts", "stl binary")
-    put("stl_b_count_plus1.stl", stl_binary(tV, tF, count=5), "wrong counts", "stl binary")
+    c.put("stl_b_body.stl", stlb, "correct file", "stl binary", "ok")
+    c.put("stl_b_truncated.stl", stlb[: len(stlb) // 2], "truncation", "stl binary", note="was '(0, 3) array'")
+    c.put("stl_b_1e8_triangles.stl", stl_binary(tV, tF, count=10**8), "huge declared counts", "stl binary")
+    c.put("stl_b_count_plus1.stl", stl_binary(tV, tF, count=5), "wrong counts", "stl binary")
     Vs = tV.copy()
     Vs[1] = np.nan
-    put("stl_b_nan.stl", stl_binary(Vs, tF), "NaN/inf/1e300", "stl binary", note="Blender accepts NaN")
+    c.put("stl_b_nan.stl", stl_binary(Vs, tF), "NaN/inf/1e300", "stl binary", note="Blender accepts NaN")
     Vs = tV.copy()
     Vs[2, 2] = np.inf
-    put("stl_b_inf.stl", stl_binary(Vs, tF), "NaN/inf/1e300", "stl binary")
-    put("stl_b_zero.stl", stl_binary(tV, tF[:0]), "empty", "stl binary")
-    put("stl_short.stl", b"\0" * 50, "truncation", "stl binary")
-    put("stl_a_truncated.stl", stl_ascii(tV, tF, cut=300), "truncation", "stl ascii")
-    put("stl_a_nan.stl", stl_ascii(tV, tF, values=lambda k, i: "nan 0 0" if i == 1 else None),
+    c.put("stl_b_inf.stl", stl_binary(Vs, tF), "NaN/inf/1e300", "stl binary")
+    c.put("stl_b_zero.stl", stl_binary(tV, tF[:0]), "empty", "stl binary")
+    c.put("stl_short.stl", b"\0" * 50, "truncation", "stl binary")
+    c.put("stl_a_truncated.stl", stl_ascii(tV, tF, cut=300), "truncation", "stl ascii")
+    c.put("stl_a_nan.stl", stl_ascii(tV, tF, values=lambda k, i: "nan 0 0" if i == 1 else None),
         "NaN/inf/1e300", "stl ascii")
-    put("stl_a_1e300.stl", stl_ascii(tV, tF, values=lambda k, i: "1e300 0 0" if i == 1 else None),
+    c.put("stl_a_1e300.stl", stl_ascii(tV, tF, values=lambda k, i: "1e300 0 0" if i == 1 else None),
         "NaN/inf/1e300", "stl ascii")
-    put("stl_a_no_endsolid.stl", stl_ascii(tV, tF).replace(b"endsolid hostile\n", b""), "truncation", "stl ascii")
+    c.put("stl_a_no_endsolid.stl", stl_ascii(tV, tF).replace(b"endsolid hostile\n", b""), "truncation", "stl ascii")
 
-    # --- OFF
-    put("off_truncated.off", off(V, F, frows=[f"3 {a} {b} {c}" for a, b, c in F[:100].tolist()]), "truncation", "off")
-    put("off_1e12.off", off(tV, tF, nv=10**12, nf=10**12), "huge declared counts", "off")
-    put("off_index_99.off", off(tV, tF, frows=["3 0 1 99", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "bad indices", "off")
-    put("off_index_neg.off", off(tV, tF, frows=["3 0 1 -1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "bad indices", "off")
-    put("off_nan.off", off(tV, tF, vrows=["0 0 0", "nan 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "off")
-    put("off_1e300.off", off(tV, tF, vrows=["0 0 0", "1e300 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "off")
-    put("off_extra_lines.off", off(tV, tF, extra="3 0 1 2\n3 0 1 2\n"), "wrong counts", "off")
-    put("off_bad_face.off", off(tV, tF, frows=["3 0 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "inconsistent", "off")
 
-    # --- glTF: references
+def _off_cases(c):
+    """The OFF cases."""
+    tV, tF, V, F = c.tV, c.tF, c.V, c.F
+    c.put("off_truncated.off", off(V, F, frows=[f"3 {a} {b} {c}" for a, b, c in F[:100].tolist()]), "truncation", "off")
+    c.put("off_1e12.off", off(tV, tF, nv=10**12, nf=10**12), "huge declared counts", "off")
+    c.put("off_index_99.off", off(tV, tF, frows=["3 0 1 99", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "bad indices", "off")
+    c.put("off_index_neg.off", off(tV, tF, frows=["3 0 1 -1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "bad indices", "off")
+    c.put("off_nan.off", off(tV, tF, vrows=["0 0 0", "nan 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "off")
+    c.put("off_1e300.off", off(tV, tF, vrows=["0 0 0", "1e300 0 0", "0 1 0", "0 0 1"]), "NaN/inf/1e300", "off")
+    c.put("off_extra_lines.off", off(tV, tF, extra="3 0 1 2\n3 0 1 2\n"), "wrong counts", "off")
+    c.put("off_bad_face.off", off(tV, tF, frows=["3 0 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"]), "inconsistent", "off")
+
+
+def _gltf_reference_cases(c):
+    """The glTF: references cases."""
+    scans, outside, sec, V, F = c.scans, c.outside, c.sec, c.V, c.F
     doc, blob = gltf_parts(V, F)
     with open(sec.replace("secret.bin", "secret_body.bin"), "wb") as fh:
         fh.write(blob + SECRET)
@@ -394,26 +414,26 @@ def build(root):
     }
     for n, u in refs.items():
         gltf_file(doc, blob, scans, n, uri=u)
-        add(n, "external references" if "dev" not in n else "devices", "gltf")
+        c.add(n, "external references" if "dev" not in n else "devices", "gltf")
     os.mkfifo(os.path.join(scans, "fifo.bin"))
     gltf_file(doc, blob, scans, "gltf_buf_fifo.gltf", uri="fifo.bin")
-    add("gltf_buf_fifo.gltf", "FIFO", "gltf", note="hung forever")
+    c.add("gltf_buf_fifo.gltf", "FIFO", "gltf", note="hung forever")
     os.symlink(os.path.join(outside, "secret_body.bin"), os.path.join(scans, "link_out.bin"))
     gltf_file(doc, blob, scans, "gltf_buf_link_out.gltf", uri="link_out.bin")
-    add("gltf_buf_link_out.gltf", "symlink out", "gltf")
+    c.add("gltf_buf_link_out.gltf", "symlink out", "gltf")
     os.symlink("loop_b.bin", os.path.join(scans, "loop_a.bin"))
     os.symlink("loop_a.bin", os.path.join(scans, "loop_b.bin"))
     gltf_file(doc, blob, scans, "gltf_buf_link_loop.gltf", uri="loop_a.bin")
-    add("gltf_buf_link_loop.gltf", "symlink loop", "gltf")
+    c.add("gltf_buf_link_loop.gltf", "symlink loop", "gltf")
     os.mkdir(os.path.join(scans, "adir.bin"))
     gltf_file(doc, blob, scans, "gltf_buf_directory.gltf", uri="adir.bin")
-    add("gltf_buf_directory.gltf", "directories", "gltf")
+    c.add("gltf_buf_directory.gltf", "directories", "gltf")
     gltf_file(doc, blob, scans, "gltf_buf_missing.gltf", uri="not_here.bin")
-    add("gltf_buf_missing.gltf", "external references", "gltf")
+    c.add("gltf_buf_missing.gltf", "external references", "gltf")
     with open(os.path.join(scans, "short.bin"), "wb") as fh:
         fh.write(blob[: len(blob) // 2])
     gltf_file(doc, blob, scans, "gltf_buf_short.gltf", uri="short.bin")
-    add("gltf_buf_short.gltf", "truncation", "gltf")
+    c.add("gltf_buf_short.gltf", "truncation", "gltf")
     # images: the rig does not need them; one out of the folder refuses the scan
     for n, u in {"gltf_img_dotdot.gltf": "../outside/secret.png",
                  "gltf_img_absolute.gltf": os.path.join(outside, "secret.png"),
@@ -423,7 +443,7 @@ def build(root):
                  "gltf_img_file_uri.gltf": "file:///etc/passwd"}.items():
         d2, b2 = gltf_parts(V, F, images=[u])
         gltf_file(d2, b2, scans, n)
-        add(n, "external references" if "random" not in n else "devices", "gltf",
+        c.add(n, "external references" if "random" not in n else "devices", "gltf",
             note="packed into the .blend before" if "dotdot" in n or "absolute" in n else "")
     # inside the folder: correct
     os.makedirs(os.path.join(scans, "sub dir"))
@@ -433,110 +453,134 @@ def build(root):
         fh.write(b"\x89PNG\r\n\x1a\n")
     d2, b2 = gltf_parts(V, F, images=["sub%20dir/skin.png"])
     gltf_file(d2, b2, scans, "gltf_ok_subfolder.gltf", uri="sub%20dir/body.bin")
-    add("gltf_ok_subfolder.gltf", "correct file", "gltf", "ok", note="percent-encoded names inside the folder")
-    # --- glTF: structure
+    c.add("gltf_ok_subfolder.gltf", "correct file", "gltf", "ok", note="percent-encoded names inside the folder")
+    c.doc, c.blob = doc, blob  # (the structure cases and the GLB body use them)
+
+
+def _gltf_structure_cases(c):
+    """The glTF: structure cases."""
+    scans, outside, tV, tF, V, F, doc, blob = c.scans, c.outside, c.tV, c.tF, c.V, c.F, c.doc, c.blob
     d2, b2 = gltf_parts(V, F, n_nodes=2000)
-    put("glb_instancing_2000.glb", glb(d2, b2), "instancing bombs", "glb", note="5.2 GB before")
+    c.put("glb_instancing_2000.glb", glb(d2, b2), "instancing bombs", "glb", note="5.2 GB before")
     # a DAG of shared children: 2^30 instances of one node through 31 nodes
     dag, b3 = gltf_parts(tV, tF, n_nodes=1)
     dag["nodes"] = [{"children": [i + 1, i + 1]} for i in range(30)] + [{"mesh": 0}]
     dag["scenes"] = [{"nodes": [0]}]
-    put("gltf_dag_bomb.glb", glb(dag, b3), "instancing bombs", "glb", note="2^30 instances through shared children")
+    c.put("gltf_dag_bomb.glb", glb(dag, b3), "instancing bombs", "glb", note="2^30 instances through shared children")
     cyc, b3 = gltf_parts(tV, tF, n_nodes=2, children={0: [1], 1: [0]}, roots=[0])
-    put("gltf_node_cycle.glb", glb(cyc, b3), "node cycles", "glb", note="was a trimesh ValueError")
+    c.put("gltf_node_cycle.glb", glb(cyc, b3), "node cycles", "glb", note="was a trimesh ValueError")
     cyc2, b3 = gltf_parts(tV, tF, n_nodes=3, children={1: [2], 2: [1]}, roots=[0])
-    put("gltf_node_cycle_unrooted.glb", glb(cyc2, b3), "node cycles", "glb")
+    c.put("gltf_node_cycle_unrooted.glb", glb(cyc2, b3), "node cycles", "glb")
     slf, b3 = gltf_parts(tV, tF, n_nodes=1, children={0: [0]})
-    put("gltf_self_child.glb", glb(slf, b3), "node cycles", "glb")
+    c.put("gltf_self_child.glb", glb(slf, b3), "node cycles", "glb")
     d2, b3 = gltf_parts(tV, tF, accessor_count=10**9)
-    put("gltf_accessor_1e9.glb", glb(d2, b3), "huge declared counts", "glb")
+    c.put("gltf_accessor_1e9.glb", glb(d2, b3), "huge declared counts", "glb")
     d2, b3 = gltf_parts(tV, tF, view_len=10**9)
-    put("gltf_view_past_buffer.glb", glb(d2, b3), "wrong counts", "glb")
+    c.put("gltf_view_past_buffer.glb", glb(d2, b3), "wrong counts", "glb")
     d2, b3 = gltf_parts(tV, tF, buffer_len=10**9)
-    put("gltf_buffer_len_1e9.glb", glb(d2, b3), "wrong counts", "glb")
+    c.put("gltf_buffer_len_1e9.glb", glb(d2, b3), "wrong counts", "glb")
     d2, b3 = gltf_parts(tV, tF, index_shift=100)
-    put("gltf_index_out_of_range.glb", glb(d2, b3), "bad indices", "glb")
+    c.put("gltf_index_out_of_range.glb", glb(d2, b3), "bad indices", "glb")
     d2, b3 = gltf_parts(tV, tF, matrix=[1e300, 0, 0, 0, 0, 1e300, 0, 0, 0, 0, 1e300, 0, 0, 0, 0, 1])
-    put("gltf_matrix_1e300.glb", glb(d2, b3), "NaN/inf/1e300", "glb")
+    c.put("gltf_matrix_1e300.glb", glb(d2, b3), "NaN/inf/1e300", "glb")
     d2, b3 = gltf_parts(tV, tF)
     gltf_file(d2, b3, scans, "gltf_bad_base64.gltf")
     with open(os.path.join(scans, "gltf_bad_base64.gltf")) as fh:
         t = fh.read().replace("base64,", "base64,!!!!")
     with open(os.path.join(scans, "gltf_bad_base64.gltf"), "w") as fh:
         fh.write(t)
-    add("gltf_bad_base64.gltf", "inconsistent", "gltf")
-    put("gltf_json_garbage.gltf", b'{"asset": {"version": "2.0"}, "buffers": [', "inconsistent", "gltf")
-    put("gltf_deep_json.gltf", b"[" * 200000 + b"]" * 200000, "inconsistent", "gltf")
-    put("gltf_not_object.gltf", b"[1, 2, 3]", "inconsistent", "gltf")
+    c.add("gltf_bad_base64.gltf", "inconsistent", "gltf")
+    c.put("gltf_json_garbage.gltf", b'{"asset": {"version": "2.0"}, "buffers": [', "inconsistent", "gltf")
+    c.put("gltf_deep_json.gltf", b"[" * 200000 + b"]" * 200000, "inconsistent", "gltf")
+    c.put("gltf_not_object.gltf", b"[1, 2, 3]", "inconsistent", "gltf")
     g = glb(doc, blob)
-    put("glb_body.glb", g, "correct file", "glb", "ok")
-    put("glb_truncated.glb", g[: len(g) // 2], "truncation", "glb")
-    put("glb_length_lies.glb", g[:8] + struct.pack("<I", 10**9) + g[12:], "wrong counts", "glb")
+    c.put("glb_body.glb", g, "correct file", "glb", "ok")
+    c.put("glb_truncated.glb", g[: len(g) // 2], "truncation", "glb")
+    c.put("glb_length_lies.glb", g[:8] + struct.pack("<I", 10**9) + g[12:], "wrong counts", "glb")
     bad_chunk = bytearray(g)
     bad_chunk[12:16] = struct.pack("<I", 10**9)
-    put("glb_chunk_overflow.glb", bytes(bad_chunk), "wrong counts", "glb")
-    put("glb_buf_dotdot.glb", glb(doc, blob, external="../outside/secret_body.bin"), "external references", "glb")
-    put("glb_buf_pct.glb", glb(doc, blob, external="%2e%2e%2foutside%2fsecret_body.bin"), "external references",
+    c.put("glb_chunk_overflow.glb", bytes(bad_chunk), "wrong counts", "glb")
+    c.put("glb_buf_dotdot.glb", glb(doc, blob, external="../outside/secret_body.bin"), "external references", "glb")
+    c.put("glb_buf_pct.glb", glb(doc, blob, external="%2e%2e%2foutside%2fsecret_body.bin"), "external references",
         "glb")
     d2, b2 = gltf_parts(V, F, images=[os.path.join(outside, "secret.png")])
-    put("glb_img_absolute.glb", glb(d2, b2), "external references", "glb")
-    put("glb_garbage.glb", b"glTF" + np.random.RandomState(1).bytes(3000), "inconsistent", "glb")
+    c.put("glb_img_absolute.glb", glb(d2, b2), "external references", "glb")
+    c.put("glb_garbage.glb", b"glTF" + np.random.RandomState(1).bytes(3000), "inconsistent", "glb")
 
-    # --- FBX (rig.py and Import Scan only)
+
+def _fbx_cases(c):
+    """The FBX (rig.py and Import Scan only) cases."""
+    scans, tV = c.scans, c.tV
     geo = [("Vertices", [("d", fbx_array("d", tV.ravel()))], []),
            ("PolygonVertexIndex", [("i", fbx_array("i", [0, 2, -2, 0, 1, -4, 0, 3, -3, 1, 2, -4]))], [])]
-    put("fbx_no_mesh.fbx", fbx([("FBXHeaderExtension", [("I", struct.pack("<i", 1003))], []),
+    c.put("fbx_no_mesh.fbx", fbx([("FBXHeaderExtension", [("I", struct.pack("<i", 1003))], []),
                                 ("Objects", [], [("Geometry", [("L", struct.pack("<q", 1)),
                                                                ("S", fbx_string("Mesh")), ("S", fbx_string("Mesh"))],
                                                   geo)])]), "inconsistent", "fbx",
         note="a structurally sound FBX without a model: Blender's importer makes nothing")
     bomb = ("Vertices", [("d", fbx_array("d", length=1000, compressed=b"\0" * (64 << 20)))], [])
-    put("fbx_zlib_bomb.fbx", fbx([("Objects", [], [("Geometry", [], [bomb])])]), "huge declared counts", "fbx",
+    c.put("fbx_zlib_bomb.fbx", fbx([("Objects", [], [("Geometry", [], [bomb])])]), "huge declared counts", "fbx",
         note="64 MB of zeros in a 64 KB array declared as 1,000 doubles")
-    put("fbx_array_1e9.fbx", fbx([("Objects", [], [("Geometry", [], [
+    c.put("fbx_array_1e9.fbx", fbx([("Objects", [], [("Geometry", [], [
         ("Vertices", [("d", struct.pack("<III", 10**9, 0, 24) + b"\0" * 24)], [])])])]), "huge declared counts",
         "fbx")
     good = fbx([("Objects", [], [("Geometry", [], geo)])])
-    put("fbx_truncated.fbx", good[: len(good) - 40], "truncation", "fbx")
-    put("fbx_ascii.fbx", b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n}\n", "inconsistent", "fbx")
-    put("fbx_garbage.fbx", b"Kaydara FBX Binary  \x00\x1a\x00" + np.random.RandomState(2).bytes(4000),
+    c.put("fbx_truncated.fbx", good[: len(good) - 40], "truncation", "fbx")
+    c.put("fbx_ascii.fbx", b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n}\n", "inconsistent", "fbx")
+    c.put("fbx_garbage.fbx", b"Kaydara FBX Binary  \x00\x1a\x00" + np.random.RandomState(2).bytes(4000),
         "inconsistent", "fbx")
     os.mkfifo(os.path.join(scans, "tex_pipe.png"))
-    put("fbx_texture_fifo.fbx", fbx([("Objects", [], [("Video", [("S", fbx_string("Video"))], [
+    c.put("fbx_texture_fifo.fbx", fbx([("Objects", [], [("Video", [("S", fbx_string("Video"))], [
         ("FileName", [("S", fbx_string("tex_pipe.png"))], []),
         ("RelativeFilename", [("S", fbx_string("tex_pipe.png"))], [])])])]), "FIFO", "fbx",
         note="Blender's importer opens texture files")
 
-    # --- what the path names
+
+def _path_cases(c):
+    """The what the path names cases."""
+    scans, outside, tV, tF, V, F = c.scans, c.outside, c.tV, c.tF, c.V, c.F
     os.mkdir(os.path.join(scans, "a_directory.ply"))
-    add("a_directory.ply", "directories", "ply", note="was 'no such file'")
+    c.add("a_directory.ply", "directories", "ply", note="was 'no such file'")
     os.mkfifo(os.path.join(scans, "a_fifo.obj"))
-    add("a_fifo.obj", "FIFO", "obj", note="hung forever")
+    c.add("a_fifo.obj", "FIFO", "obj", note="hung forever")
     os.symlink("/dev/zero", os.path.join(scans, "dev_zero.stl"))
-    add("dev_zero.stl", "devices", "stl")
+    c.add("dev_zero.stl", "devices", "stl")
     os.symlink("/dev/null", os.path.join(scans, "dev_null.obj"))
-    add("dev_null.obj", "devices", "obj")
+    c.add("dev_null.obj", "devices", "obj")
     os.symlink("loop2.ply", os.path.join(scans, "loop1.ply"))
     os.symlink("loop1.ply", os.path.join(scans, "loop2.ply"))
-    add("loop1.ply", "symlink loop", "ply")
+    c.add("loop1.ply", "symlink loop", "ply")
     with open(os.path.join(outside, "body.ply"), "wb") as fh:
         fh.write(ply_binary(V, F) + b"")
     with open(os.path.join(outside, "secret.ply"), "wb") as fh:
         fh.write(ply_ascii(tV, tF).replace(b"end_header", b"comment " + SECRET + b"\nend_header"))
     os.symlink(os.path.join(outside, "secret.ply"), os.path.join(scans, "link_out.ply"))
-    add("link_out.ply", "symlink out", "ply")
+    c.add("link_out.ply", "symlink out", "ply")
     os.symlink("ply_a_body.ply", os.path.join(scans, "link_in.ply"))
-    add("link_in.ply", "correct file", "ply", "ok", note="a link inside the folder")
+    c.add("link_in.ply", "correct file", "ply", "ok", note="a link inside the folder")
     os.symlink("nothing_there.ply", os.path.join(scans, "link_broken.ply"))
-    add("link_broken.ply", "symlink loop", "ply", note="a broken link")
-    put("empty.ply", b"", "empty", "ply")
-    put("empty.glb", b"", "empty", "glb")
-    put("empty.stl", b"", "empty", "stl")
-    put("unreadable.off", off(tV, tF), "permission denied", "off",
+    c.add("link_broken.ply", "symlink loop", "ply", note="a broken link")
+    c.put("empty.ply", b"", "empty", "ply")
+    c.put("empty.glb", b"", "empty", "glb")
+    c.put("empty.stl", b"", "empty", "stl")
+    c.put("unreadable.off", off(tV, tF), "permission denied", "off",
         note="chmod 000 (as root still readable: then a tetrahedron, not a body)")
     os.chmod(os.path.join(scans, "unreadable.off"), 0)
-    put("renamed_png.ply", b"\x89PNG\r\n\x1a\n" + b"\0" * 300, "inconsistent", "ply")
-    return cases
+    c.put("renamed_png.ply", b"\x89PNG\r\n\x1a\n" + b"\0" * 300, "inconsistent", "ply")
+
+
+def build(root):
+    """Write the corpus under ``root``; return the cases (a list of :class:`Case`).
+
+    ``root/scans`` is the scans' folder, ``root/outside`` the files beside it
+    that hold :data:`SECRET`.
+    """
+    c = _Corpus(root)
+    _secrets(c)
+    for cases in (_ply_ascii_cases, _ply_binary_cases, _obj_cases, _stl_cases, _off_cases, _gltf_reference_cases,
+                  _gltf_structure_cases, _fbx_cases, _path_cases):
+        cases(c)
+    return c.cases
 
 
 def main():

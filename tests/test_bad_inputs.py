@@ -1,26 +1,22 @@
 """A corpus of bad inputs: each gets one clear error (or a correct rig with warnings).
 
-Through the command line (``scripts/extract.py`` in-process): exit code 2, one
+Through the command line (``scripts/extract.py``'s ``core.cli.extract_main``, in-process): exit code 2, one
 message on stderr naming the failed check, no traceback, no half-written output.
 """
 import os
-import sys
 
 import numpy as np
 import pytest
 import trimesh
 
 from bodies import body_path, load_body
-from conftest import ROOT
-
-sys.path.insert(0, os.path.join(ROOT, "scripts"))
-import extract  # noqa: E402
+from core.cli import extract_main
 
 
 def _run(tmp_path, mesh_path, capsys):
     out = tmp_path / "out.json"
     labels = tmp_path / "labels.npy"
-    rc = extract.main([str(mesh_path), "-o", str(out), "--labels", str(labels), "-q"])
+    rc = extract_main([str(mesh_path), "-o", str(out), "--labels", str(labels), "-q"])
     err = capsys.readouterr().err
     return rc, err, out, labels
 

@@ -2,8 +2,6 @@
 (issue 27), unless the caller asks for the best attempt; the analysis reads the vertices
 as Blender stores them, in float32 (issue 24)."""
 import json
-import os
-import sys
 
 import numpy as np
 import pytest
@@ -11,12 +9,9 @@ import trimesh
 
 from animal_shapes import tailed_creature
 from bodies import body_path, load_body
-from conftest import ROOT
 from core import pipeline
+from core.cli import extract_main
 from core.errors import SkelexError
-
-sys.path.insert(0, os.path.join(ROOT, "scripts"))
-import extract  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +52,7 @@ def test_a_standing_body_is_plausible():
 
 def test_the_command_line_refuses_it_in_one_line(creature_ply, tmp_path, capsys):
     out = tmp_path / "out.json"
-    rc = extract.main([str(creature_ply), "-o", str(out), "--labels", str(tmp_path / "l.npy"), "-q"])
+    rc = extract_main([str(creature_ply), "-o", str(out), "--labels", str(tmp_path / "l.npy"), "-q"])
     err = capsys.readouterr().err
     assert rc == 2
     assert len(err.strip().splitlines()) == 1 and err.startswith("skelex: error: the joints found are not")
@@ -67,7 +62,7 @@ def test_the_command_line_refuses_it_in_one_line(creature_ply, tmp_path, capsys)
 
 def test_force_writes_the_best_attempt_with_plausible_false(creature_ply, tmp_path, capsys):
     out = tmp_path / "out.json"
-    rc = extract.main([str(creature_ply), "-o", str(out), "--force", "-q"])
+    rc = extract_main([str(creature_ply), "-o", str(out), "--force", "-q"])
     err = capsys.readouterr().err
     assert rc == 0
     doc = json.load(open(out))

@@ -5,26 +5,38 @@ at the head top and soles, flipped faces, unwelded seams, debris, a floor
 fragment) and re-expressed in mm, Z-up, yawed and off-origin.
 """
 import os
-import sys
 
+import numpy as np
 import pytest
 
-from conftest import ROOT
-
-sys.path.insert(0, os.path.join(ROOT, "scripts"))
-import robustness  # noqa: E402
+from core import evaluation as ev
 
 BODIES = ["dev01_m_avg_A", "dev08_m_old_thin_A"]
 
 
+def _joints(V, F):
+    from core import pipeline
+
+    r = pipeline.extract(V, F)
+    pipeline.require_complete(r)
+    return dict(zip(r.skeleton.names, r.skeleton.positions))
+
+
 @pytest.fixture(scope="module", params=BODIES)
 def figures(request):
+    """As ``scripts/robustness.py`` measures them: the limb-joint error of the clean body
+    and of its scan-like degradation (seed 7), and the largest joint shift of the body in
+    mm, Z-up, yawed and off-origin."""
     import bodies
 
     bodies.manifest()  # skips without the ground-truth bodies
-    r = robustness.run(request.param)
-    assert "error" not in r, r.get("error")
-    return r
+    V, F, G = ev.canonical_body(bodies.BODIES, request.param)
+    clean = _joints(V, F)
+    frame = ev.FrameChange()
+    back = {k: frame.invert(p) for k, p in _joints(frame.apply(V), F).items()}
+    return {"clean_cm": ev.limb_error_cm(clean, G),
+            "degraded_cm": ev.limb_error_cm(_joints(*ev.scan_like(V, F, seed=7)), G),
+            "frame_shift_cm": max(ev.joint_shifts_cm(back, clean).values())}
 
 
 def test_degraded_body_keeps_its_joints(figures):
@@ -49,10 +61,8 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
     import json
     from dataclasses import replace
 
-    import numpy as np
-
     import bodies
-    from core import pipeline
+    from core import joints, pipeline
     from core.mesh_io import load_mesh
     from core.prepare import PrepareParams, cluster_decimate
 
@@ -60,12 +70,12 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
     V, F = load_mesh(bodies.body_path(bid))
     V, F = cluster_decimate(V, F, 60000)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
-    real_problems = pipeline._problems
+    real_check = joints.implausible
     calls = []
 
-    def refuse_first(result):  # the first analysis of each extraction is refused
+    def refuse_first(found, stature_m):  # the first analysis of each extraction is refused
         calls.append(1)
-        return ["refused for the test"] if len(calls) == 1 else real_problems(result)
+        return ["refused for the test"] if len(calls) == 1 else real_check(found, stature_m)
 
     # (change, the retry's proxy, cells smoothed at first, and on the retry)
     cases = (({"cluster_smoothing": 0}, "clustered to at most 0.33", False, False),  # raw cells, then fewer
@@ -76,12 +86,12 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
         runs = [(pipeline.extract(V, F, params), None)]
         if retried:
             calls.clear()
-            monkeypatch.setattr(pipeline, "_problems", refuse_first)
+            monkeypatch.setattr(joints, "implausible", refuse_first)  # (the final plausibility check)
             runs.append((pipeline.extract(V, F, params), retried))
-            monkeypatch.setattr(pipeline, "_problems", real_problems)
+            monkeypatch.setattr(joints, "implausible", real_check)
         for r, how in runs:
             J = dict(zip(r.skeleton.names, r.skeleton.positions))
-            limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+            limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in ev.LIMB_JOINTS if n in gt]
             assert np.mean(limb) < 2.0, (change, how, np.round(limb, 1))
             again = [w for w in r.warnings if "analysed again" in w]
             if how is None and retried and again:  # (the raw cells' first proxy refused)
@@ -102,8 +112,6 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
     as another scan would be: the elbows move up to 2.6 cm; when the copies shared the
     file's order their proxies nearly agreed and every joint stayed within 2.5 cm.)"""
     import json
-
-    import numpy as np
 
     import bodies
     from core import pipeline
@@ -126,8 +134,8 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
 
 
 def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
-    """The thin 100K scan remade at 23K vertices (as ``bench.py`` remakes bodies): on its
-    12K quadric proxy the head ends below the shoulders.  A 23K body is not clustered,
+    """The thin 100K scan remade at 23K vertices (as ``bench.py`` remakes bodies:
+    ``core.evaluation.remeshed``): on its 12K quadric proxy the head ends below the shoulders.  A 23K body is not clustered,
     so no other proxy exists: it is analysed again on itself, and every limb joint is
     within 3 cm of the ground truth.  (At 15K, in one vertex order, the proxy lost the
     neck; the proxy no longer depends on the order.  The 22K remake had this case in
@@ -135,21 +143,18 @@ def test_a_small_body_whose_proxy_fails_is_analysed_undecimated():
     analysis fails too and it is refused: the 22.5K remake has it.)"""
     import json
 
-    import numpy as np
-
-    import bench
     import bodies
     from core import pipeline
     from core.mesh_io import load_mesh
 
     bid = "dev13_f_thin_A_scan100k"
     V, F = load_mesh(bodies.body_path(bid))
-    V, F = bench._resized(V, F, 22500)
+    V, F = ev.remeshed(V, F, 22500)
     gt = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json")))["joints"]
     r = pipeline.extract(V, F)
     again = [w for w in r.warnings if "analysed again" in w]
     assert again and "not decimated" in again[0], r.warnings
     assert not r.prepared.decimated and len(r.prepared.proxy_V) == len(r.prepared.body_V)
     J = dict(zip(r.skeleton.names, r.skeleton.positions))
-    limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in robustness.LIMB if n in gt]
+    limb = [100 * np.linalg.norm(J[n] - np.asarray(gt[n])) for n in ev.LIMB_JOINTS if n in gt]
     assert max(limb) < 3.0, np.round(limb, 1)
