@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import BODIES
-
-UNIT_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+from core.evaluation import UNIT_M  # noqa: F401  (metres per unit of a ground-truth file)
 
 
 def body_path(body_id):

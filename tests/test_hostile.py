@@ -30,8 +30,7 @@ import pytest
 
 from conftest import ROOT
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import hostile  # noqa: E402
+import hostile
 
 PY = sys.executable
 EXTRACT = os.path.join(ROOT, "scripts", "extract.py")

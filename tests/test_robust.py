@@ -120,7 +120,7 @@ def test_sub_millimetre_noise_does_not_flip_a_knee():
     bid = "dev14_m_old_thin_T_scan20k"
     V, F = load_mesh(bodies.body_path(bid))
     units = json.load(open(os.path.join(bodies.BODIES, bid + ".joints.json"))).get("units", "m")
-    m = {"m": 1.0, "cm": 0.01, "mm": 0.001}[units]
+    m = ev.UNIT_M[units]
 
     def joints(W):
         r = pipeline.extract(W, F)
