@@ -48,7 +48,8 @@ def _tetra():
 
 
 def _sample():
-    sys.path.insert(0, ROOT)
+    if ROOT not in sys.path:  # (run as ``python tests/hostile.py DIR``)
+        sys.path.insert(0, ROOT)
     from core.mesh_io import load_mesh
 
     return load_mesh(SAMPLE)
