@@ -35,7 +35,6 @@ line ``skelex: error: ...``); 1 when a batch has failed scans or on an
 unexpected failure; 130 when interrupted.
 """
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -49,7 +48,6 @@ if ROOT not in sys.path:
 
 SCAN_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".fbx")
 EXPORT_EXTENSIONS = (".glb", ".gltf", ".fbx")
-LOCK_NAME = ".skelex-batch.lock"
 
 
 def script_args(argv):
@@ -105,51 +103,12 @@ def parse(args):
 
 # ----------------------------------------------------------------------------- one scan
 
-def _known_result(a, obj):
-    """A result object from ``--joints``/``--parts``, mapped to the object's world space."""
-    import numpy as np
-
-    from core import prepare, skeleton
-    from skelex_addon import rigging
-
-    from core.errors import SkelexError
-
-    doc = a.joints_doc
-    try:
-        if str(doc.get("schema", "")).startswith("skelex.skeleton"):
-            sk = skeleton.Skeleton.from_json(doc["joints"])
-        else:
-            sk = skeleton.from_ground_truth(doc)
-    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
-        raise SkelexError(f"--joints '{a.joints}' is not a skeleton document ({type(exc).__name__}: "
-                          f"{' '.join(str(exc).split())[:120]}).") from None
-    M = np.array(obj.matrix_world)
-    sk = sk.transformed(lambda P: P @ M[:3, :3].T + M[:3, 3])
-    V, F = rigging.mesh_arrays(obj)
-    V, F, _ = prepare.validate_mesh(V, F)
-    frame = prepare.detect_frame(V, F)
-    parts = a.parts_array.astype(np.int64) if a.parts else -np.ones(len(V), np.int64)
-    if len(parts) != len(V):
-        raise SkelexError(f"--parts '{a.parts}' holds {len(parts):,} labels, the mesh has {len(V):,} vertices.")
-    names = list(doc.get("parts", {}).get("names", [])) if a.parts else []
-
-    class Known:
-        pass
-
-    r = Known()
-    r.skeleton, r.parts, r.part_names = sk, parts, names
-    r.warnings, r.timings_s, r.missing = [f"skeleton read from {os.path.basename(a.joints)}"], {}, []
-    r.prepared = Known()
-    r.prepared.frame = frame
-    return r
-
-
 def rig_one(a):
     """Rig ``a.mesh``; returns a summary dict.  Raises SkelexError on failure."""
     import bpy
 
     import skelex_addon
-    from skelex_addon import operators, rigging
+    from skelex_addon import headless, operators, rigging
 
     t0 = time.perf_counter()
     # an empty scene; not read_factory_settings: in a real Blender that also resets the
@@ -163,9 +122,12 @@ def rig_one(a):
     objs = operators.import_scan(os.path.abspath(a.mesh), orient="AUTO")
     obj = objs[0]
     bpy.context.view_layer.update()
+    extractor = None
     if a.joints:
-        known = _known_result(a, obj)
-        rigging.EXTRACTOR = lambda V, F, progress: known
+        known = headless.known_input(a.joints_doc, obj, a.parts_array if a.parts else None,
+                                     what=f"--joints '{a.joints}'", parts_what=f"--parts '{a.parts}'",
+                                     label=os.path.basename(a.joints))
+        extractor = lambda V, F, progress: known  # noqa: E731
     settings = rigging.RigSettings(preset=a.preset, weights=a.weights.upper(),
                                    max_influences=a.max_influences, loa=a.loa,
                                    proxy_above=a.proxy_above)
@@ -177,12 +139,12 @@ def rig_one(a):
             print(f"  {pct:3d}% {text}", flush=True)
         last[0] = pct
 
-    rep = rigging.rig_object(bpy.context, obj, settings, progress)
-    save_blend(a.output)
+    rep = rigging.rig_object(bpy.context, obj, settings, progress, extractor=extractor)
+    headless.save_blend(a.output)
     if a.export:
-        export(a.export, a.inputs)
+        headless.export(a.export, a.inputs)
     if a.report:
-        write_report(a.report, obj, rep)
+        headless.write_report(a.report, obj, rep)
     conf = rep.armature.get("skelex_confidence", {})
     summary = {"mesh": a.mesh, "status": "ok", "time_s": round(time.perf_counter() - t0, 2),
                "method": rep.method, "bones": rep.n_bones, "vertices": rep.n_vertices,
@@ -191,144 +153,8 @@ def rig_one(a):
                "min_confidence": round(min((float(conf[k]) for k in conf.keys()), default=float("nan")), 3),
                "bone_names": [b.name for b in rep.armature.data.bones]}
     if a.check:
-        summary["check"] = check_gltf(a.export, summary["bone_names"], a.preset)
+        summary["check"] = headless.check_gltf(a.export, summary["bone_names"], a.preset)
     return summary
-
-
-def _temp_name(folder, suffix):
-    """A name in ``folder`` that does not exist yet (Blender's writers make the file themselves)."""
-    import secrets
-
-    while True:
-        p = os.path.join(folder, f".skelex-{os.getpid()}-{secrets.token_hex(4)}{suffix}")
-        if not os.path.lexists(p):
-            return p
-
-
-def save_blend(path):
-    """Save the scene to ``path`` atomically: a temporary file in its folder, renamed into place.
-
-    A symbolic link is written through to its target (the link stays).
-    """
-    import bpy
-
-    target = os.path.realpath(path)
-    folder = os.path.dirname(target)
-    os.makedirs(folder, exist_ok=True)
-    tmp = _temp_name(folder, ".blend")
-    try:
-        bpy.ops.wm.save_as_mainfile(filepath=tmp, check_existing=False, copy=True)
-        os.replace(tmp, target)
-    finally:
-        for p in (tmp, tmp + "1"):
-            if os.path.lexists(p):
-                os.unlink(p)
-
-
-def export(path, inputs=()):
-    """Export the rig to ``path`` (.glb, .gltf with its .bin, .fbx) atomically.
-
-    The exporter writes into a temporary folder beside the target; its files
-    are renamed into place only if none of them is an input of the run.
-    """
-    import shutil
-    import tempfile
-
-    import bpy
-
-    from core import safe_io
-    from core.errors import SkelexError
-
-    target = os.path.realpath(path)
-    folder, base = os.path.split(target)
-    ext = os.path.splitext(target)[1].lower()
-    os.makedirs(folder, exist_ok=True)
-    tmpdir = tempfile.mkdtemp(prefix=f".skelex-{os.getpid()}-", dir=folder)  # (pid: a batch clears a dead worker's)
-    try:
-        tmp = os.path.join(tmpdir, base)
-        if ext in (".glb", ".gltf"):
-            bpy.ops.export_scene.gltf(filepath=tmp, export_format="GLB" if ext == ".glb" else "GLTF_SEPARATE",
-                                      export_skins=True, export_yup=True)
-        elif ext == ".fbx":
-            bpy.ops.export_scene.fbx(filepath=tmp, add_leaf_bones=False, use_armature_deform_only=True)
-        else:
-            raise SkelexError(f"--export '{path}': unknown export type (use .glb, .gltf or .fbx)")
-        made = sorted(os.listdir(tmpdir))
-        if base not in made:
-            raise SkelexError(f"--export '{path}': Blender's exporter wrote no file.")
-        for f in made:
-            dest = os.path.join(folder, f)
-            safe_io.check_outputs({"--export": dest}, inputs)
-        for f in [f for f in made if f != base] + [base]:  # the main file last: complete when it appears
-            os.replace(os.path.join(tmpdir, f), os.path.join(folder, f))
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
-
-
-def write_report(path, obj, rep):
-    """PNG of the parts and the skeleton (``core.report``); never fails the rig."""
-    try:
-        from core import report
-
-        report.write_report(path, rep.result)
-        print("  report:", path)
-    except Exception as exc:
-        print(f"  report not written: {exc}")
-
-
-def check_gltf(path, bone_names, preset):
-    """Re-import ``path``: same joint names; rotating the knee moves the shin, not the thigh."""
-    import bpy
-    import numpy as np
-
-    from core.skeleton import bone_name_map
-
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # (see rig_one)
-    bpy.ops.import_scene.gltf(filepath=os.path.abspath(path))
-    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
-    meshes = [o for o in bpy.data.objects if o.type == "MESH"]
-    if len(arms) != 1 or not meshes:
-        raise RuntimeError(f"glTF check: expected one armature and a mesh, got {len(arms)} / {len(meshes)}")
-    arm, mesh = arms[0], max(meshes, key=lambda o: len(o.data.vertices))
-    got = sorted(b.name for b in arm.data.bones)
-    if got != sorted(bone_names):
-        raise RuntimeError(f"glTF check: joint names differ: {sorted(set(got) ^ set(bone_names))}")
-    names = bone_name_map(preset)
-    knee, hip = names["l_knee"], names["l_hip"]
-
-    def group_weight(name):
-        vg = mesh.vertex_groups[name]
-        w = np.zeros(len(mesh.data.vertices))
-        for v in mesh.data.vertices:
-            for g in v.groups:
-                if g.group == vg.index:
-                    w[v.index] = g.weight
-        return w
-
-    def coords():
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        ev = mesh.evaluated_get(dg)
-        me = ev.to_mesh()
-        co = np.empty(len(me.vertices) * 3, np.float32)
-        me.vertices.foreach_get("co", co)
-        ev.to_mesh_clear()
-        return co.reshape(-1, 3)
-
-    shin, thigh = group_weight(knee) > 0.95, group_weight(hip) > 0.95
-    rest = coords()
-    pb = arm.pose.bones[knee]
-    pb.rotation_mode = "XYZ"
-    pb.rotation_euler = (np.radians(60), 0, 0)
-    bpy.context.view_layer.update()
-    moved = np.linalg.norm(coords() - rest, axis=1)
-    res = {"shin_vertices": int(shin.sum()), "thigh_vertices": int(thigh.sum()),
-           "shin_move_median": float(np.median(moved[shin])) if shin.any() else 0.0,
-           "thigh_move_p95": float(np.percentile(moved[thigh], 95)) if thigh.any() else 0.0}
-    if not (shin.sum() > 20 and thigh.sum() > 20 and res["shin_move_median"] > 0.02
-            and res["thigh_move_p95"] < 0.05 * res["shin_move_median"]):
-        raise RuntimeError(f"glTF check: the knee does not bend the shin alone: {res}")
-    return res
 
 
 # ----------------------------------------------------------------------------- batch
@@ -360,19 +186,14 @@ def _worker_command(rest):
     return [sys.executable, script] + rest
 
 
-#: Starts the line on which a ``--serve`` worker reports a scan (the rest is JSON); a line
-#: of Blender's own output may precede it on the same line.
-RESULT_MARK = "\x1eskelex-result "
-
-
 def serve():
     """A batch worker (``rig.py --serve``): rig the scans sent on stdin, one JSON list of
     single-scan arguments a line, until stdin closes; report each on stdout after
-    :data:`RESULT_MARK` (``status``, ``message``, ``cpu_s``: CPU seconds of the scan in
-    this process, threads included).  Blender and the core are loaded once.  A scan that
-    fails with a user error is reported and the next one is taken; after an unexpected
-    failure (or out of memory) the worker reports it and exits, and the batch starts a
-    fresh one.  Ctrl-C is the batch's: the worker ignores it (the batch stops it)."""
+    :data:`skelex_addon.batch.RESULT_MARK` (``status``, ``message``, ``cpu_s``: CPU seconds
+    of the scan in this process, threads included).  Blender and the core are loaded once.
+    A scan that fails with a user error is reported and the next one is taken; after an
+    unexpected failure (or out of memory) the worker reports it and exits, and the batch
+    starts a fresh one.  Ctrl-C is the batch's: the worker ignores it (the batch stops it)."""
     import signal
 
     from core import mesh_io
@@ -382,15 +203,15 @@ def serve():
     import bpy  # noqa: F401  (start-up once: Blender, then the add-on and the core)
     import skelex_addon  # noqa: F401
     from core import pipeline  # noqa: F401
+    from skelex_addon.batch import RESULT_MARK, cpu_s
 
-    cpu = _cpu_s
     for line in sys.stdin:
-        c0, fatal = cpu(), False
+        c0, fatal = cpu_s(), False
         try:
             a = parse(json.loads(line))
             prepare_single(a)
             res = rig_one(a)
-            res["cpu_s"] = round(cpu() - c0, 2)
+            res["cpu_s"] = round(cpu_s() - c0, 2)
             mesh_io.write_json(a.summary, res)
             res = {"status": "ok", "cpu_s": res["cpu_s"]}
         except SkelexError as exc:
@@ -406,7 +227,7 @@ def serve():
             res, fatal = {"status": "error", "message": f"unexpected failure ({type(exc).__name__}: "
                                                         f"{' '.join(str(exc).split())[:200]}); please report it "
                                                         "with the scan."}, True
-        res.setdefault("cpu_s", round(cpu() - c0, 2))
+        res.setdefault("cpu_s", round(cpu_s() - c0, 2))
         sys.stdout.write("\n" + RESULT_MARK + json.dumps(res) + "\n")
         sys.stdout.flush()
         if fatal:
@@ -414,362 +235,174 @@ def serve():
     return 0
 
 
-def _remove_temporaries(folder, pid):
-    """Remove what a worker that died left of its atomic writes in ``folder`` (named by its pid)."""
-    import shutil
-
-    prefix = f".skelex-{pid}-"
-    for f in os.listdir(folder):
-        if f.startswith(prefix):
-            p = os.path.join(folder, f)
-            if os.path.isdir(p) and not os.path.islink(p):
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                os.unlink(p)
-
-
-def _cpu_s(children=False):
-    """CPU seconds (user + system, all threads) of this process, or of its ended and
-    waited-for children (None where the platform does not count them)."""
-    try:
-        import resource
-    except ImportError:  # (Windows: the process's own time only)
-        return None if children else time.process_time()
-    r = resource.getrusage(resource.RUSAGE_CHILDREN if children else resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
-
-class _Worker:
-    """One ``rig.py --serve`` process of a batch and the threads that read its output."""
-
-    def __init__(self, env):
-        import collections
-        import queue
-        import threading
-
-        self.p = subprocess.Popen(_worker_command(["--serve"]), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, errors="replace", env=env, bufsize=1)
-        self.results, self.err = queue.Queue(), collections.deque(maxlen=40)
-        self.readers = [threading.Thread(target=self._read_out, daemon=True),
-                        threading.Thread(target=self._read_err, daemon=True)]
-        for t in self.readers:
-            t.start()
-
-    def _read_out(self):
-        for line in self.p.stdout:
-            i = line.find(RESULT_MARK)
-            if i >= 0:
-                try:
-                    self.results.put(json.loads(line[i + len(RESULT_MARK):]))
-                except ValueError:
-                    pass
-        self.results.put(None)  # the worker ended
-
-    def _read_err(self):
-        for line in self.p.stderr:
-            if line.strip():
-                self.err.append(line.rstrip())
-
-    def rig(self, args, timeout):
-        """The worker's report on one scan, or None when the worker died; raises
-        ``subprocess.TimeoutExpired`` past ``timeout`` seconds (the worker is then killed)."""
-        import queue
-
-        self.err.clear()
-        try:
-            self.p.stdin.write(json.dumps(args) + "\n")
-            self.p.stdin.flush()
-        except OSError:  # (the worker already ended)
-            pass
-        try:
-            return self.results.get(timeout=timeout)
-        except queue.Empty:
-            self.kill()
-            raise subprocess.TimeoutExpired(self.p.args, timeout) from None
-
-    def death(self):
-        """Why the worker ended (after :meth:`rig` returned None): one line."""
-        try:
-            code = self.p.wait(30)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            code = self.p.returncode
-        for t in self.readers:
-            t.join(5)
-        lines = [ln for ln in self.err if ln.startswith("skelex: error:")] or list(self.err)
-        last = lines[-1].replace("skelex: error: ", "", 1) if lines else ""
-        if code is not None and code < 0:
-            return f"the worker died of signal {-code}" + (f": {last}" if last else "")
-        return f"the worker ended with exit code {code}" + (f": {last}" if last else "")
-
-    def close(self, timeout=60):
-        try:
-            self.p.stdin.close()
-        except OSError:
-            pass
-        try:
-            self.p.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-
-    def kill(self):
-        if self.p.poll() is None:
-            self.p.kill()
-        self.p.wait()
-
-
-def output_names(scans):
-    """Distinct output names for the scans of one folder.
-
-    A scan's outputs are named by its stem (``body.ply`` -> ``body.blend``)
-    unless another scan has the same stem, in which case both keep their
-    extension (``body.ply.blend``, ``body.obj.blend``).
-
-    Parameters
-    ----------
-    scans : list of str
-        File names (unique, as in one folder).
-
-    Returns
-    -------
-    names : dict
-        ``scan -> output stem``.
-    """
-    names = {f: os.path.splitext(f)[0] for f in scans}
-    while True:
-        seen = {}
-        for f, n in names.items():
-            seen.setdefault(n, []).append(f)
-        clash = [f for fs in seen.values() if len(fs) > 1 for f in fs if names[f] != f]
-        if not clash:
-            return names
-        for f in clash:
-            names[f] = f
-
-
-class _BatchLock:
-    """An exclusive lock on OUT_DIR (``.skelex-batch.lock``): one batch writes into a folder at a time."""
-
-    def __init__(self, out_dir):
-        self.path = os.path.join(out_dir, LOCK_NAME)
-        self.fh = None
-
-    def acquire(self):
-        from core.errors import SkelexError
-
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
-        self.fh = os.fdopen(fd, "r+")
-        try:
-            import fcntl
-
-            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # no flock (Windows): the lock file's pid
-            self.fh.seek(0)
-            other = self.fh.read().strip()
-            if other.isdigit() and int(other) != os.getpid() and _alive(int(other)):
-                self.fh.close()
-                raise SkelexError(f"another batch (pid {other}) is writing into '{os.path.dirname(self.path)}' "
-                                  f"(lock file {LOCK_NAME}); wait for it or give another OUT_DIR.")
-        except OSError:
-            self.fh.seek(0)
-            other = self.fh.read().strip() or "?"
-            self.fh.close()
-            raise SkelexError(f"another batch (pid {other}) is writing into '{os.path.dirname(self.path)}' "
-                              f"(lock file {LOCK_NAME}); wait for it or give another OUT_DIR.") from None
-        self.fh.seek(0)
-        self.fh.truncate()
-        self.fh.write(str(os.getpid()))
-        self.fh.flush()
-
-    def release(self):
-        if self.fh is not None:
-            try:
-                os.unlink(self.path)
-            except OSError:
-                pass
-            self.fh.close()
-            self.fh = None
-
-
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-        return True
-    except OSError:
-        return False
-
-
-def check_batch_dirs(in_dir, out_dir):
-    """Refuse a missing IN_DIR and an OUT_DIR that is IN_DIR, inside it, a file or not writable (before any work)."""
-    from core import safe_io
-    from core.errors import SkelexError
-
-    if not os.path.lexists(in_dir):
-        raise SkelexError(f"--batch IN_DIR '{in_dir}': no such folder.")
-    if not os.path.isdir(in_dir):
-        raise SkelexError(f"--batch IN_DIR '{in_dir}' is not a folder.")
-    if not os.access(in_dir, os.R_OK | os.X_OK):
-        raise SkelexError(f"--batch IN_DIR '{in_dir}': permission denied.")
-    rin, rout = os.path.realpath(in_dir), os.path.realpath(out_dir)
-    if rout == rin:
-        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is IN_DIR: the rigs would overwrite scans and be taken "
-                          "for scans on the next run; give another folder.")
-    if os.path.commonpath([rin, rout]) == rin:
-        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is inside IN_DIR '{in_dir}'; give a folder outside it.")
-    if os.path.lexists(out_dir) and not os.path.isdir(out_dir):
-        raise SkelexError(f"--batch OUT_DIR '{out_dir}' is not a folder.")
-    safe_io.check_outputs({"OUT_DIR": os.path.join(out_dir, "summary.csv")})
-
-
 def batch(a):
-    from core import mesh_io
-    from core.errors import SkelexError
+    """Rig every scan of ``a.batch``'s IN_DIR into OUT_DIR (see the module docstring); the exit code."""
+    from skelex_addon import batch as batches
 
     in_dir, out_dir = a.batch
-    check_batch_dirs(in_dir, out_dir)
+    batches.check_batch_dirs(in_dir, out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    lock = _BatchLock(out_dir)
+    lock = batches.BatchLock(out_dir)
     lock.acquire()
     try:
-        return _batch(a, in_dir, out_dir, mesh_io, SkelexError)
+        run = _BatchRun(a, in_dir, out_dir)
+        interrupted = run.run_all()
+        return run.finish(interrupted)
     finally:
         lock.release()
 
 
-def _batch(a, in_dir, out_dir, mesh_io, SkelexError):
-    scans = sorted(f for f in os.listdir(in_dir)
-                   if f.lower().endswith(SCAN_EXTENSIONS) and not f.startswith(".skelex-"))
-    names = output_names(scans)
-    rows, todo = {}, []
-    for f in scans:
-        stem = names[f]
-        js = os.path.join(out_dir, stem + ".summary.json")
-        if os.path.isfile(js) and os.path.isfile(os.path.join(out_dir, stem + ".blend")):
-            try:
-                row = json.load(open(js))
-            except ValueError:
-                todo.append(f)
-                continue
-            rows[f] = dict(row, mesh=f, resumed=True)
-        else:
-            todo.append(f)
-    print(f"batch: {len(scans)} scans, {len(scans) - len(todo)} already done, {len(todo)} to rig", flush=True)
-    # the machine's cores shared between the workers (no oversubscription by BLAS / numba threads)
-    threads = str(max(1, (os.cpu_count() or 1) // max(1, a.jobs)))
-    env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
-               NUMBA_NUM_THREADS=threads)
-    t_batch = time.perf_counter()
-    done = [0]
-    import threading
+class _BatchRun:
+    """One batch: the scans still to rig, the workers (one per job thread), the rows."""
 
-    stop = threading.Event()
-    workers, guard, local = set(), threading.Lock(), threading.local()
+    def __init__(self, a, in_dir, out_dir):
+        import threading
 
-    def run(f):
-        if stop.is_set():
+        from skelex_addon import batch as batches
+
+        self.batches, self.a, self.in_dir, self.out_dir = batches, a, in_dir, out_dir
+        scans = sorted(f for f in os.listdir(in_dir)
+                       if f.lower().endswith(SCAN_EXTENSIONS) and not f.startswith(".skelex-"))
+        self.names = batches.output_names(scans)
+        self.rows, self.todo = {}, []
+        for f in scans:
+            stem = self.names[f]
+            js = os.path.join(out_dir, stem + ".summary.json")
+            if os.path.isfile(js) and os.path.isfile(os.path.join(out_dir, stem + ".blend")):
+                try:
+                    row = json.load(open(js))
+                except ValueError:
+                    self.todo.append(f)
+                    continue
+                self.rows[f] = dict(row, mesh=f, resumed=True)
+            else:
+                self.todo.append(f)
+        print(f"batch: {len(scans)} scans, {len(scans) - len(self.todo)} already done, {len(self.todo)} to rig",
+              flush=True)
+        # the machine's cores shared between the workers (no oversubscription by BLAS / numba threads)
+        threads = str(max(1, (os.cpu_count() or 1) // max(1, a.jobs)))
+        self.env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads,
+                        MKL_NUM_THREADS=threads, NUMBA_NUM_THREADS=threads)
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self.stop = threading.Event()
+        self.workers, self.guard, self.local = set(), threading.Lock(), threading.local()
+
+    def _worker(self):
+        """This job thread's worker, a fresh one when it has none or it ended (None once stopped)."""
+        w = getattr(self.local, "worker", None)
+        if w is None or w.p.poll() is not None:
+            with self.guard:
+                if self.stop.is_set():
+                    return None
+                w = self.local.worker = self.batches.Worker(_worker_command(["--serve"]), self.env)
+                self.workers.add(w)
+        return w
+
+    def _rig(self, f, js):
+        """The row of scan ``f`` rigged by this thread's worker (its summary at ``js``)."""
+        stem, a = self.names[f], self.a
+        exp = None if a.export_format == "none" else os.path.join(self.out_dir, f"{stem}.{a.export_format}")
+        args = _worker_args(os.path.join(self.in_dir, f), os.path.join(self.out_dir, stem + ".blend"), exp, a,
+                            js + ".part")
+        w = self._worker()
+        if w is None:
+            return None
+        try:
+            res = w.rig(args, timeout=3600)
+        except subprocess.TimeoutExpired:
+            self.local.worker = None
+            self.batches.remove_temporaries(self.out_dir, w.p.pid)
+            raise
+        if res is None:  # the worker died on this scan: the next one gets a fresh worker
+            self.local.worker = None
+        if self.stop.is_set():
+            return {"mesh": f, "status": "interrupted", "message": "stopped by Ctrl-C"}
+        if res is None:
+            row = {"mesh": f, "status": "error", "message": w.death()[:300]}
+            self.batches.remove_temporaries(self.out_dir, w.p.pid)
+            return row
+        if res.get("status") == "ok" and os.path.isfile(js + ".part"):
+            os.replace(js + ".part", js)
+            return dict(json.load(open(js)), mesh=f)
+        return {"mesh": f, "status": "error", "message": str(res.get("message") or "failed")[:300],
+                "cpu_s": res.get("cpu_s")}
+
+    def run(self, f):
+        """Rig scan ``f`` (a job thread) and record its row; one bad scan never stops the batch."""
+        if self.stop.is_set():
             return
-        stem = names[f]
-        js = os.path.join(out_dir, stem + ".summary.json")
-        exp = None if a.export_format == "none" else os.path.join(out_dir, f"{stem}.{a.export_format}")
-        args = _worker_args(os.path.join(in_dir, f), os.path.join(out_dir, stem + ".blend"), exp, a, js + ".part")
+        js = os.path.join(self.out_dir, self.names[f] + ".summary.json")
         t = time.perf_counter()
         try:
-            w = getattr(local, "worker", None)
-            if w is None or w.p.poll() is not None:
-                with guard:
-                    if stop.is_set():
-                        return
-                    w = local.worker = _Worker(env)
-                    workers.add(w)
-            try:
-                res = w.rig(args, timeout=3600)
-            except subprocess.TimeoutExpired:
-                local.worker = None
-                _remove_temporaries(out_dir, w.p.pid)
-                raise
-            if res is None:  # the worker died on this scan: the next one gets a fresh worker
-                local.worker = None
-            if stop.is_set():
-                row = {"mesh": f, "status": "interrupted", "message": "stopped by Ctrl-C"}
-            elif res is None:
-                row = {"mesh": f, "status": "error", "message": w.death()[:300]}
-                _remove_temporaries(out_dir, w.p.pid)
-            elif res.get("status") == "ok" and os.path.isfile(js + ".part"):
-                os.replace(js + ".part", js)
-                row = dict(json.load(open(js)), mesh=f)
-            else:
-                row = {"mesh": f, "status": "error", "message": str(res.get("message") or "failed")[:300],
-                       "cpu_s": res.get("cpu_s")}
+            row = self._rig(f, js)
+            if row is None:
+                return
         except subprocess.TimeoutExpired:
             row = {"mesh": f, "status": "error", "message": "timed out (3600 s); the worker was stopped"}
-        except Exception as exc:  # one bad scan (or worker) never stops the batch
+        except Exception as exc:  # (a worker that cannot start, a bad summary)
             row = {"mesh": f, "status": "error", "message": f"{type(exc).__name__}: {exc}"[:300]}
         if os.path.lexists(js + ".part"):
             os.unlink(js + ".part")
         row.setdefault("time_s", round(time.perf_counter() - t, 2))
-        with guard:
-            rows[f] = row
-            done[0] += 1
-            n = max(len(todo), 1)
-            bar = "#" * int(30 * done[0] / n)
-            print(f"\r[{bar:<30}] {done[0]}/{n} {f}: {row['status']}", flush=True)
+        with self.guard:
+            self.rows[f] = row
+            self.done += 1
+            n = max(len(self.todo), 1)
+            bar = "#" * int(30 * self.done / n)
+            print(f"\r[{bar:<30}] {self.done}/{n} {f}: {row['status']}", flush=True)
 
-    interrupted = False
-    ex = ThreadPoolExecutor(max_workers=max(1, a.jobs))
-    try:
-        futures = [ex.submit(run, f) for f in todo]
-        for fu in futures:
-            while True:
+    def run_all(self):
+        """Rig the scans on ``--jobs`` threads; True when Ctrl-C stopped the batch."""
+        interrupted = False
+        ex = ThreadPoolExecutor(max_workers=max(1, self.a.jobs))
+        try:
+            futures = [ex.submit(self.run, f) for f in self.todo]
+            for fu in futures:
+                while True:
+                    try:
+                        fu.result(timeout=0.5)
+                        break
+                    except TimeoutError:
+                        continue
+        except KeyboardInterrupt:
+            interrupted = True
+            self.stop.set()
+            with self.guard:
+                procs = [w.p for w in self.workers]
+            for p in procs:
+                if p.poll() is None:
+                    p.terminate()
+            deadline = time.time() + 10
+            for p in procs:
                 try:
-                    fu.result(timeout=0.5)
-                    break
-                except TimeoutError:
-                    continue
-    except KeyboardInterrupt:
-        interrupted = True
-        stop.set()
-        with guard:
-            procs = [w.p for w in workers]
-        for p in procs:
-            if p.poll() is None:
-                p.terminate()
-        deadline = time.time() + 10
-        for p in procs:
-            try:
-                p.wait(max(0.1, deadline - time.time()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
-        for w in list(workers):
-            w.close()
-    for f in todo:
-        rows.setdefault(f, {"mesh": f, "status": "interrupted" if interrupted else "error",
-                            "message": "not run (Ctrl-C)" if interrupted else "not run"})
-    path = os.path.join(out_dir, "summary.csv")
-    with mesh_io.atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["mesh", "status", "resumed", "time_s", "cpu_s", "vertices", "bones", "method", "extract_s",
-                    "weights_s", "min_confidence", "n_warnings", "warnings", "message"])
-        for f in sorted(rows):
-            r = rows[f]
-            ts = r.get("timings_s", {})
-            w.writerow([f, r.get("status"), int(bool(r.get("resumed"))),
-                        r.get("time_s"), "" if r.get("cpu_s") is None else r["cpu_s"],
-                        r.get("vertices", ""), r.get("bones", ""), r.get("method", ""),
-                        round(ts["extract"], 2) if "extract" in ts else "",
-                        round(ts["weights"], 2) if "weights" in ts else "",
-                        r.get("min_confidence", ""), len(r.get("warnings", [])), " | ".join(r.get("warnings", [])),
-                        r.get("message", "")])
-    bad = sum(r.get("status") != "ok" for r in rows.values())
-    word = "interrupted" if interrupted else "done"
-    kids = _cpu_s(children=True)  # (the workers: all ended and waited for by now)
-    cpu = "" if kids is None else f", {_cpu_s() + kids:.1f} CPU s, the workers' start-up included"
-    print(f"batch {word}: {len(rows) - bad} ok, {bad} failed or not run in {time.perf_counter() - t_batch:.1f} s "
-          f"({max(1, a.jobs)} job(s){cpu}); summary: {path}", flush=True)
-    if interrupted:
-        return 130
-    return 1 if bad else 0
+                    p.wait(max(0.1, deadline - time.time()))
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+            for w in list(self.workers):
+                w.close()
+        return interrupted
+
+    def finish(self, interrupted):
+        """Write ``summary.csv`` and print the totals; the exit code."""
+        rows = self.rows
+        for f in self.todo:
+            rows.setdefault(f, {"mesh": f, "status": "interrupted" if interrupted else "error",
+                                "message": "not run (Ctrl-C)" if interrupted else "not run"})
+        path = os.path.join(self.out_dir, "summary.csv")
+        self.batches.write_summary(path, rows)
+        bad = sum(r.get("status") != "ok" for r in rows.values())
+        word = "interrupted" if interrupted else "done"
+        cpu_s = self.batches.cpu_s
+        kids = cpu_s(children=True)  # (the workers: all ended and waited for by now)
+        cpu = "" if kids is None else f", {cpu_s() + kids:.1f} CPU s, the workers' start-up included"
+        print(f"batch {word}: {len(rows) - bad} ok, {bad} failed or not run in {time.perf_counter() - self.t0:.1f} s "
+              f"({max(1, self.a.jobs)} job(s){cpu}); summary: {path}", flush=True)
+        if interrupted:
+            return 130
+        return 1 if bad else 0
 
 
 def prepare_single(a):

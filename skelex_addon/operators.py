@@ -7,7 +7,9 @@ import numpy as np
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import _core, rigging, warmup
+from . import rigging, runner, warmup
+from ._core import SkelexError, analysis_modules, mesh_io
+from .palette import part_rgba
 
 IMPORTERS = {
     ".obj": lambda p: bpy.ops.wm.obj_import(filepath=p),
@@ -29,8 +31,49 @@ def settings_of(scene):
 
 #: Seconds between the modal Rig Scan's timer events (progress refresh, stage hand-over).
 TIMER_S = 0.05
-#: The running modal Rig Scan's :class:`rigging.RigRunner` (at most one), for the panel.
+#: The running modal Rig Scan's :class:`runner.RigRunner` (at most one), for the panel.
 RUNNING = []
+
+
+def reported(operator, fn, unexpected=runner.failure_text):
+    """``fn()``, or None after its failure was reported on ``operator`` as an ERROR.
+
+    A SkelexError is reported with its message; anything else (a bug) with
+    ``unexpected(exc)`` (default: an unexpected failure, :func:`runner.failure_text`, with
+    the traceback on the console, never shown to the user).  ``fn`` returns a value that
+    is not None.
+    """
+    try:
+        return fn()
+    except SkelexError as exc:
+        operator.report({"ERROR"}, f"Skelex: {exc}")
+    except Exception as exc:
+        operator.report({"ERROR"}, unexpected(exc))
+    return None
+
+
+def rig_scan_now(context, obj, extractor=None):
+    """The synchronous Rig Scan of ``obj`` with the scene's settings, the progress shown
+    (:func:`rigging.rig_object`; ``extractor`` as there), then the legend; returns the
+    RigReport."""
+    warmup.wait()  # a warm-up under way ends first: nothing compiles twice
+    progress = rigging.Progress(context)
+    try:
+        rep = rigging.rig_object(context, obj, settings_of(context.scene), progress, extractor)
+    finally:
+        progress.end()
+    show_legend(context.scene, rep)
+    return rep
+
+
+def show_legend(scene, rep):
+    """The panel's legend: the rig's parts and their colours."""
+    legend = scene.skelex_legend
+    legend.clear()
+    for i, name in enumerate(rep.armature.get("skelex_parts", [])):
+        item = legend.add()
+        item.label = name
+        item.color = part_rgba(name, i)
 
 
 def redraw_sidebars(context=None):
@@ -60,19 +103,9 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
     def execute(self, context):
         """Synchronous Rig Scan (scripts, ``blender -b``, the bpy module, redo)."""
         obj = context.active_object
-        warmup.wait()  # a warm-up under way ends first: nothing compiles twice
-        progress = rigging.Progress(context)
-        try:
-            rep = rigging.rig_object(context, obj, settings_of(context.scene), progress)
-        except _core.SkelexError as exc:
-            self.report({"ERROR"}, f"Skelex: {exc}")
+        rep = reported(self, lambda: rig_scan_now(context, obj))
+        if rep is None:
             return {"CANCELLED"}
-        except Exception as exc:  # never a traceback for the user; details on the console
-            traceback.print_exc()
-            self.report({"ERROR"}, f"Skelex: unexpected failure ({type(exc).__name__}: {exc}).")
-            return {"CANCELLED"}
-        finally:
-            progress.end()
         self._done(context, obj, rep)
         return {"FINISHED"}
 
@@ -80,15 +113,9 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
         """The button: the analysis in a worker thread, a modal loop on a timer (UI live)."""
         if bpy.app.background or context.window is None:
             return self.execute(context)
-        try:
-            self._runner = rigging.RigRunner(context, context.active_object, settings_of(context.scene),
-                                             wait=warmup.waiting_text)
-        except _core.SkelexError as exc:
-            self.report({"ERROR"}, f"Skelex: {exc}")
-            return {"CANCELLED"}
-        except Exception as exc:
-            traceback.print_exc()
-            self.report({"ERROR"}, f"Skelex: unexpected failure ({type(exc).__name__}: {exc}).")
+        self._runner = reported(self, lambda: runner.RigRunner(context, context.active_object,
+                                                               settings_of(context.scene), wait=warmup.waiting_text))
+        if self._runner is None:
             return {"CANCELLED"}
         self._obj_name = context.active_object.name
         wm = context.window_manager
@@ -111,6 +138,7 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
             return {"RUNNING_MODAL"} if event.type != "TIMER" else {"PASS_THROUGH"}
         self._finish(context)
         if state == "FINISHED":
+            show_legend(context.scene, r.report)
             self._done(context, bpy.data.objects.get(self._obj_name), r.report)
             return {"FINISHED"}
         if state == "CANCELLED":
@@ -163,13 +191,6 @@ class SKELEX_OT_rig_scan(bpy.types.Operator):
               f"{stats['steps']} timer steps, largest gap {stats['max_gap_s']:.3f} s while the worker ran")
 
     def _done(self, context, obj, rep):
-        legend = context.scene.skelex_legend
-        legend.clear()
-        from .palette import color_of
-        for i, name in enumerate(rep.armature.get("skelex_parts", [])):
-            item = legend.add()
-            item.label = name
-            item.color = color_of(name, i)
         for w in rep.warnings:
             self.report({"WARNING"}, f"Skelex: {w}")
         for line in rep.old_rig:
@@ -201,7 +222,7 @@ def sane_units_and_up(obj):
     The body frame (up, front, units) comes from the core's frame detection on
     the world-space vertices; the mesh data is not changed.
     """
-    prepare = _core.module("prepare")
+    prepare = analysis_modules()[1]
     V, F = rigging.mesh_arrays(obj)
     V, F, _ = prepare.validate_mesh(V, F)
     fr = prepare.detect_frame(V, F)
@@ -232,14 +253,11 @@ class SKELEX_OT_import_scan(bpy.types.Operator, ImportHelper):
         default="AUTO")
 
     def execute(self, context):
-        try:
-            objs = import_scan(self.filepath, orient=self.orient)
-        except _core.SkelexError as exc:
-            self.report({"ERROR"}, f"Skelex: {exc}")
-            return {"CANCELLED"}
-        except Exception as exc:
-            traceback.print_exc()
-            self.report({"ERROR"}, f"Skelex: could not import '{os.path.basename(self.filepath)}' ({exc}).")
+        def unexpected(exc):
+            traceback.print_exception(type(exc), exc, exc.__traceback__)
+            return f"Skelex: could not import '{os.path.basename(self.filepath)}' ({exc})."
+        objs = reported(self, lambda: import_scan(self.filepath, orient=self.orient), unexpected)
+        if objs is None:
             return {"CANCELLED"}
         self.report({"INFO"}, f"Skelex: imported {len(objs)} mesh object(s).")
         return {"FINISHED"}
@@ -261,7 +279,6 @@ def precheck_scan(path):
     ------
     SkelexError
     """
-    mesh_io = _core.module("mesh_io")
     if os.path.splitext(path)[1].lower() == ".fbx":
         mesh_io.read_scan(path)
     else:
@@ -342,7 +359,7 @@ def import_scan(path, orient="AUTO"):
     path = os.path.abspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in IMPORTERS:
-        raise _core.SkelexError(f"'{os.path.basename(path)}': unsupported type '{ext}'; use "
+        raise SkelexError(f"'{os.path.basename(path)}': unsupported type '{ext}'; use "
                                 + ", ".join(sorted(IMPORTERS)) + ".")
     precheck_scan(path)
     before = set(bpy.data.objects)
@@ -351,17 +368,17 @@ def import_scan(path, orient="AUTO"):
             IMPORTERS[ext](path)
     except Exception as exc:  # the importer's own error report (RuntimeError, with a traceback for Python ones)
         _remove_new_objects(before)
-        raise _core.SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: "
+        raise SkelexError(f"'{os.path.basename(path)}' could not be read by Blender's importer: "
                                 f"{_importer_message(exc)}. The file may be truncated or not a mesh.") from None
     new = [o for o in bpy.data.objects if o not in before and o.type == "MESH"]
     if not new:
         _remove_new_objects(before)
-        raise _core.SkelexError(f"'{os.path.basename(path)}' holds no mesh.")
+        raise SkelexError(f"'{os.path.basename(path)}' holds no mesh.")
     new.sort(key=lambda o: -len(o.data.vertices))
     if orient == "AUTO":
         try:
             sane_units_and_up(new[0])
-        except _core.SkelexError:
+        except SkelexError:
             _remove_new_objects(before)
             raise
         for o in new[1:]:

@@ -1,24 +1,21 @@
-"""The fixed colour palette of body parts (linear RGBA), shown as the panel's legend."""
+"""The body parts' colours in Blender (linear RGBA): the core's one palette
+(:mod:`core.parts`) with an opaque alpha, for the colour attribute and the panel's legend."""
+import numpy as np
 
-PART_COLORS = {
-    "trunk": (0.80, 0.20, 0.20, 1.0),
-    "head": (0.95, 0.80, 0.20, 1.0),
-    "neck": (0.95, 0.50, 0.10, 1.0),
-    "l_arm": (0.20, 0.45, 0.90, 1.0),
-    "r_arm": (0.10, 0.75, 0.85, 1.0),
-    "l_hand": (0.55, 0.25, 0.85, 1.0),
-    "r_hand": (0.85, 0.30, 0.70, 1.0),
-    "l_leg": (0.20, 0.70, 0.25, 1.0),
-    "r_leg": (0.60, 0.85, 0.20, 1.0),
-    "l_foot": (0.35, 0.25, 0.15, 1.0),
-    "r_foot": (0.65, 0.50, 0.35, 1.0),
-}
+from ._core import parts
+
+#: Alpha of every part colour (opaque).
+ALPHA = 1.0
 #: Debris and vertices without a part.
-NO_PART_COLOR = (0.35, 0.35, 0.35, 1.0)
-#: Parts the palette does not know get these, in order.
-EXTRA_COLORS = ((0.9, 0.9, 0.9, 1.0), (0.1, 0.1, 0.5, 1.0), (0.5, 0.1, 0.1, 1.0), (0.1, 0.5, 0.1, 1.0))
+NO_PART_RGBA = (*parts.NO_PART_COLOUR, ALPHA)
 
 
-def color_of(name, index=0):
-    """RGBA of the part ``name`` (``index`` picks an extra colour for unknown parts)."""
-    return PART_COLORS.get(name, EXTRA_COLORS[index % len(EXTRA_COLORS)])
+def part_rgba(name, index=0):
+    """RGBA of the part ``name`` (``index`` picks an extra colour for a part the palette
+    does not know, :func:`core.parts.part_colour`)."""
+    return (*parts.part_colour(name, index), ALPHA)
+
+
+def rgba_table(part_names):
+    """``(p + 1, 4) float32``: the RGBA of each part, then :data:`NO_PART_RGBA` (row ``p``)."""
+    return np.array([part_rgba(nm, i) for i, nm in enumerate(part_names)] + [NO_PART_RGBA], np.float32)

@@ -1,7 +1,7 @@
 """The "Skelex" tab of the 3D View sidebar."""
 import bpy
 
-from . import operators, rigging, warmup
+from . import operators, rigs, warmup
 
 
 class SKELEX_PT_main(bpy.types.Panel):
@@ -79,10 +79,10 @@ def _rig_of(context):
     obj = context.active_object
     if obj is None:
         return None
-    if obj.type == "ARMATURE" and obj.get(rigging.RIG_TAG):
+    if obj.type == "ARMATURE" and obj.get(rigs.RIG_TAG):
         return obj
     if obj.type == "MESH":
-        return rigging.find_rig(obj)
+        return rigs.find_rig(obj)
     return None
 
 

@@ -47,10 +47,7 @@ def extension_package(addon_package):
 
 def kernels_module():
     """``core.kernels``, or None when this core has none."""
-    try:
-        return _core.module("kernels")
-    except ImportError:
-        return None
+    return _core.kernels
 
 
 def configure(addon_package, addon_dir):
@@ -102,7 +99,7 @@ def start(kernels=None):
     def work():
         t = time.perf_counter()
         try:
-            from .rigging import worker_priority
+            from .runner import worker_priority
 
             with worker_priority():
                 todo = kernels.pending()  # (imports the stages: ~0.6 s, so here and not in register)

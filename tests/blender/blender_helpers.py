@@ -37,13 +37,10 @@ def _register():
 
 @pytest.fixture
 def scene():
-    """An empty factory scene with the add-on registered; resets the extractor hook after."""
+    """An empty factory scene with the add-on registered."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     _register()
-    from skelex_addon import rigging
-
-    yield bpy.context.scene
-    rigging.EXTRACTOR = None
+    return bpy.context.scene
 
 
 def new_mesh_object(name, V, F, matrix=None):
@@ -68,15 +65,26 @@ def new_mesh_object(name, V, F, matrix=None):
     return obj
 
 
-def use_ground_truth(body_id, obj, n_vertices=None):
-    """Make Rig Scan use the body's ground truth (joints in the object's world coordinates)."""
-    from skelex_addon import rigging
-
+def ground_truth(body_id, obj, n_vertices=None):
+    """The body's ground truth as the rig's input (:class:`core.rig.RigInput`, joints in the
+    object's world coordinates); ``n_vertices``: the mesh's count (added debris: no part)."""
     M = np.array(obj.matrix_world)
-    res = gt_result(body_id, BODIES, V=np.zeros((n_vertices or len(obj.data.vertices), 3)),
-                    transform=lambda P: P @ M[:3, :3].T + M[:3, 3])
-    rigging.EXTRACTOR = lambda V, F, progress: res
-    return res
+    return gt_result(body_id, BODIES, V=np.zeros((n_vertices or len(obj.data.vertices), 3)),
+                     transform=lambda P: P @ M[:3, :3].T + M[:3, 3])
+
+
+def known(source):
+    """An extractor that gives ``source`` (a RigInput) instead of the core's analysis."""
+    return lambda V, F, progress: source
+
+
+def rig_scan(extractor=None):
+    """Rig Scan of the active object as its button does headlessly (the operator's
+    ``execute``: the scene's settings, the legend), with ``extractor``; returns the
+    RigReport.  A failure raises (SkelexError: the user's; anything else: a bug)."""
+    from skelex_addon import operators
+
+    return operators.rig_scan_now(bpy.context, bpy.context.active_object, extractor)
 
 
 def vertex_weights(obj, names):

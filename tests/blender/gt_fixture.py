@@ -1,16 +1,13 @@
-"""Ground-truth stand-in for ``core.pipeline.extract`` results (tests only).
+"""Ground-truth stand-in for the core's analysis (tests only).
 
-Until the joints/skeleton stages land, the add-on is exercised with the dev
-bodies' ground truth: ``<id>.joints.json`` (H-ANIM joints and sites) and
-``<id>.parts.npy`` (part per vertex).  The objects built here expose exactly
-the result fields the add-on reads: ``.skeleton`` (names, parents, positions,
-kinds, confidence, warnings, to_json), ``.parts``, ``.part_names``,
-``.warnings``, ``.timings_s``, ``.missing`` and ``.prepared.frame``.
+The add-on is exercised with the dev bodies' ground truth as well as with the real
+extraction: ``<id>.joints.json`` (H-ANIM joints and sites) and ``<id>.parts.npy``
+(part per vertex) become the rig's input, a :class:`core.rig.RigInput` (the skeleton,
+part labels and body frame the rig reads; no proxy).
 """
 import json
 import os
 from dataclasses import replace
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -43,7 +40,7 @@ def expected_parents(names):
 
 
 def gt_result(body_id, bodies_dir, V=None, transform=None):
-    """A result object built from a dev body's ground truth.
+    """The rig input (:class:`core.rig.RigInput`) of a dev body's ground truth.
 
     Parameters
     ----------
@@ -55,6 +52,8 @@ def gt_result(body_id, bodies_dir, V=None, transform=None):
     transform : callable (k,3)->(k,3), optional
         Maps file coordinates to the coordinates the mesh was given in.
     """
+    from core.prepare import BodyFrame
+    from core.rig import RigInput
     from core.skeleton import from_ground_truth
 
     meta = json.load(open(os.path.join(bodies_dir, body_id + ".joints.json")))
@@ -75,7 +74,8 @@ def gt_result(body_id, bodies_dir, V=None, transform=None):
         up, front, left = (transform(v[None])[0] - o for v in (up, front, left))
         up, front, left = (v / np.linalg.norm(v) for v in (up, front, left))
     mpu = {"m": 1.0, "cm": 0.01, "mm": 0.001}[meta["units"]]
-    frame = SimpleNamespace(up=up, front=front, left=left, metres_per_unit=mpu, units=meta["units"])
-    return SimpleNamespace(skeleton=sk, parts=parts, part_names=list(meta["parts"]["names"]),
-                           warnings=["ground-truth test fixture"], timings_s={"total": 0.0}, missing=[],
-                           prepared=SimpleNamespace(frame=frame))
+    P = np.asarray(sk.positions, float)
+    frame = BodyFrame(up=up, front=front, left=left, metres_per_unit=mpu, units=meta["units"],
+                      origin=np.zeros(3), stature_m=float(np.ptp(P @ up)) * mpu)
+    return RigInput(skeleton=sk, frame=frame, parts=parts, part_names=list(meta["parts"]["names"]),
+                    warnings=["ground-truth test fixture"], timings_s={"total": 0.0})

@@ -28,13 +28,14 @@ if mesh and mods:
     import time
 
     rigging = importlib.import_module(mods[0] + ".skelex_addon.rigging")
+    rigs = importlib.import_module(mods[0] + ".skelex_addon.rigs")
     print("RIGGING", rigging.__file__)
     # the artist's path: the installed add-on's Import Scan (the core's file checks, then Blender's importer)
     print("IMPORT", bpy.ops.skelex.import_scan(filepath=mesh))
     obj = bpy.context.active_object
     t = time.perf_counter()
     print("RIG", bpy.ops.skelex.rig_scan(), f"{time.perf_counter() - t:.1f}s")
-    arm = rigging.find_rig(obj)
+    arm = rigs.find_rig(obj)
     print("BONES", sorted(f"{b.name}<{b.parent.name if b.parent else ''}" for b in arm.data.bones))
     print("METHOD", arm["skelex_method"])
     bones = {b.name for b in arm.data.bones}

@@ -7,7 +7,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_helpers import BODIES, evaluated_coords, scene, use_ground_truth, vertex_weights  # noqa: E402,F401
+from blender_helpers import (BODIES, evaluated_coords, ground_truth, known, rig_scan, scene,  # noqa: E402,F401
+                             vertex_weights)
 
 pytestmark = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
 
@@ -74,12 +75,12 @@ def _group_weights(obj, name):
 def _check_one_rig_ours(obj, res, rest0):
     """Exactly one enabled armature deformer, ours, with exactly named groups; rest pose = the
     mesh; our knee moves the left shin and nothing outside the left leg."""
-    from skelex_addon import rigging
+    from skelex_addon import rigs
 
-    arm = rigging.find_rig(obj)
-    assert arm is not None and arm.get(rigging.RIG_TAG)
+    arm = rigs.find_rig(obj)
+    assert arm is not None and arm.get(rigs.RIG_TAG)
     enabled = [m for m in obj.modifiers if m.type == "ARMATURE" and (m.show_viewport or m.show_render)]
-    assert [(m.name, m.object) for m in enabled] == [(rigging.MODIFIER_NAME, arm)]
+    assert [(m.name, m.object) for m in enabled] == [(rigs.MODIFIER_NAME, arm)]
     assert obj.parent == arm and obj.parent_type == "OBJECT"
     bones = [b.name for b in arm.data.bones]
     groups = {vg.name for vg in obj.vertex_groups}
@@ -102,7 +103,7 @@ def _check_one_rig_ours(obj, res, rest0):
     pb.rotation_euler = (0.0, 0.0, 0.0)
     bpy.context.view_layer.update()
     knee = res.skeleton["l_knee"]
-    up = np.asarray(res.prepared.frame.up)
+    up = np.asarray(res.frame.up)
     shin = leg & ((rest - knee) @ up < -0.1)
     assert shin.sum() > 50 and np.median(moved[shin]) > 0.1
     assert moved[~leg].max() < 1e-3, f"{(moved[~leg] >= 1e-3).sum()} vertices outside the left leg moved"
@@ -117,11 +118,11 @@ def test_remove_mode_deletes_the_old_rig(scene, how):
     assert np.abs(_rest_world(obj) - rest0).max() < 1e-5
     assert np.abs(evaluated_coords(obj) - rest0).max() > 0.05  # the old rig deforms the body
     pin0 = _group_weights(obj, "pin")
-    res = use_ground_truth(BODY, obj)
+    res = ground_truth(BODY, obj)
     s = bpy.context.scene.skelex
     s.preset, s.old_rig = "mixamo", "REMOVE"
     action = old.animation_data.action
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     _check_one_rig_ours(obj, res, rest0)
     assert [m.type for m in obj.modifiers] == ["ARMATURE"]
     groups = {vg.name for vg in obj.vertex_groups}
@@ -142,27 +143,27 @@ def test_remove_mode_keeps_an_old_armature_that_deforms_another_mesh(scene):
     eyes = bpy.context.active_object
     eyes.modifiers.new("Armature", "ARMATURE").object = old
     bpy.context.view_layer.objects.active = obj
-    res = use_ground_truth(BODY, obj)
+    res = ground_truth(BODY, obj)
     s = bpy.context.scene.skelex
     s.preset, s.old_rig = "mixamo", "REMOVE"
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     _check_one_rig_ours(obj, res, rest0)
     assert "Armature" in bpy.data.objects and eyes.modifiers["Armature"].object == old
     assert eyes.modifiers["Armature"].show_viewport
 
 
 def test_keep_disabled_mode_then_re_runs_with_other_presets(scene):
-    from skelex_addon import rigging
+    from skelex_addon import rigs
 
     obj = _import()
     rest0 = _rest_world(obj)
     old = _old_rig(obj)
     leg0 = _group_weights(obj, "mixamorig:LeftLeg")
     index0 = _group_weights(obj, "mixamorig:LeftHandIndex1")
-    res = use_ground_truth(BODY, obj)
+    res = ground_truth(BODY, obj)
     s = bpy.context.scene.skelex
     s.preset, s.old_rig = "mixamo", "KEEP_DISABLED"
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     _check_one_rig_ours(obj, res, rest0)
     m = obj.modifiers["Armature"]
     assert m.object == old and not m.show_viewport and not m.show_render
@@ -175,8 +176,8 @@ def test_keep_disabled_mode_then_re_runs_with_other_presets(scene):
     # another preset: our mixamo rig is replaced, the old rig stays as it was
     groups_before = {vg.name for vg in obj.vertex_groups if vg.name.endswith(".old")}
     s.preset = "hanim2"
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
-    arm = rigging.find_rig(obj)
+    rig_scan(known(res))
+    arm = rigs.find_rig(obj)
     bones = {b.name for b in arm.data.bones}
     assert "l_knee" in bones
     groups = {vg.name for vg in obj.vertex_groups}
@@ -184,12 +185,12 @@ def test_keep_disabled_mode_then_re_runs_with_other_presets(scene):
     assert {g for g in groups if g.endswith(".old")} == groups_before
     enabled = [m for m in obj.modifiers if m.type == "ARMATURE" and m.show_viewport]
     assert [m.object for m in enabled] == [arm]
-    assert len([o for o in bpy.data.objects if o.get(rigging.RIG_TAG)]) == 1
+    assert len([o for o in bpy.data.objects if o.get(rigs.RIG_TAG)]) == 1
     assert np.abs(evaluated_coords(obj) - rest0).max() < 1e-4
 
     # and mixamo again: exact names once more, no second '.old'
     s.preset = "mixamo"
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     _check_one_rig_ours(obj, res, rest0)
     groups = {vg.name for vg in obj.vertex_groups}
     assert {g for g in groups if ".old" in g} == groups_before
@@ -200,7 +201,7 @@ def test_failed_run_on_a_rigged_mesh_leaves_everything_as_it_was(scene, monkeypa
 
     obj = _import()
     _old_rig(obj)
-    use_ground_truth(BODY, obj)
+    res = ground_truth(BODY, obj)
     bpy.context.scene.skelex.preset = "mixamo"
     before = _state()
 
@@ -209,8 +210,8 @@ def test_failed_run_on_a_rigged_mesh_leaves_everything_as_it_was(scene, monkeypa
     monkeypatch.setattr(rigging, "bone_heat", boom)
     for mode in ("REMOVE", "KEEP_DISABLED"):
         bpy.context.scene.skelex.old_rig = mode
-        with pytest.raises(RuntimeError, match="unexpected failure"):
-            bpy.ops.skelex.rig_scan()
+        with pytest.raises(RuntimeError, match="simulated failure"):
+            rig_scan(known(res))
         assert _state() == before
 
 

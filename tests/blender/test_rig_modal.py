@@ -1,4 +1,4 @@
-"""The modal Rig Scan's engine (rigging.RigRunner) driven as its timer does, without a window:
+"""The modal Rig Scan's engine (runner.RigRunner) driven as its timer does, without a window:
 the analysis in a child process (or a worker thread), progress, cancel, failures, the wait for
 the warm-up, and the main loop's responsiveness while the worker runs."""
 import os
@@ -10,7 +10,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_helpers import BODIES, ROOT, scene, use_ground_truth, vertex_weights  # noqa: E402,F401
+from blender_helpers import BODIES, ROOT, ground_truth, known, rig_scan, scene, vertex_weights  # noqa: E402,F401
 
 needs_bodies = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
 SAMPLE = os.path.join(ROOT, "samples", "sample_body.ply")
@@ -57,7 +57,8 @@ def _state():
 def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene):
     """Real extraction of the sample: the runner's rig equals rig_object's, the worker leaves
     the main loop (the modal timer) short gaps, and the progress goes forward."""
-    from skelex_addon import rigging
+    from skelex_addon import rigging, rigs
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=SAMPLE)
     obj = bpy.context.active_object
@@ -67,13 +68,13 @@ def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene)
     def watch(r):
         if not seen or seen[-1] != r.status:
             seen.append(r.status)
-        threads.append(r._thread is not None)
+        threads.append(r.thread is not None)
 
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings())
     assert _drive(runner, on_step=watch) == "FINISHED", runner.error
     stats = runner.stats()
     rep = runner.report
-    arm = rigging.find_rig(obj)
+    arm = rigs.find_rig(obj)
     bones = [b.name for b in arm.data.bones]
     W_modal = vertex_weights(obj, bones)
     print(f"modal run: {stats['seconds']:.1f} s, {stats['steps']} steps, largest gap {stats['max_gap_s']:.3f} s")
@@ -85,7 +86,7 @@ def test_modal_run_gives_the_synchronous_rig_and_keeps_the_main_loop_live(scene)
     assert any(t.startswith("analysing: tailor") for _, t in seen)
     # the synchronous path gives the same rig
     assert rigging.rig_object(bpy.context, obj, _settings()).method == rep.method
-    arm = rigging.find_rig(obj)
+    arm = rigs.find_rig(obj)
     assert [b.name for b in arm.data.bones] == bones
     assert np.array_equal(vertex_weights(obj, bones), W_modal)
     assert len([o for o in bpy.data.objects if o.type == "ARMATURE"]) == 1
@@ -104,7 +105,7 @@ def _child_procs(runner, timeout=60.0):
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout:
         assert runner.step(bpy.context) == "RUNNING", runner.error
-        ch = runner._child
+        ch = runner.child
         if ch is not None and runner.status[1].startswith("analysing: "):
             return ch.proc
         time.sleep(0.02)
@@ -113,14 +114,14 @@ def _child_procs(runner, timeout=60.0):
 
 @needs_bodies
 def test_cancel_kills_the_analysis_child_and_changes_nothing(scene):
-    from skelex_addon import rigging
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
     before = _state()
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings())
     proc = _child_procs(runner)
-    worker = runner._thread
+    worker = runner.thread
     assert proc.poll() is None
     t = time.perf_counter()
     runner.cancel()
@@ -136,13 +137,14 @@ def test_cancel_kills_the_analysis_child_and_changes_nothing(scene):
 def test_a_refused_mesh_in_the_child_is_an_error_report(scene):
     """A non-human mesh: the child's SkelexError is the run's error; nothing is created."""
     from skelex_addon import rigging
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=0.5)
     obj = bpy.context.active_object
     before = _state()
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings())
     seen = []
-    assert _drive(runner, on_step=lambda r: seen.append(r._child is not None)) == "FAILED"
+    assert _drive(runner, on_step=lambda r: seen.append(r.child is not None)) == "FAILED"
     assert any(seen) and runner.stats()["in_child"], "the analysis ran in a child"
     with pytest.raises(rigging.SkelexError) as exc:
         rigging.rig_object(bpy.context, obj, _settings())
@@ -154,14 +156,15 @@ def test_a_refused_mesh_in_the_child_is_an_error_report(scene):
 @needs_bodies
 def test_main_loop_gaps_child_process_vs_thread(scene, monkeypatch):
     """The 20K scan: the longest main-loop gap with the analysis in a child vs a thread."""
-    from skelex_addon import rigging
+    from skelex_addon import runner as runner_module
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev12_m_muscular_A_scan20k.ply"))
     obj = bpy.context.active_object
     gaps = {}
     for mode in (True, False):
-        monkeypatch.setattr(rigging, "ANALYSE_IN_CHILD", mode)
-        runner = rigging.RigRunner(bpy.context, obj, _settings())
+        monkeypatch.setattr(runner_module, "ANALYSE_IN_CHILD", mode)
+        runner = RigRunner(bpy.context, obj, _settings())
         assert _drive(runner) == "FINISHED", runner.error
         st = runner.stats()
         assert st["in_child"] == mode
@@ -187,22 +190,22 @@ def _slow_extractor(res, stages=6, pause=0.3, started=None):
 
 @needs_bodies
 def test_cancel_during_the_analysis_ends_at_once_and_changes_nothing(scene):
-    from skelex_addon import rigging
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    res = use_ground_truth("dev01_m_avg_A", obj)
+    res = ground_truth("dev01_m_avg_A", obj)
     # a rigged mesh with another rig too: all of it must stay as it is
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     obj.modifiers.new("Other", "ARMATURE")
     obj.vertex_groups.new(name="pin")
     before = _state()
     started = threading.Event()
-    rigging.EXTRACTOR = _slow_extractor(res, started=started)
-    runner = rigging.RigRunner(bpy.context, obj, _settings(preset="mixamo", old_rig="REMOVE"))
+    runner = RigRunner(bpy.context, obj, _settings(preset="mixamo", old_rig="REMOVE"),
+                       extractor=_slow_extractor(res, started=started))
     assert runner.step(bpy.context) == "RUNNING"
     assert started.wait(5.0)
-    worker = runner._thread
+    worker = runner.thread
     t = time.perf_counter()
     runner.cancel()
     assert runner.step(bpy.context) == "CANCELLED"
@@ -219,50 +222,48 @@ def test_cancel_during_the_analysis_ends_at_once_and_changes_nothing(scene):
 @pytest.mark.parametrize("stage", ["heat", "solve"])
 def test_cancel_after_the_armature_was_built_removes_it(scene, stage):
     """Cancelled just before ``stage`` (the solve: while its worker runs)."""
-    from skelex_addon import rigging
+    from skelex_addon.runner import ABANDONED, RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    use_ground_truth("dev01_m_avg_A", obj)
+    res = ground_truth("dev01_m_avg_A", obj)
     before = _state()
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings(), extractor=known(res))
     made = []
-    while runner._stages and runner._stages[0] != stage:
+    while runner.stages and runner.stages[0] != stage:
         assert runner.step(bpy.context) == "RUNNING"
         if runner.job.arm_name:
             made.append(runner.job.arm_name)
         time.sleep(0.01)
     assert made and made[0] in bpy.data.objects, "the armature was built before this stage"
     if stage == "solve":
-        assert runner.step(bpy.context) == "RUNNING" and runner._thread is not None
+        assert runner.step(bpy.context) == "RUNNING" and runner.thread is not None
     runner.cancel()
     assert runner.step(bpy.context) == "CANCELLED"
     assert _state() == before
-    for t in rigging._ABANDONED:
+    for t in ABANDONED:
         t.join(10.0)
 
 
 @needs_bodies
-def test_failures_in_the_worker_are_reports_and_change_nothing(scene, monkeypatch):
-    from skelex_addon import rigging
+def test_failures_in_the_worker_are_reports_and_change_nothing(scene):
+    from core.errors import SkelexError
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    use_ground_truth("dev01_m_avg_A", obj)
     before = _state()
 
     def refuse(V, F, progress):
         progress(0.0, "prepare")
-        raise rigging.SkelexError("four limbs reach the floor")
-    monkeypatch.setattr(rigging, "EXTRACTOR", refuse)
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+        raise SkelexError("four limbs reach the floor")
+    runner = RigRunner(bpy.context, obj, _settings(), extractor=refuse)
     assert _drive(runner) == "FAILED" and runner.error == "Skelex: four limbs reach the floor"
     assert _state() == before
 
     def crash(V, F, progress):
         return None  # a broken result: the bpy-free stage fails with an AttributeError
-    monkeypatch.setattr(rigging, "EXTRACTOR", crash)
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings(), extractor=crash)
     assert _drive(runner) == "FAILED"
     assert runner.error.startswith("Skelex: unexpected failure (AttributeError")
     assert _state() == before
@@ -270,14 +271,14 @@ def test_failures_in_the_worker_are_reports_and_change_nothing(scene, monkeypatc
 
 @needs_bodies
 def test_mesh_edited_during_the_analysis_is_refused(scene):
-    from skelex_addon import rigging
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    res = use_ground_truth("dev01_m_avg_A", obj)
+    res = ground_truth("dev01_m_avg_A", obj)
     started = threading.Event()
-    rigging.EXTRACTOR = _slow_extractor(res, stages=2, pause=0.2, started=started)
-    runner = rigging.RigRunner(bpy.context, obj, _settings())
+    runner = RigRunner(bpy.context, obj, _settings(), extractor=_slow_extractor(res, stages=2, pause=0.2,
+                                                                                  started=started))
     runner.step(bpy.context)
     assert started.wait(5.0)
     obj.data.vertices[0].co.x += 0.01
@@ -288,19 +289,19 @@ def test_mesh_edited_during_the_analysis_is_refused(scene):
 
 @needs_bodies
 def test_the_run_waits_for_the_warm_up(scene):
-    from skelex_addon import rigging
+    from skelex_addon.runner import RigRunner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    res = use_ground_truth("dev01_m_avg_A", obj)
+    res = ground_truth("dev01_m_avg_A", obj)
     calls = []
-    rigging.EXTRACTOR = lambda V, F, progress: calls.append(1) or res
     until = time.perf_counter() + 0.3
     texts = []
 
     def warming():
         return "preparing the analysis (first use): tailor" if time.perf_counter() < until else None
-    runner = rigging.RigRunner(bpy.context, obj, _settings(), wait=warming)
+    runner = RigRunner(bpy.context, obj, _settings(), wait=warming,
+                       extractor=lambda V, F, progress: calls.append(1) or res)
     assert _drive(runner, on_step=lambda r: texts.append((bool(calls), r.status[1]))) == "FINISHED"
     waiting = [c for c, t in texts if t.startswith("preparing the analysis")]
     assert len(waiting) >= 5 and not any(waiting), "no analysis while the warm-up runs"

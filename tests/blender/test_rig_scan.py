@@ -6,8 +6,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_helpers import (BODIES, evaluated_coords, scene, new_mesh_object, scene_state,  # noqa: E402
-                             use_ground_truth, vertex_weights)  # noqa: F401 (scene: fixture)
+from blender_helpers import (BODIES, evaluated_coords, ground_truth, known, new_mesh_object,  # noqa: E402
+                             rig_scan, scene, scene_state, vertex_weights)  # noqa: F401 (scene: fixture)
 
 pytestmark = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
 
@@ -32,7 +32,7 @@ def _ground_truth_joints(body_id, obj):
 def test_rig_scan_dev_body(scene):
     """The real path: the core extraction on a dev body, through the operator."""
     from gt_fixture import expected_parents
-    from skelex_addon import rigging
+    from skelex_addon import rigs
 
     obj = _import("dev01_m_avg_A")
     # a non-trivial object transform: the rig must follow the world-space body
@@ -77,16 +77,20 @@ def test_rig_scan_dev_body(scene):
     assert {"trunk", "head", "l_arm", "r_arm", "l_leg", "r_leg", "l_hand", "r_hand"} <= set(names)
     labels = -np.ones(len(obj.data.vertices), int)
     for p, name in enumerate(names):
-        vg = obj.vertex_groups[rigging.PART_GROUP_PREFIX + name]
+        vg = obj.vertex_groups[rigs.PART_GROUP_PREFIX + name]
         for v in obj.data.vertices:
             if any(g.group == vg.index for g in v.groups):
                 labels[v.index] = p
     col = np.empty(len(obj.data.vertices) * 4, np.float32)
     obj.data.color_attributes["skelex_part"].data.foreach_get("color", col)
     col = col.reshape(-1, 4)
-    from skelex_addon.palette import color_of
+    from core.parts import part_colour
     hand = labels == names.index("l_hand")
-    assert hand.sum() > 100 and np.allclose(col[hand, :3], color_of("l_hand", names.index("l_hand"))[:3])
+    assert hand.sum() > 100 and np.array_equal(col[hand], np.tile(np.float32(part_colour("l_hand") + (1.0,)),
+                                                                  (hand.sum(), 1)))
+    legend = [(it.label, tuple(it.color)) for it in bpy.context.scene.skelex_legend]
+    assert [n for n, _ in legend] == names
+    assert np.allclose(dict(legend)["l_hand"], part_colour("l_hand") + (1.0,))
     # the l_hand vertices are weighted to the left forearm/hand bones
     lh = [list(bones).index(n) for n in ("l_radiocarpal", "l_elbow")]
     assert W[hand][:, lh].sum(1).mean() > 0.9
@@ -129,11 +133,11 @@ def _bend(arm, bone, angle):
 
 def test_knee_and_elbow_bend_the_right_way(scene):
     obj = _import("dev01_m_avg_A")
-    res = use_ground_truth("dev01_m_avg_A", obj)
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    res = ground_truth("dev01_m_avg_A", obj)
+    rig_scan(known(res))
     arm = bpy.data.objects["dev01_m_avg_A_rig"]
     rest = evaluated_coords(obj)
-    front = np.asarray(res.prepared.frame.front)
+    front = np.asarray(res.frame.front)
     sk = res.skeleton
     knee, ankle = sk["l_knee"], sk["l_talocrural"]
     _bend(arm, "l_knee", np.radians(60))
@@ -149,7 +153,7 @@ def test_knee_and_elbow_bend_the_right_way(scene):
     _bend(arm, "l_elbow", np.radians(60))
     moved = evaluated_coords(obj) - rest
     hand = parts == res.part_names.index("l_hand")
-    up = np.asarray(res.prepared.frame.up)
+    up = np.asarray(res.frame.up)
     d0 = np.linalg.norm(rest[hand] - sk["l_shoulder"], axis=1)
     d1 = np.linalg.norm(rest[hand] + moved[hand] - sk["l_shoulder"], axis=1)
     assert np.median(d0 - d1) > 0.1                         # flexion: the hand comes to the shoulder
@@ -158,11 +162,11 @@ def test_knee_and_elbow_bend_the_right_way(scene):
 
 def test_rig_twice_replaces_the_rig(scene):
     obj = _import("dev01_m_avg_A")
-    use_ground_truth("dev01_m_avg_A", obj)
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    res = ground_truth("dev01_m_avg_A", obj)
+    rig_scan(known(res))
     first = scene_state()
     bpy.context.scene.skelex.preset = "mixamo"
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     assert len(bpy.data.armatures) == 1 and len([o for o in bpy.data.objects if o.type == "ARMATURE"]) == 1
     names = {g.name for g in obj.vertex_groups}
     assert "mixamorig:LeftLeg" in names and "l_knee" not in names
@@ -173,6 +177,7 @@ def test_rig_twice_replaces_the_rig(scene):
 
 def test_quantize_and_bulk_group_write_round_trip(scene):
     """Weights reach the vertex groups exactly on the 1/1024 grid, rows summing to one."""
+    from core.rig import WEIGHT_STEPS, quantize
     from skelex_addon import rigging
 
     n, b = 60_000, 12
@@ -184,13 +189,13 @@ def test_quantize_and_bulk_group_write_round_trip(scene):
     W[np.arange(n)[:, None], cols] = rng.random((n, 4)) ** 3
     rows = np.arange(0, n, 7)
     W[rows, cols[rows, 0]] += 5.0               # some rows dominated by one bone
-    Q = rigging.quantize(W)
-    assert (Q.sum(1) == rigging.WEIGHT_STEPS).all() and (Q >= 0).all()
+    Q = quantize(W)
+    assert (Q.sum(1) == WEIGHT_STEPS).all() and (Q >= 0).all()
     # largest remainder: every quantized weight within one step of the exact one
-    exact = W / W.sum(1, keepdims=True) * rigging.WEIGHT_STEPS
+    exact = W / W.sum(1, keepdims=True) * WEIGHT_STEPS
     assert np.abs(Q - exact).max() < 1.0 and ((Q > 0) <= (W > 0)).all()
     names = [f"b{j}" for j in range(b)]
     rigging.write_groups(obj, names, Q)
     got = vertex_weights(obj, names)
-    assert np.array_equal(got * rigging.WEIGHT_STEPS, Q.astype(float))
+    assert np.array_equal(got * WEIGHT_STEPS, Q.astype(float))
     assert max(len(v.groups) for v in obj.data.vertices) <= 4

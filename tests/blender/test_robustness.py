@@ -6,8 +6,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_helpers import (BODIES, new_mesh_object, scene, scene_state,  # noqa: E402,F401
-                             use_ground_truth, vertex_weights)
+from blender_helpers import (BODIES, ground_truth, known, new_mesh_object, rig_scan, scene,  # noqa: E402,F401
+                             scene_state, vertex_weights)
 
 needs_bodies = pytest.mark.skipif(not os.path.isdir(BODIES), reason="dev bodies not available")
 
@@ -44,7 +44,7 @@ def test_weight_fallback_on_holed_scan_with_debris(scene, monkeypatch, heat):
     Fs.append(ff + off)
     V2, F2 = np.concatenate(Vs), np.concatenate(Fs)
     obj = new_mesh_object("scan", V2, F2)
-    use_ground_truth(bid, obj, n_vertices=len(V2))
+    res = ground_truth(bid, obj, n_vertices=len(V2))
     if heat == "fails":
         # what Blender leaves when bone heat "failed to find solution": empty groups
         from skelex_addon import rigging
@@ -57,7 +57,7 @@ def test_weight_fallback_on_holed_scan_with_debris(scene, monkeypatch, heat):
             W[:, bones.index("r_knee")] = 0.0
             return W
         monkeypatch.setattr(rigging, "bone_heat", failing)
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     arm = bpy.data.objects["scan_rig"]
     if heat == "fails":
         assert arm["skelex_method"] == "core solver (bone heat failed)"
@@ -89,26 +89,29 @@ def test_failing_rig_scan_on_a_cube_leaves_the_scene_unchanged(scene, capsys):
 
 @needs_bodies
 def test_failure_after_the_armature_was_built_removes_it_and_keeps_the_old_rig(scene, monkeypatch):
-    from skelex_addon import rigging
+    from skelex_addon import rigging, runner
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    use_ground_truth("dev01_m_avg_A", obj)
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    res = ground_truth("dev01_m_avg_A", obj)
+    rig_scan(known(res))
     before = scene_state()
 
     def boom(*a, **k):
         raise RuntimeError("simulated failure inside the weight stage")
     monkeypatch.setattr(rigging, "bone_heat", boom)
     bpy.context.scene.skelex.preset = "unreal"
-    with pytest.raises(RuntimeError, match="unexpected failure.*simulated failure"):
-        bpy.ops.skelex.rig_scan()
+    with pytest.raises(RuntimeError, match="simulated failure") as exc:
+        rig_scan(known(res))
+    assert runner.failure_text(exc.value).startswith("Skelex: unexpected failure (RuntimeError: simulated")
     assert scene_state() == before
-    # a core error (bad result) is reported the same way
-    monkeypatch.setattr(rigging, "EXTRACTOR", lambda V, F, p: (_ for _ in ()).throw(
-        rigging.SkelexError("not a standing human")))
-    with pytest.raises(RuntimeError, match="Skelex: not a standing human"):
-        bpy.ops.skelex.rig_scan()
+
+    # a core error (bad result) leaves it the same way
+    def refuse(V, F, progress):
+        raise rigging.SkelexError("not a standing human")
+    with pytest.raises(rigging.SkelexError, match="not a standing human") as exc:
+        rig_scan(refuse)
+    assert runner.failure_text(exc.value) == "Skelex: not a standing human"
     assert scene_state() == before
 
 
@@ -117,10 +120,10 @@ def test_undo(scene):
     """What undo does in background mode (bpy module): reported, and the own guarantee holds."""
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev01_m_avg_A.ply"))
     obj = bpy.context.active_object
-    use_ground_truth("dev01_m_avg_A", obj)
+    res = ground_truth("dev01_m_avg_A", obj)
     before = scene_state()
     bpy.ops.ed.undo_push(message="before rig")
-    assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
+    rig_scan(known(res))
     try:
         bpy.ops.ed.undo()
         undone = True
@@ -136,7 +139,7 @@ def test_undo(scene):
 @needs_bodies
 def test_bone_heat_failure_on_a_large_scan_falls_back_to_the_proxy_solve(scene, monkeypatch):
     """Real extraction on the 95K-vertex scan; bone heat forced on (threshold raised) and failing."""
-    from skelex_addon import rigging
+    from skelex_addon import rigging, rigs
 
     bpy.ops.wm.ply_import(filepath=os.path.join(BODIES, "dev11_m_avg_armslow_scan100k.ply"))
     obj = bpy.context.active_object
@@ -148,7 +151,7 @@ def test_bone_heat_failure_on_a_large_scan_falls_back_to_the_proxy_solve(scene, 
         return np.zeros((len(o.data.vertices), len(bones)), np.float32)
     monkeypatch.setattr(rigging, "bone_heat", failing)
     assert bpy.ops.skelex.rig_scan() == {"FINISHED"}
-    arm = rigging.find_rig(obj)
+    arm = rigs.find_rig(obj)
     assert calls == [len(obj.data.vertices)]
     assert arm["skelex_method"] == "core solver (proxy) (bone heat failed)"
     assert any("bone group(s) empty" in w for w in arm["skelex_warnings"])

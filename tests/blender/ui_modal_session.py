@@ -80,102 +80,119 @@ def finish():
         bpy.ops.wm.quit_blender()
 
 
+def _install(o):
+    t = time.perf_counter()
+    with override():
+        bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
+    o["install_enable_s"] = round(time.perf_counter() - t, 2)
+    S["t_enabled"] = time.perf_counter()
+    for ob in list(bpy.context.scene.objects):
+        bpy.data.objects.remove(ob)
+    with override():
+        assert bpy.ops.skelex.import_scan(filepath=SCAN) == {"FINISHED"}
+    S["mesh"] = bpy.context.view_layer.objects.active.name
+    o["warm_up_at_press"] = dict(mod("warmup").STATE)
+    bpy.app.timers.register(heartbeat)
+    S["step"] = "press"
+    return 0.2
+
+
+def _press(o):
+    win, area, _r = view3d()  # the sidebar on the Skelex tab: the progress is shown there too
+    area.spaces.active.show_region_ui = True
+    for r in area.regions:
+        if r.type == "UI":
+            try:
+                r.active_panel_category = "Skelex"
+            except (AttributeError, TypeError):
+                pass
+    ob = bpy.data.objects[S["mesh"]]
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    S["t_press"] = time.perf_counter()
+    with override():
+        o["rig_return"] = sorted(bpy.ops.skelex.rig_scan("INVOKE_DEFAULT"))
+    S["statuses"] = []
+    S["step"] = "wait"
+    return 0.05
+
+
+def _wait(o):
+    ops = mod("operators")
+    if ops.RUNNING:
+        st = ops.RUNNING[0].status[1]
+        if not S["statuses"] or S["statuses"][-1] != st:
+            S["statuses"].append(st)
+        if SHOT and st.startswith("analysing: tailor") and not os.path.exists(SHOT):
+            open(SHOT, "w").close()
+            S["shot_t"] = time.perf_counter()
+        return 0.05
+    t = time.perf_counter()
+    o["first_rig"] = {"wall_s": round(t - S["t_press"], 2),
+                      "since_enable_s": round(t - S["t_enabled"], 2),
+                      "runner": mod("runner").LAST_RUN.copy(),
+                      "main_loop": gaps(S["t_press"], t), "statuses": S["statuses"]}
+    arm = mod("rigs").find_rig(bpy.data.objects[S["mesh"]])
+    o["first_rig"]["bones"] = len(arm.data.bones) if arm else 0
+    o["first_rig"]["method"] = arm.get("skelex_method") if arm else None
+    o["warm_up_after"] = {k: v for k, v in mod("warmup").STATE.items() if k != "text"}
+    S["step"] = "cancel_press"
+    # the first draws of the new rig compile shaders (seconds on a software GL): settle first
+    return 8.0
+
+
+def _cancel_press(o):
+    bpy.context.scene.skelex.preset = "mixamo"
+    S["before"] = scene_state()
+    S["t_cancel_press"] = time.perf_counter()
+    with override():
+        bpy.ops.skelex.rig_scan("INVOKE_DEFAULT")
+    S["step"] = "cancel_wait_analysis"
+    return 0.02
+
+
+def _cancel_wait_analysis(o):
+    ops = mod("operators")
+    if ops.RUNNING and not ops.RUNNING[0].status[1].startswith("analysing: tailor"):
+        return 0.02
+    S["worker"] = ops.RUNNING[0].thread if ops.RUNNING else None
+    win, _a, _r = view3d()
+    S["t_esc"] = time.perf_counter()
+    win.event_simulate(type="ESC", value="PRESS")
+    win.event_simulate(type="ESC", value="RELEASE")
+    S["step"] = "cancel_wait_end"
+    return 0.005
+
+
+def _cancel_wait_end(o):
+    ops = mod("operators")
+    if ops.RUNNING:
+        return 0.005
+    t_end = time.perf_counter()
+    w = S["worker"]
+    if w is not None:
+        w.join(60.0)
+    t_worker = time.perf_counter()
+    o["cancel"] = {"operator_ended_s": round(t_end - S["t_esc"], 3),
+                   "worker_stopped_s": round(t_worker - S["t_esc"], 3),
+                   "runner": mod("runner").LAST_RUN.copy(),
+                   "main_loop": gaps(S["t_cancel_press"], t_end),
+                   "scene_unchanged": scene_state() == S["before"]}
+    finish()
+    return None
+
+
+#: What each step of the session does; each returns the seconds to the next call (None: done).
+STEPS = {"install": _install, "press": _press, "wait": _wait, "cancel_press": _cancel_press,
+         "cancel_wait_analysis": _cancel_wait_analysis, "cancel_wait_end": _cancel_wait_end}
+
+
 def step():
     o = S["out"]
     try:
         if time.perf_counter() - S["t0"] > TIMEOUT_S:
             raise RuntimeError(f"timed out in step '{S['step']}'")
-        if S["step"] == "install":
-            t = time.perf_counter()
-            with override():
-                bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
-            o["install_enable_s"] = round(time.perf_counter() - t, 2)
-            S["t_enabled"] = time.perf_counter()
-            for ob in list(bpy.context.scene.objects):
-                bpy.data.objects.remove(ob)
-            with override():
-                assert bpy.ops.skelex.import_scan(filepath=SCAN) == {"FINISHED"}
-            S["mesh"] = bpy.context.view_layer.objects.active.name
-            o["warm_up_at_press"] = dict(mod("warmup").STATE)
-            bpy.app.timers.register(heartbeat)
-            S["step"] = "press"
-            return 0.2
-        if S["step"] == "press":
-            win, area, _r = view3d()  # the sidebar on the Skelex tab: the progress is shown there too
-            area.spaces.active.show_region_ui = True
-            for r in area.regions:
-                if r.type == "UI":
-                    try:
-                        r.active_panel_category = "Skelex"
-                    except (AttributeError, TypeError):
-                        pass
-            ob = bpy.data.objects[S["mesh"]]
-            bpy.context.view_layer.objects.active = ob
-            ob.select_set(True)
-            S["t_press"] = time.perf_counter()
-            with override():
-                o["rig_return"] = sorted(bpy.ops.skelex.rig_scan("INVOKE_DEFAULT"))
-            S["statuses"] = []
-            S["step"] = "wait"
-            return 0.05
-        if S["step"] == "wait":
-            ops = mod("operators")
-            if ops.RUNNING:
-                st = ops.RUNNING[0].status[1]
-                if not S["statuses"] or S["statuses"][-1] != st:
-                    S["statuses"].append(st)
-                if SHOT and st.startswith("analysing: tailor") and not os.path.exists(SHOT):
-                    open(SHOT, "w").close()
-                    S["shot_t"] = time.perf_counter()
-                return 0.05
-            t = time.perf_counter()
-            rigging = mod("rigging")
-            o["first_rig"] = {"wall_s": round(t - S["t_press"], 2),
-                              "since_enable_s": round(t - S["t_enabled"], 2),
-                              "runner": rigging.LAST_RUN.copy(),
-                              "main_loop": gaps(S["t_press"], t), "statuses": S["statuses"]}
-            arm = rigging.find_rig(bpy.data.objects[S["mesh"]])
-            o["first_rig"]["bones"] = len(arm.data.bones) if arm else 0
-            o["first_rig"]["method"] = arm.get("skelex_method") if arm else None
-            o["warm_up_after"] = {k: v for k, v in mod("warmup").STATE.items() if k != "text"}
-            S["step"] = "cancel_press"
-            # the first draws of the new rig compile shaders (seconds on a software GL): settle first
-            return 8.0
-        if S["step"] == "cancel_press":
-            bpy.context.scene.skelex.preset = "mixamo"
-            S["before"] = scene_state()
-            S["t_cancel_press"] = time.perf_counter()
-            with override():
-                bpy.ops.skelex.rig_scan("INVOKE_DEFAULT")
-            S["step"] = "cancel_wait_analysis"
-            return 0.02
-        if S["step"] == "cancel_wait_analysis":
-            ops = mod("operators")
-            if ops.RUNNING and not ops.RUNNING[0].status[1].startswith("analysing: tailor"):
-                return 0.02
-            S["worker"] = ops.RUNNING[0]._thread if ops.RUNNING else None
-            win, _a, _r = view3d()
-            S["t_esc"] = time.perf_counter()
-            win.event_simulate(type="ESC", value="PRESS")
-            win.event_simulate(type="ESC", value="RELEASE")
-            S["step"] = "cancel_wait_end"
-            return 0.005
-        if S["step"] == "cancel_wait_end":
-            ops = mod("operators")
-            if ops.RUNNING:
-                return 0.005
-            t_end = time.perf_counter()
-            w = S["worker"]
-            if w is not None:
-                w.join(60.0)
-            t_worker = time.perf_counter()
-            o["cancel"] = {"operator_ended_s": round(t_end - S["t_esc"], 3),
-                           "worker_stopped_s": round(t_worker - S["t_esc"], 3),
-                           "runner": mod("rigging").LAST_RUN.copy(),
-                           "main_loop": gaps(S["t_cancel_press"], t_end),
-                           "scene_unchanged": scene_state() == S["before"]}
-            finish()
-            return None
+        return STEPS[S["step"]](o)
     except Exception as exc:
         traceback.print_exc()
         o["error"] = f"{type(exc).__name__}: {exc} (step {S['step']})"
