@@ -1,7 +1,9 @@
 """The Blender layer of Skelex: the sidebar tab, Rig Scan and Import Scan.
 
 Thin by design (STYLE.md): operators gather arrays, call the bpy-free core
-and turn its results into Blender data (:mod:`.rigging`).
+and turn its results into Blender data (:mod:`.rigging`).  The package itself
+imports without ``bpy`` (the bpy-free helpers of the scripts, :mod:`.batch`);
+:func:`register` imports the Blender modules.
 """
 import os
 
@@ -10,15 +12,18 @@ from . import warmup
 # before anything imports a core stage: the kernel cache goes to the extension's user folder
 warmup.configure(__package__, os.path.dirname(os.path.abspath(__file__)))
 
-import bpy  # noqa: E402
 
-from . import operators, props, ui  # noqa: E402
+def _blender_modules():
+    from . import operators, props, ui
 
-CLASSES = props.CLASSES + operators.CLASSES + ui.CLASSES
+    return operators, props, ui
 
 
 def register():
-    for cls in CLASSES:
+    import bpy
+
+    operators, props, ui = _blender_modules()
+    for cls in props.CLASSES + operators.CLASSES + ui.CLASSES:
         bpy.utils.register_class(cls)
     props.register()
     bpy.types.Scene.skelex_legend = bpy.props.CollectionProperty(type=props.SkelexLegendItem)
@@ -29,8 +34,11 @@ def register():
 
 
 def unregister():
+    import bpy
+
+    operators, props, ui = _blender_modules()
     bpy.types.TOPBAR_MT_file_import.remove(operators.menu_import)
     del bpy.types.Scene.skelex_legend
     props.unregister()
-    for cls in reversed(CLASSES):
+    for cls in reversed(props.CLASSES + operators.CLASSES + ui.CLASSES):
         bpy.utils.unregister_class(cls)
