@@ -15,6 +15,14 @@ from core.tailor import tailor
 MAIN = ("trunk", "head", "neck", "l_arm", "r_arm", "l_hand", "r_hand", "l_leg", "r_leg", "l_foot", "r_foot")
 
 
+def _radius(P, axis):
+    """Median distance of the points ``P`` (k, 3) from the polyline ``axis`` (p, 3)."""
+    a, ab = axis[:-1], np.diff(axis, axis=0)
+    t = np.einsum("kpj,pj->kp", P[:, None] - a[None], ab) / np.maximum(np.einsum("pj,pj->p", ab, ab), 1e-300)
+    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+    return float(np.median(np.linalg.norm(P[:, None] - foot, axis=2).min(axis=1)))
+
+
 def _run(V, F, **kw):
     return annotate(V, F, segment(V, F, tailor(V, F, **kw)))
 
@@ -57,8 +65,8 @@ def test_capsule_body_parts_and_sides():
     d = ax[-1] - ax[0]
     assert d[0] > 0 and d[1] < 0
     assert abs(np.degrees(np.arctan2(-d[1], d[0])) - 45) < 12
-    # arm sections ~ 2 pi 0.045
-    assert abs(np.median(A.sections["l_arm"]) - 2 * np.pi * 0.045) < 0.06
+    # the arm's vertices lie one capsule radius (0.045) from its axis
+    assert abs(_radius(P["l_arm"], A.axes["l_arm"]) - 0.045) < 0.0095
 
 
 @pytest.mark.parametrize("shape", ["torus", "y_branch"])
@@ -115,20 +123,18 @@ def test_dev_body_parts_agree_with_ground_truth(bid):
     to_c = prep.frame.to_canonical
     for s_, kind, joint in (("l", "foot", "talocrural"), ("r", "foot", "talocrural"),
                             ("l", "hand", "radiocarpal"), ("r", "hand", "radiocarpal")):
-        ext = A.axes[f"{s_}_{kind}"]
         limb = A.axes[f"{s_}_{'leg' if kind == 'foot' else 'arm'}"]
-        r = np.median(A.sections[f"{s_}_{'leg' if kind == 'foot' else 'arm'}"]) / (2 * np.pi)
+        r = _radius(V_[A.parts == A.part_names.index(f"{s_}_{'leg' if kind == 'foot' else 'arm'}")], limb)
         j = np.asarray(to_c(np.asarray(J["joints"][f"{s_}_{joint}"], float)[None]))[0]
         assert np.linalg.norm(limb[-1] - j) < 1.5 * r + 0.02, (s_, kind)
 
 
 def test_geodesic_distances_match_scipy():
-    import scipy.sparse as sp
     from scipy.sparse import csgraph
-    from core.annotate import _Graph
+    from core.annotate import MeshGraph
     from core.mesh import chord_graph
     V, F = ps.y_branch(h=0.03)
-    g = _Graph(V, F)
+    g = MeshGraph(V, F)
     # the numba Dijkstra over the edges and chords (core.mesh.chord_graph) is scipy's
     W = chord_graph(V, F)
     for src in ([0], [len(V) // 2, len(V) - 1]):
@@ -270,7 +276,7 @@ def test_limb_trunk_junction_moves_with_the_shape_not_by_whole_levels():
     time, the junction level found slides with it, never jumping by a whole level, and
     sits a fixed distance beyond d0 (the slope is measured over one limb radius); no
     growth, no junction."""
-    from core.annotate import _junction_level
+    from core.annotate import junction_level
 
     step = 0.01
     lev = np.arange(0.0, 0.6, step)
@@ -278,14 +284,14 @@ def test_limb_trunk_junction_moves_with_the_shape_not_by_whole_levels():
     d0s = 0.30 + step * np.arange(0, 21) / 10.0
     for d0 in d0s:
         L = 2 * np.pi * 0.04 + 4.0 * np.clip(lev - d0, 0.0, None)
-        lev_j, r_j = _junction_level(lev, L, 10, step, 2.0)
+        lev_j, r_j = junction_level(lev, L, 10, step, 2.0)
         assert abs(r_j - 0.04) < 0.02
         found.append(lev_j)
     found = np.array(found)
     assert np.all(np.diff(found) > 0) and np.all(np.diff(found) < 0.5 * step)
     lag = found - d0s
     assert np.ptp(lag) < 0.3 * step, lag
-    assert _junction_level(lev, np.full(len(lev), 0.25), 10, step, 2.0) is None
+    assert junction_level(lev, np.full(len(lev), 0.25), 10, step, 2.0) is None
 
 
 def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
@@ -294,17 +300,17 @@ def test_ankle_is_the_narrowing_after_the_foot_not_after_a_wider_calf():
     heel (43 cm), then the thigh.  With the main tube the thigh, the search for the
     foot's widest section runs up to the knee; the ankle is still the narrowing after
     the heel.  A hand (fingers 25, palm 21, wrist 16, forearm 22) gives the wrist."""
-    from core.annotate import _extremity_level
+    from core.annotate import extremity_level
 
     d = np.arange(0.0, 1.0, 0.01)
     bumps = [(0.0, 0.08), (0.25, 0.42), (0.33, 0.28), (0.50, 0.39), (0.70, 0.43), (0.75, 0.41), (0.95, 0.57)]
     L = np.interp(d, [b[0] for b in bumps], [b[1] for b in bumps])
-    i = _extremity_level(L, i_lo=72, i_hi=85)
+    i = extremity_level(L, i_lo=72, i_hi=85)
     assert abs(d[i] - 0.33) < 0.015
     # the widest section alone (the knee, 43 cm) would have put the ankle above the knee
     assert int(np.argmin(L[int(np.argmax(L[:73])):86])) + int(np.argmax(L[:73])) > 70
     h = np.interp(d, [0.0, 0.06, 0.12, 0.18, 0.40], [0.06, 0.25, 0.21, 0.16, 0.22])
-    assert abs(d[_extremity_level(h, i_lo=20, i_hi=30)] - 0.18) < 0.015
+    assert abs(d[extremity_level(h, i_lo=20, i_hi=30)] - 0.18) < 0.015
 
 
 @pytest.mark.skipif(not os.path.exists(os.path.join(BODIES, "manifest.json")), reason="no dev bodies")

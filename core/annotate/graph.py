@@ -7,8 +7,10 @@ import scipy.sparse as sp
 from ..geometry import dijkstra
 from ..mesh import chord_graph, topology
 
+__all__ = ["MeshGraph", "vertex_graph"]
 
-class _Graph:
+
+class MeshGraph:
     """The mesh's edge graph (built once per call) and its shortest-path distances.
 
     Attributes
@@ -48,7 +50,7 @@ class _Graph:
         return self._from_vertex[key].copy()
 
 
-def _vertex_graph(graph, mask):
+def vertex_graph(graph, mask):
     """The mesh edges between vertices of ``mask`` as a sparse adjacency (n, n)."""
     E = graph.E[mask[graph.E].all(1)]
     n = mask.shape[0]

@@ -124,8 +124,6 @@ class Annotation:
         Ordered centre-line of each part (iso-line barycentres): arms and legs from
         the trunk outwards, neck from the trunk to the head, head from the neck up,
         hands and feet from the wrist/ankle outwards.
-    sections : dict of str to (p,) float
-        Cross-section (iso-line) length at each axis point.
     warnings : list of str
     """
 
@@ -133,5 +131,4 @@ class Annotation:
     part_names: tuple
     segment_part: dict
     axes: dict
-    sections: dict
     warnings: list = field(default_factory=list)

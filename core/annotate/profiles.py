@@ -3,8 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["smooth", "narrowing_then_widening", "extremity_level", "junction_level"]
 
-def _smooth(x, w):
+
+def smooth(x, w):
+    """Moving average ``(k,) float`` of ``x`` over ``w`` levels, the ends padded with the end
+    values (a copy of ``x`` when ``w <= 1`` or ``x`` is shorter than ``w``)."""
     if w <= 1 or x.size < w:
         return x.copy()
     k = np.ones(w) / w
@@ -13,7 +17,7 @@ def _smooth(x, w):
     return np.convolve(xp, k, mode="valid")
 
 
-def _narrowing_then_widening(Ls, p):
+def narrowing_then_widening(Ls, p):
     """Index of the first level, coming down from a crown, where the section has narrowed
     by ``neck_ratio`` below its peak (the neck) and then widened by ``merge_ratio`` over
     that valley (the shoulders); None when the profile shows no such neck."""
@@ -29,7 +33,7 @@ def _narrowing_then_widening(Ls, p):
     return None
 
 
-def _extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
+def extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
     """Level index of the wrist or ankle on a limb's section profile from its tip: the
     deepest narrowing ``max(Ls[:j+1]) - Ls[i]`` (``j = min(i, i_lo)``) up to ``i_hi``,
     the narrowest section after the widest section of the hand or foot.  Without a
@@ -66,7 +70,7 @@ def _extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
     return i_top + int(np.argmin(Ls[i_top: i_hi + 1]))
 
 
-def _junction_level(lev, Ls, i_mid, step, slope_max):
+def junction_level(lev, Ls, i_mid, step, slope_max):
     """Where a limb meets the trunk on its section profile: the first place beyond
     mid-limb where the section grows faster than ``slope_max`` per unit of distance,
     measured over one limb radius, interpolated between the levels.
