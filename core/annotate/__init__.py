@@ -38,6 +38,11 @@ measured (length and barycentre).  Along this profile:
 
 Level sets of the distance from a single source are connected, so each part is a
 connected band of the limb; the iso-line barycentres give the part axes.
+
+Modules: :mod:`.params` (AnnotateParams, Annotation), :mod:`.graph` (the edge and chord
+graph with cached shortest paths), :mod:`.profiles` (1-d section profiles),
+:mod:`.rules` (the paper's rules 1-6), :mod:`.boundaries` (part boundaries and labels);
+:func:`annotate` runs them in order.
 """
 from __future__ import annotations
 
@@ -81,7 +86,7 @@ def annotate(V, F, segmentation, params=None):
     V, F = validate(V, F, segmentation)
     seg = segmentation
     H = float(np.ptp(V[:, 1]))
-    trunk, tubes = trunk_and_tubes(seg)                                          # rule 1
+    trunk, tubes = trunk_and_tubes(seg)  # rule 1
     graph = MeshGraph(V, F)
     tmask = np.asarray(seg.segment_of_vertex) == trunk
     d_trunk = graph.dijkstra(np.flatnonzero(tmask))
@@ -94,7 +99,7 @@ def annotate(V, F, segmentation, params=None):
     # rule 3: the neck's tip is the head candidate nearest the trunk
     legs, rest, top, tmask, d_trunk, w = find_head_limb(V, F, graph, ends, tips, tmask, d_trunk, H, p)
     head_tip, d_head, rest, w2 = find_head_tip(V, graph, tmask, d_trunk, rest, top, p)
-    arms, w3 = pick_arms(V, d_trunk, rest, head_tip, legs, H, p)                  # rule 5
+    arms, w3 = pick_arms(V, d_trunk, rest, head_tip, legs, H, p)  # rule 5
     warnings += w + w2 + w3
     roles = [(arms[0], "arm"), (arms[1], "arm"), (legs[0], "leg"), (legs[1], "leg"), (head_tip, "neck")]
     dists = [d_head if v == head_tip else graph.dijkstra(v) for v, _ in roles]
@@ -105,8 +110,8 @@ def annotate(V, F, segmentation, params=None):
         pr, w = limb_profile(V, F, dists[k], [t for t in tubes if owner[t.id] == k], tmask, step, H, p, role)
         prof.append(pr)
         warnings += w
-    warnings += check_legs(prof)                                                  # rule 4's check
-    names = side_names(V, roles, prof)                                            # rule 6
+    warnings += check_legs(prof)  # rule 4's check
+    names = side_names(V, roles, prof, p)  # rule 6
     parts, axes, w = label_parts(V, F, roles, names, prof, step, p)
     warnings += w
     segment_part = {s.id: PART_NAMES[int(np.bincount(parts[s.vertices], minlength=len(PART_NAMES)).argmax())]

@@ -73,10 +73,10 @@ def limb_profile(V, F, dist, tubes, tmask, step, H, p, limb):
     """
     at_d = float(np.min(dist[tmask]))
     fin = dist[np.isfinite(dist)]
-    d_max = min(at_d + 0.25 * H, float(fin.max()))
+    d_max = min(at_d + p.profile_reach * H, float(fin.max()))
     lev, L, C = geodesic_profile(V, F, dist, step, d_max)
     Ls = smooth(L, p.smooth_levels)
-    d_mid, d_tube_lo = _mid_limb(dist, tubes, at_d)
+    d_mid, d_tube_lo = _mid_limb(dist, tubes, at_d, p)
     i_mid = max(int(np.searchsorted(lev, d_mid)), 2)
     # limb end.  Limbs: the first place beyond mid-limb where the section grows faster
     # than ``junction_slope`` per unit of distance, measured over one limb radius (the
@@ -99,22 +99,24 @@ def limb_profile(V, F, dist, tubes, tmask, step, H, p, limb):
         # before mid-limb: the level of the deepest narrowing below the widest section
         # before it (up to the main tube's start; :func:`extremity_level`)
         i_lo = max(int(np.searchsorted(lev, d_tube_lo)), 1)
-        i_ext = extremity_level(Ls, i_lo, max(i_mid, i_lo + 1))
+        i_ext = extremity_level(Ls, i_lo, max(i_mid, i_lo + 1), p.extremity_min_drop)
     d_ext = float(lev[min(i_ext, len(lev) - 1)])
     if d_ext >= d_end:
         warnings.append(f"{limb}: the extremity boundary was found beyond the limb/trunk junction")
-        d_ext = 0.5 * d_end
+        d_ext = p.extremity_fallback * d_end
     return LimbProfile(dist, d_ext, d_end, lev, L, C), warnings
 
 
-def _mid_limb(dist, tubes, at_d):
+def _mid_limb(dist, tubes, at_d, p):
     """Mid-limb and the start of the limb's main tube (its longest), as distances from the
-    tip: the main tube's median and 5th percentile distance, or fractions of the distance
-    to the trunk ``at_d`` without a tube.  Returns ``(d_mid, d_tube_lo)``."""
+    tip: the main tube's median and ``tube_start_percentile`` distance, or the fractions
+    ``no_tube_mid``, ``no_tube_start`` of the distance to the trunk ``at_d`` without a tube.
+    Returns ``(d_mid, d_tube_lo)``."""
     if tubes:
         main = max(tubes, key=lambda t: t.length)  # the limb's main tube: mid-limb
-        return float(np.median(dist[main.vertices])), float(np.percentile(dist[main.vertices], 5))
-    return 0.5 * at_d, 0.25 * at_d
+        d = dist[main.vertices]
+        return float(np.median(d)), float(np.percentile(d, p.tube_start_percentile))
+    return p.no_tube_mid * at_d, p.no_tube_start * at_d
 
 
 def _neck_end_level(lev, Ls, i_mid, at_d, p):
@@ -149,7 +151,7 @@ def _trunk_junction(lev, Ls, i_mid, step, p, limb):
     (:func:`junction_level`), ``junction_lag`` levels beyond, and the shoulder margin beyond
     or the crotch margin before it in limb radii; not rounded to a level.  None when the
     section never grows fast enough."""
-    j = junction_level(lev, Ls, i_mid, step, p.junction_slope)
+    j = junction_level(lev, Ls, i_mid, step, p.junction_slope, p.junction_min_window)
     if j is None:
         return None
     lev_j, r_j = j
@@ -175,22 +177,22 @@ def neck_planes(V, F, dist, d_end, lev_g, L_g, C_g, tip, step, p):
         return None, []
     u = tip - base
     reach = float(np.linalg.norm(u))
-    if reach <= 4 * step:
+    if reach <= p.neck_min_reach * step:
         return None, []
     u = u / reach
     r_b = L_g[i_b] / (2 * np.pi)
     # the geodesic junction level is only a first guess (the iso-lines from the crown are
     # oblique at the chin): slice on well below it
-    region = dist < d_end + 3 * r_b
-    lev, L, C, h = planar_profile(V, F, region, base, u, -3 * r_b, reach, step)
-    Ls = smooth(L, 3)
-    up = np.flatnonzero(lev >= -2 * r_b)
-    if up.size < 6:
+    region = dist < d_end + p.neck_slice_below * r_b
+    lev, L, C, h = planar_profile(V, F, region, base, u, -p.neck_slice_below * r_b, reach, step)
+    Ls = smooth(L, p.slice_smooth)
+    up = np.flatnonzero(lev >= -p.neck_search_below * r_b)
+    if up.size < p.neck_min_slices:
         return None, []
     # the neck: the narrowest slice with a wider head above it and wider shoulders below
     suf = np.maximum.accumulate(Ls[::-1])[::-1]
     pre = np.maximum.accumulate(Ls)
-    ok = (suf[up] >= 1.3 * Ls[up]) & (pre[up] >= 1.3 * Ls[up])
+    ok = (suf[up] >= p.neck_narrowing * Ls[up]) & (pre[up] >= p.neck_narrowing * Ls[up])
     if not ok.any():
         return None, []
     cand = up[ok]
@@ -269,17 +271,17 @@ def ankle_plane(V, F, dist, d_ext, d_end, lev_g, L_g, C_g, step, p):
     if not (np.all(np.isfinite(c_a)) and r_a > 0):
         return None, []
     # shin direction: towards the section a few radii further up the leg
-    i_u = min(int(np.searchsorted(lev_g, d_ext + 4 * r_a)), len(lev_g) - 1)
+    i_u = min(int(np.searchsorted(lev_g, d_ext + p.ankle_shin_radii * r_a)), len(lev_g) - 1)
     u = C_g[i_u] - c_a
     nu = float(np.linalg.norm(u))
     if not nu > 0:
         return None, []
     u = u / nu
     region = dist < d_end
-    lev, L, C, h = planar_profile(V, F, region, c_a, u, -8 * r_a, 3 * r_a, step)
-    Ls = smooth(L, 3)
-    near = np.flatnonzero((lev >= -1.5 * r_a) & (lev <= 2 * r_a))
-    if near.size < 3:
+    lev, L, C, h = planar_profile(V, F, region, c_a, u, -p.ankle_slice_below * r_a, p.ankle_slice_above * r_a, step)
+    Ls = smooth(L, p.slice_smooth)
+    near = np.flatnonzero((lev >= -p.ankle_search_below * r_a) & (lev <= p.ankle_search_above * r_a))
+    if near.size < p.ankle_min_slices:
         return None, []
     i0 = near[int(np.argmin(Ls[near]))]
     Lmin = Ls[i0]

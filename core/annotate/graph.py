@@ -39,7 +39,7 @@ class MeshGraph:
         """Shortest-path distance over edges and chords from the nearest of ``sources``
         to every vertex ``(n,) float`` (inf if unreached): within 1.5 % of the geodesic,
         where edge paths alone are 8 % longer by an amount that varies with the
-        triangulation (the limb/trunk junctions moved with it between remeshings).
+        triangulation.
         Distances from one vertex are kept (the tips are asked for several times)."""
         src = np.atleast_1d(np.asarray(sources, np.int64))
         if src.size != 1:

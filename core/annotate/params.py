@@ -1,4 +1,8 @@
-"""Parameters and result of the annotation (paper section 4.1)."""
+"""Parameters and result of the annotation (paper section 4.1).
+
+The tuning history of the parameters (earlier values, measurements on the dev bodies)
+is in ``docs/tuning/annotate.md``, keyed by parameter.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -10,103 +14,130 @@ __all__ = ["AnnotateParams", "Annotation"]
 
 @dataclass(frozen=True)
 class AnnotateParams:
-    """Parameters of the annotation (paper section 4.1; boundary refinement reconstructed)."""
+    """Parameters of the annotation (paper section 4.1; the boundary refinement is
+    reconstructed).  Radii are ``section length / 2 pi`` at the place named."""
 
-    min_group_fraction: float = 0.012
-    """Limb groups holding less than this fraction of the body's surface vertices
-    are not body limbs (small tubes on the trunk: folded into the trunk)."""
-
+    # -- the paper's rules (section 4.1) -------------------------------------------------
     min_group_extent: float = 0.08
-    """Limb groups reaching less than this fraction of the stature from the trunk
-    are folded into the trunk (bumps, not limbs)."""
-
-    level_step: float = 1.0
-    """Profile level spacing, in median edge lengths of the mesh."""
-
-    smooth_levels: int = 3
-    """Moving-average width (levels) applied to the section profile."""
-
-    merge_ratio: float = 1.35
-    """The limb ends where the section exceeds this times the smallest section of
-    the preceding ``merge_window`` (the iso-line has left the limb for the trunk)."""
-
-    merge_window: float = 0.045
-    """Trailing window of the merge test, fraction of stature (8 cm on 1.8 m:
-    limbs taper slowly, junctions widen within a few cm)."""
-
-    neck_ratio: float = 1.15
-    """Head/neck boundary: coming down from the head, the first level whose section
-    is below this times the neck minimum (the jaw line)."""
-
-    junction_slope: float = 2.0
-    """A limb meets the trunk where its section (iso-line length) grows faster than this
-    per unit of geodesic distance, measured over one limb radius (2 pi sin(alpha): a
-    cone of half-angle 18.6 deg; limbs taper at 0.2-0.8, bent elbows included;
-    reconstructed)."""
-
-    shoulder_margin: float = 0.3
-    """Arm/trunk boundary this many arm radii beyond the junction (the deltoid belongs
-    to the arm; dev bodies: ground truth 0-0.3 radii beyond, more on scans with holes
-    in the armpits; reconstructed)."""
-
-    junction_lag: float = 1.0
-    """The limb/trunk boundary lies this many profile levels (``level_step``) beyond the
-    place where the section growth crosses ``junction_slope``, interpolated between the
-    levels, before the margins below.  (The boundary used to be the first level over
-    the threshold, rounded up to a level again after the margin: on average about one
-    level beyond the crossing, as the margins were set; but it moved by whole levels,
-    1-2 cm, between triangulations of one body, and the shoulder, hip and elbow placed
-    from the boundary moved with it.  14 clean dev bodies remade at 20K vertices in
-    four vertex orders: the largest joint move between the orders 1.12 -> 1.01 cm on
-    average per body, the shoulders' 0.67 -> 0.45 cm, the elbows' 0.62 -> 0.56.)"""
-
-    crotch_margin: float = 0.3
-    """Leg/trunk boundary this many leg radii before the junction (the buttock belongs
-    to the trunk; dev bodies: ground truth 0.1-0.5 radii before; reconstructed)."""
-
-    head_ratio: float = 1.15
-    """Head/neck boundary on the planar neck profile (slices perpendicular to the neck
-    axis): coming down from the head, the first slice shorter than this times the
-    neck's narrowest slice (the slice leaves the chin; dev bodies: 1.13-1.15x at the
-    ground-truth jaw line; reconstructed)."""
-
-    neck_base_ratio: float = 1.25
-    """Neck/trunk boundary: below the narrowest neck slice, where the slices grow longer
-    than this times it (the trapezius slope; reconstructed), interpolated between the two
-    slices.  (1.35 before the interpolation; measured on the dev bodies with it: 1.35 vt1
-    1.3 cm, 1.25 1.0 cm and parts 92.1 % at least, 1.20 elbows +0.1 cm.)"""
-
-    neck_base_radii: float = 0.8
-    """...but at most this many neck radii (``L_min / 2 pi``) below the narrowest slice
-    (ground truth 0.6-0.8 radii; reconstructed)."""
-
-    ankle_ratio: float = 1.10
-    """Foot/leg boundary on the planar shin profile (slices perpendicular to the shin
-    axis): below the narrowest shin slice, the first slice longer than this times it
-    (the slice reaches the heel and instep below the ankle joint; reconstructed)."""
-
-    same_limb_ratio: float = 0.75
-    """Two tips belong to one limb when the geodesic path between them is shorter than
-    this times the sum of their distances to the trunk (a path over the trunk would be
-    longer than that sum; reconstructed)."""
-
-    limb_tip_ratio: float = 0.5
-    """A limb end nearer the trunk than another is part of that one's limb when the path
-    between them is shorter than this times its distance from the trunk (the heel of a
-    striding foot behind its toes; reconstructed)."""
-
-    crown_ratio: float = 1.3
-    """The head tip (farthest from the trunk along the surface) is replaced by the head
-    point farthest from the neck junction in space when that is this many times farther
-    (a cavity or a hole's rim of a scan held the surface tip; reconstructed)."""
+    """Limb ends nearer the trunk than this fraction of the stature are bumps, not limbs (rule 2)."""
 
     tip_cluster: float = 0.1
-    """Limb-end tips closer than this fraction of the stature are one limb (fingertips
-    of one hand, toes of one foot)."""
+    """Limb-end tips closer than this fraction of the stature are one limb: fingers, toes (rule 2)."""
+
+    limb_tip_ratio: float = 0.5
+    """A tip whose path to a farther tip is below this times its trunk distance is that limb's (ratio; rule 2)."""
+
+    same_limb_ratio: float = 0.75
+    """Head tips joined by a path below this times their trunk distances' sum are one head (ratio; rule 3)."""
+
+    crown_ratio: float = 1.3
+    """The crown replaces the head tip when this many times farther from the neck junction (ratio; rule 3)."""
+
+    head_max_area: float = 0.5
+    """A head carved from the trunk blob has at most this fraction of the blob's area (rule 3, reconstructed)."""
 
     arm_floor_clearance: float = 0.15
-    """A human's arms end above the feet: arm tips lower than this fraction of the
-    stature above the lowest foot tip mean the shape is not a standing human."""
+    """Arm tips below this fraction of the stature above the feet: not a standing human (rules 4-5)."""
+
+    tip_side_weight: float = 0.5
+    """Weight of the tip's x beside the junction's in a limb's side (fraction; rule 6, reconstructed)."""
+
+    # -- section profiles ----------------------------------------------------------------
+    level_step: float = 1.0
+    """Profile level spacing, in median edge lengths of the mesh (mesh resolution; reconstructed)."""
+
+    smooth_levels: int = 3
+    """Moving-average width of the geodesic section profiles, in levels (mesh noise; reconstructed)."""
+
+    slice_smooth: int = 3
+    """Moving-average width of the planar neck and shin slice profiles, in slices (reconstructed)."""
+
+    profile_reach: float = 0.25
+    """Limb profiles run this fraction of the stature beyond the trunk's nearest point (reconstructed)."""
+
+    tube_start_percentile: float = 5.0
+    """The main tube starts at this percentile of its distances from the tip (percent; reconstructed)."""
+
+    no_tube_mid: float = 0.5
+    """Without a tube, mid-limb is at this fraction of the tip's distance to the trunk (reconstructed)."""
+
+    no_tube_start: float = 0.25
+    """Without a tube, the main tube starts at this fraction of the tip's trunk distance (reconstructed)."""
+
+    # -- limb/trunk junctions ------------------------------------------------------------
+    junction_slope: float = 2.0
+    """Limb meets trunk where the section grows faster than this per unit distance (2 pi sin 18.6 deg)."""
+
+    junction_min_window: float = 2.0
+    """The junction's growth is measured over one limb radius, at least this many levels (reconstructed)."""
+
+    junction_lag: float = 1.0
+    """Limb/trunk boundary this many levels beyond the growth crossing, interpolated (reconstructed)."""
+
+    shoulder_margin: float = 0.3
+    """Arm/trunk boundary this many arm radii beyond the junction: the deltoid is arm (reconstructed)."""
+
+    crotch_margin: float = 0.3
+    """Leg/trunk boundary this many leg radii before the junction: the buttock is trunk (reconstructed)."""
+
+    # -- head and neck -------------------------------------------------------------------
+    neck_ratio: float = 1.15
+    """A neck narrows below peak / this; the jaw is at this times the neck minimum (ratio; reconstructed)."""
+
+    merge_ratio: float = 1.35
+    """Below a neck, the shoulders widen the section to this times the neck's narrowest (ratio; reconstructed)."""
+
+    neck_min_reach: float = 4.0
+    """Neck slices need the head tip this many levels from the neck base (reconstructed)."""
+
+    neck_slice_below: float = 3.0
+    """Neck slices start this many neck-base radii below the geodesic junction (oblique iso-lines; reconstructed)."""
+
+    neck_search_below: float = 2.0
+    """The narrowest neck slice is looked for from this many neck-base radii below the junction (reconstructed)."""
+
+    neck_min_slices: int = 6
+    """Fewest neck slices from ``neck_search_below`` up for the planar neck (count; reconstructed)."""
+
+    neck_narrowing: float = 1.3
+    """The neck slice has a head above and shoulders below this many times longer (ratio; reconstructed)."""
+
+    head_ratio: float = 1.15
+    """Jaw line: going up, the last slice below this times the narrowest neck slice (ratio; reconstructed)."""
+
+    neck_base_ratio: float = 1.25
+    """Neck base: going down, where slices exceed this times the narrowest, interpolated (trapezius; reconstructed)."""
+
+    neck_base_radii: float = 0.8
+    """...but at most this many neck radii below the narrowest slice (reconstructed)."""
+
+    # -- wrist and ankle -----------------------------------------------------------------
+    extremity_min_drop: float = 0.05
+    """Smallest narrowing taken as wrist or ankle, fraction of the widest hand/foot section (reconstructed)."""
+
+    extremity_fallback: float = 0.5
+    """An extremity boundary beyond the junction is put at this fraction of the limb length (reconstructed)."""
+
+    ankle_shin_radii: float = 4.0
+    """The shin axis runs to the section this many ankle radii up the leg (reconstructed)."""
+
+    ankle_slice_below: float = 8.0
+    """Shin slices from this many ankle radii below the ankle guess (the whole foot; reconstructed)."""
+
+    ankle_slice_above: float = 3.0
+    """...to this many ankle radii above it (reconstructed)."""
+
+    ankle_search_below: float = 1.5
+    """The narrowest shin slice is looked for from this many ankle radii below the guess (reconstructed)."""
+
+    ankle_search_above: float = 2.0
+    """...to this many ankle radii above it (reconstructed)."""
+
+    ankle_min_slices: int = 3
+    """Fewest shin slices in that search window for the planar ankle (count; reconstructed)."""
+
+    ankle_ratio: float = 1.10
+    """Ankle: below the narrowest shin slice, the first slice longer than this times it (ratio; reconstructed)."""
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .params import AnnotateParams
+
 __all__ = ["smooth", "narrowing_then_widening", "extremity_level", "junction_level"]
 
 
@@ -33,7 +35,7 @@ def narrowing_then_widening(Ls, p):
     return None
 
 
-def extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
+def extremity_level(Ls, i_lo, i_hi, min_drop=AnnotateParams.extremity_min_drop):
     """Level index of the wrist or ankle on a limb's section profile from its tip: the
     deepest narrowing ``max(Ls[:j+1]) - Ls[i]`` (``j = min(i, i_lo)``) up to ``i_hi``,
     the narrowest section after the widest section of the hand or foot.  Without a
@@ -70,7 +72,7 @@ def extremity_level(Ls, i_lo, i_hi, min_drop=0.05):
     return i_top + int(np.argmin(Ls[i_top: i_hi + 1]))
 
 
-def junction_level(lev, Ls, i_mid, step, slope_max):
+def junction_level(lev, Ls, i_mid, step, slope_max, min_window=AnnotateParams.junction_min_window):
     """Where a limb meets the trunk on its section profile: the first place beyond
     mid-limb where the section grows faster than ``slope_max`` per unit of distance,
     measured over one limb radius, interpolated between the levels.
@@ -83,6 +85,12 @@ def junction_level(lev, Ls, i_mid, step, slope_max):
         Smoothed section length at each level.
     i_mid : int
         Level index of mid-limb (the search starts there).
+    step : float
+        Level spacing.
+    slope_max : float
+        Section growth per unit of distance taken as the junction (``junction_slope``).
+    min_window : float
+        Shortest growth window, in levels (``junction_min_window``).
 
     Returns
     -------
@@ -92,8 +100,8 @@ def junction_level(lev, Ls, i_mid, step, slope_max):
     """
     prev = None
     for i in range(i_mid, len(lev)):
-        # the window: one limb radius (at least two levels), back from this level
-        W = max(float(Ls[i]) / (2 * np.pi), 2 * step)
+        # the window: one limb radius (at least ``min_window`` levels), back from this level
+        W = max(float(Ls[i]) / (2 * np.pi), min_window * step)
         if lev[i] - W < lev[i_mid]:
             continue
         L0 = float(np.interp(lev[i] - W, lev, Ls))

@@ -333,7 +333,7 @@ def head_in_trunk(V, F, graph, tmask, tips, y_mid, H, p):
         head = tmask & (dist < lev[i])
     # a head and neck are a small part of the trunk blob's surface (vertex counts would
     # not do: a face is meshed more finely than a back)
-    if A[head].sum() > 0.5 * A[tmask].sum():
+    if A[head].sum() > p.head_max_area * A[tmask].sum():
         return None
     return crown, tmask & ~head
 
@@ -395,14 +395,14 @@ def check_legs(prof):
     return []
 
 
-def side_names(V, roles, prof):
+def side_names(V, roles, prof, p):
     """Rule 6: left/right from +X (the body's own left), at each limb's junction with the
-    trunk and its tip.  Returns ``{limb index: (limb part, extremity part)}``."""
+    trunk and its tip (weighted ``tip_side_weight``).  Returns ``{limb index: (limb part, extremity part)}``."""
     def side_x(k):
         lev, C, d_end = prof[k].lev, prof[k].C, prof[k].d_end
         i = min(int(np.searchsorted(lev, d_end)), len(lev) - 1)
         c = C[i] if np.all(np.isfinite(C[i])) else V[roles[k][0]]
-        return c[0] + 0.5 * V[roles[k][0], 0]
+        return c[0] + p.tip_side_weight * V[roles[k][0], 0]
 
     names = {}
     for a_, b_, what in ((0, 1, "arm"), (2, 3, "leg")):
