@@ -340,3 +340,23 @@ def test_head_with_two_tips_is_measured_from_the_crown_tip(monkeypatch):
     head = gt == PART_NAMES.index("head")
     assert np.mean(lab[head] == A.part_names.index("head")) > 0.85
     assert np.mean(P.proxy_V[A.parts == A.part_names.index("head"), 1]) > 1.5
+
+
+def test_every_annotate_parameter_has_a_one_line_doc():
+    """Each AnnotateParams field is documented right below it, on one line (unit and reason;
+    the tuning history is in docs/tuning/annotate.md)."""
+    import ast
+    import dataclasses
+    import inspect
+
+    from core.annotate import AnnotateParams, params
+
+    cls = next(n for n in ast.parse(inspect.getsource(params)).body
+               if isinstance(n, ast.ClassDef) and n.name == "AnnotateParams")
+    docs = {}
+    for a, b in zip(cls.body, cls.body[1:]):
+        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
+            docs[a.target.id] = b.value.value
+    for f in dataclasses.fields(AnnotateParams):
+        assert f.name in docs, f.name
+        assert "\n" not in docs[f.name].strip(), f.name
