@@ -13,8 +13,9 @@
    core imports numba; fast-simplification when it imports it; scikit-learn + joblib +
    threadpoolctl when it imports sklearn; trimesh (pure Python) when it imports it: the
    add-on's Import Scan checks a file with the core's reader before Blender's importer
-   sees it (found by scanning ``core/*.py``).
-2. Per platform, copies the extension (root ``__init__.py``, ``core/``, ``skelex_addon/``),
+   sees it (found by scanning every ``.py`` file under ``core/``, sub-packages included).
+2. Per platform, copies the extension (root ``__init__.py``, ``core/`` with its sub-packages,
+   ``skelex_addon/``),
    that platform's wheels and, when there are any, its prebuilt numba kernel caches
    (``build/kernels/<platform>/<tag>/`` or ``--kernels DIR`` holding ``<platform>/`` folders ->
    ``kernels/<platform>/<tag>/`` in the extension; a cache whose kernel sources changed since
@@ -67,11 +68,16 @@ PYTHONS = list(PINS)
 
 
 def needed_modules(core_dir):
-    """Third-party top-level modules imported anywhere in the core (numpy excluded)."""
+    """Third-party top-level modules imported anywhere in the core, its sub-packages
+    (``core/prepare/``, ...) included (numpy excluded)."""
     found = set()
-    for f in sorted(os.listdir(core_dir)):
-        if f.endswith(".py"):
-            src = open(os.path.join(core_dir, f), encoding="utf-8").read()
+    for folder, dirs, files in os.walk(core_dir):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for f in sorted(files):
+            if not f.endswith(".py"):
+                continue
+            with open(os.path.join(folder, f), encoding="utf-8") as fh:
+                src = fh.read()
             for m in re.finditer(r"^\s*(?:import|from)\s+([A-Za-z_][\w]*)", src, re.M):
                 if m.group(1) in DISTS:
                     found.add(m.group(1))
