@@ -1,4 +1,4 @@
-"""Validation, the body frame and the proxy (core/prepare.py)."""
+"""Validation, the body frame and the proxy (core/prepare/)."""
 import numpy as np
 import pytest
 
