@@ -2,7 +2,6 @@
 import io
 import json
 import os
-import re
 import tempfile
 import warnings
 
@@ -51,8 +50,8 @@ def load_mesh(path):
             f"'{name}': unsupported file type '{ext or '(none)'}'; "
             f"use one of {', '.join(SUPPORTED_EXTENSIONS)}."
         )
-    data = read_scan(path)
-    simple = _read_simple(data, ext)
+    data, header = read_scan(path, header=True)
+    simple = read_simple(data, ext, header)
     if simple is not None:
         _check_arrays(*simple, name)
         return simple
@@ -86,16 +85,20 @@ def load_mesh(path):
     return V, F
 
 
-def read_scan(path):
+def read_scan(path, header=False):
     """The bytes of a scan file, after the file and header checks of :mod:`.safe_io`.
 
     Parameters
     ----------
     path : str
+    header : bool
+        Also return the header the checks parsed.
 
     Returns
     -------
     data : bytes
+    header : safe_io.PlyHeader or None
+        With ``header=True`` only: a PLY file's parsed header, None for other formats.
 
     Raises
     ------
@@ -105,8 +108,8 @@ def read_scan(path):
     data = safe_io.read_regular(path, safe_io.MAX_FILE_BYTES)
     if len(data) == 0:
         raise SkelexError(f"'{os.path.basename(path)}' is empty (0 bytes).")
-    safe_io.check_scan(path, data)
-    return data
+    parsed = safe_io.check_scan(path, data)
+    return (data, parsed) if header else data
 
 
 _PLY_DTYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short": "i2", "ushort": "u2",
@@ -114,18 +117,31 @@ _PLY_DTYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short"
                "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
 #: vertex properties that make trimesh split vertices by texture coordinate (not read here)
 _PLY_TEXCOORDS = {"texture_u", "texture_v", "u", "v", "s", "t", "texcoord"}
+#: the PLY formats read with numpy, and their byte order
+_PLY_ORDER = {"binary_little_endian": "<", "binary_big_endian": ">"}
 
 
-def _read_simple(data, ext):
+def read_simple(data, ext, header=None):
     """``(V (n, 3) float64, F (m, 3) int64)`` of a checked scan in one of the plain layouts
     scanners write, read with numpy: a binary PLY of vertices (x, y, z and any other
     scalars but texture coordinates) then triangles (one index list), or an OBJ of
     ``v x y z`` and ``f a b c`` lines (and comments); the same arrays, to the bit, as
     trimesh gives (``tests/test_mesh_io.py``).  None for anything else: trimesh reads it
-    (importing trimesh costs 0.1-0.3 s of start-up)."""
+    (importing trimesh costs 0.1-0.3 s of start-up).
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file, checked (:func:`read_scan`).
+    ext : str
+        Its extension (``".ply"``, ``".obj"``, ...).
+    header : safe_io.PlyHeader, optional
+        A PLY file's header as the checks parsed it (``read_scan(path, header=True)``);
+        without it a PLY is left to trimesh.
+    """
     try:
         if ext == ".ply":
-            return _simple_ply(data)
+            return _simple_ply(data, header) if header is not None else None
         if ext == ".obj":
             return _simple_obj(data)
     except (ValueError, TypeError, IndexError, UnicodeDecodeError):
@@ -133,40 +149,28 @@ def _read_simple(data, ext):
     return None
 
 
-def _simple_ply(data):
-    end = re.search(rb"end_header[ \t]*\r?\n", data[:1 << 20])  # (as safe_io.parse_ply_header)
-    if end is None or data.count(b"end_header", 0, end.end()) != 1:
+def _simple_ply(data, header):
+    """A binary PLY of the plain layout (:func:`read_simple`) read with numpy, from the
+    header ``safe_io`` parsed; None for any other layout."""
+    body, order = header.body, _PLY_ORDER.get(header.fmt)
+    # (one header line only, one format line before the elements: as trimesh reads it)
+    if order is None or not header.format_first or data.count(b"end_header", 0, body) != 1:
         return None
-    header, body = data[:end.start()].decode("ascii").splitlines(), end.end()
-    order, elements = None, []
-    for line in header[1:]:
-        tok = line.split()
-        if not tok or tok[0] in ("comment", "obj_info"):
-            continue
-        if tok[0] == "format" and order is None and not elements:
-            order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(tok[1])
-            if order is None:
-                return None  # (ASCII: trimesh's reading)
-        elif tok[0] == "element" and order is not None:
-            elements.append((tok[1], int(tok[2]), []))
-        elif tok[0] == "property" and elements:
-            elements[-1][2].append(tok[1:])
-        else:
-            return None
+    elements = header.elements
     if [e[0] for e in elements] != ["vertex", "face"] or not elements[0][1] or not elements[1][1]:
         return None
     (_, n, vprops), (_, m, fprops) = elements
     names = [p[-1] for p in vprops]
-    if (any(len(p) != 2 or p[0] not in _PLY_DTYPES for p in vprops) or len(set(names)) != len(names)
+    if (any(p[0] != "scalar" for p in vprops) or len(set(names)) != len(names)
             or not {"x", "y", "z"} <= set(names) or _PLY_TEXCOORDS & set(names)):
         return None
-    if (len(fprops) != 1 or len(fprops[0]) != 4 or fprops[0][0] != "list"
+    if (len(fprops) != 1 or fprops[0][0] != "list"
             or fprops[0][3] not in ("vertex_indices", "vertex_index")):
         return None
     ctype, itype = _PLY_DTYPES[fprops[0][1]], _PLY_DTYPES[fprops[0][2]]
     if itype[0] == "f" or ctype[0] == "f":
         return None
-    vdt = np.dtype([(nm, order + _PLY_DTYPES[p[0]]) for p, nm in zip(vprops, names)])
+    vdt = np.dtype([(nm, order + _PLY_DTYPES[p[1]]) for p, nm in zip(vprops, names)])
     k = int(np.frombuffer(data, order + ctype, 1, body + n * vdt.itemsize)[0])
     if k != 3:  # (safe_io checked that every face lists as many as the first)
         return None

@@ -137,11 +137,12 @@ def test_numpy_reader_matches_trimesh(tmp_path, monkeypatch):
     taken = set()
     for p in scans:
         try:
-            if mesh_io._read_simple(mesh_io.read_scan(p), os.path.splitext(p)[1]) is not None:
+            data, head = mesh_io.read_scan(p, header=True)
+            if mesh_io.read_simple(data, os.path.splitext(p)[1], head) is not None:
                 taken.add(os.path.basename(p))
         except SkelexError:
             pass
-    monkeypatch.setattr(mesh_io, "_read_simple", lambda data, ext: None)  # trimesh reads all
+    monkeypatch.setattr(mesh_io, "read_simple", lambda data, ext, header=None: None)  # trimesh reads all
     for p, got in zip(scans, fast):
         assert got == _outcome(p), os.path.basename(p)
     assert len(taken) >= 20, sorted(taken)  # (the numpy reader took the plain ones...)

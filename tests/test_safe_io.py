@@ -1,4 +1,4 @@
-"""core/safe_io.py: file kinds, references inside the folder, header checks, output paths."""
+"""core/safe_io/: file kinds, references inside the folder, header checks, output paths."""
 import json
 import os
 
@@ -33,7 +33,7 @@ def test_file_kinds_are_named(tmp_path):
 
 def test_permission_denied_is_said(tmp_path, monkeypatch):
     p = _tetra_ply(tmp_path / "t.ply")
-    monkeypatch.setattr(safe_io.os, "access", lambda path, mode: False)
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
     with pytest.raises(SkelexError, match="permission denied"):
         load_mesh(p)
 
