@@ -41,7 +41,7 @@ from .errors import SkelexError
 __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
 
 #: The core modules with numba kernels.
-STAGE_MODULES = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+STAGE_MODULES = ("mesh", "tailor", "plumber", "annotate", "joints", "weight_transfer")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -68,8 +68,8 @@ KERNELS = {
     "joints._uniform_regions": ["int64[2] bool[2] int64"],
     "joints._section_segments": ["float64[3] float64[2] float64[2] float64[1]r float64[2] float64[1] int64[1]"],
     "joints._back_cuts": ["float64[3] float64[1] float64 float64 float64[1] float64[1]"],
-    "weights._blend_prune": ["int64[2] float64[2] float64[2] int64 float64"],
-    "weights._closest_triangles": ["float64[2] float64[2] int64[2] int64[2] int64[1]"],
+    "weight_transfer._blend_prune": ["int64[2] float64[2] float64[2] int64 float64"],
+    "weight_transfer._closest_triangles": ["float64[2] float64[2] int64[2] int64[2] int64[1]"],
 }
 
 #: The package name the prebuilt caches are compiled under (``prebuild_kernels.py``

@@ -45,13 +45,26 @@ def import_core_as_alias(core_dir):
     return kernels
 
 
+def kernel_modules(core_dir=os.path.join(ROOT, "core")):
+    """The core modules with numba kernels: ``core.kernels.STAGE_MODULES``, read from the
+    source of ``core_dir/kernels.py`` (without importing numba)."""
+    import ast
+
+    with open(os.path.join(core_dir, "kernels.py"), encoding="utf-8") as f:
+        tree = ast.parse(f.read())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "STAGE_MODULES" for t in node.targets):
+            return tuple(ast.literal_eval(node.value))
+    raise SystemExit(f"{core_dir}/kernels.py defines no STAGE_MODULES")
+
+
 def stale(kernels_dir, core_dir=os.path.join(ROOT, "core")):
     """``{"<platform>/<tag>": [module file, ...]}``: the prebuilt caches under
     ``kernels_dir`` whose kernel modules' sources differ from ``core_dir``'s now (their
     caches would miss: numba's index is stamped by a hash of the module's source)."""
     import hashlib
 
-    modules = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+    modules = kernel_modules(core_dir)
     now = {}
     for m in modules:
         with open(os.path.join(core_dir, m + ".py"), "rb") as f:
