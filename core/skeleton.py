@@ -59,6 +59,9 @@ KIND = {h[0]: h[2] for h in HIERARCHY}
 #: the ankle-to-toe-tip distance (reconstructed; used only for ground-truth files
 #: that do not carry the joint).
 BALL_OF_FOOT_FRACTION = 0.7
+#: Share (0-1) of the least confidence of the detected joints a derived joint gets (it was
+#: not measured, only placed from its neighbours).
+DERIVED_CONFIDENCE = 0.5
 
 
 def _presets():
@@ -390,7 +393,7 @@ def build_skeleton(jointset):
     before = set(pos)
     _derive_missing(pos, warnings)
     for n in set(pos) - before:
-        conf[n] = 0.5 * min(conf.get(p, 1.0) for p in pos if p in before) if before else 0.0
+        conf[n] = DERIVED_CONFIDENCE * min(conf.get(p, 1.0) for p in pos if p in before) if before else 0.0
     return _assemble(pos, conf, corr, warnings, "build_skeleton")
 
 

@@ -12,6 +12,13 @@ import scipy.sparse as sp
 
 from .errors import SkelexError
 
+#: Weight below which a bone's share of a vertex is dropped before renormalising
+#: (``WeightParams.min_weight``).
+MIN_WEIGHT = 1e-3
+#: Faces, at most, searched around a proxy vertex for the closest triangle (a proxy's
+#: valence is about 6; a fan of more is a decimation artefact).
+MAX_VERTEX_FACES = 32
+
 
 def _prune(W, fallback, max_influences, min_weight):
     """Keep the ``max_influences`` largest weights per row, drop tiny ones, renormalise."""
@@ -158,7 +165,7 @@ def _closest_triangles(X, pV, pF, VF, nearest):
 
 
 def transfer_weights(W_proxy, proxy_V, proxy_F, X, nearest, max_influences=4, method="barycentric",
-                     chunk=100_000, min_weight=1e-3):
+                     chunk=100_000, min_weight=MIN_WEIGHT):
     """Carry per-vertex weights of a proxy mesh to other vertices.
 
     Parameters
@@ -208,7 +215,7 @@ def transfer_weights(W_proxy, proxy_V, proxy_F, X, nearest, max_influences=4, me
     if method == "nearest" or len(pF) == 0:
         return sp.csr_matrix(Wp[nearest])
     valence = np.bincount(pF.ravel(), minlength=p)
-    width = int(min(max(valence.max(), 1), 32))
+    width = int(min(max(valence.max(), 1), MAX_VERTEX_FACES))
     VF = _vertex_faces(pF, p, width)
     k = min(int(max_influences), b)
     Wd = Wp.toarray().astype(np.float64)

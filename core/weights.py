@@ -39,7 +39,8 @@ from .errors import SkelexError
 from .mesh import connected_components, corner_sums, vertex_normals
 # the proxy-to-scan transfer and its kernels live in core/weight_transfer.py; their names stay
 # here too (the kernels in this namespace let core.pipeline.first_use_note(weights) see them)
-from .weight_transfer import _blend_prune, _closest_triangles, _prune, _vertex_faces, transfer_weights  # noqa: F401
+from .weight_transfer import (MIN_WEIGHT, _blend_prune, _closest_triangles, _prune, _vertex_faces,  # noqa: F401
+                              transfer_weights)
 
 __all__ = ["PART_JOINTS", "WeightParams", "ProxyWeightParams", "part_bones_from_names", "solve_weights",
            "normalize_limit", "transfer_weights", "solve_weights_on_proxy"]
@@ -64,29 +65,37 @@ PART_JOINTS = {
 }
 
 
+#: Fraction of the body's extent; the distance to the nearest bone is at least this (bounds
+#: the heat ``1 / d^2`` of a vertex on a bone).
+MIN_BONE_DISTANCE = 1e-3
+#: Fraction of the mean vertex area; every lumped area is at least this (keeps the system
+#: regular at isolated vertices).
+MIN_AREA_FRACTION = 1e-6
+#: Upper bound of a half-cotangent edge weight (a sliver triangle of a scan would dominate).
+MAX_COTAN_WEIGHT = 1e3
+#: Vertices per block of the nearest-bone distances (bounds memory to ``chunk * segments * 3`` floats).
+DISTANCE_CHUNK = 20000
+
+
 @dataclass(frozen=True)
 class WeightParams:
-    """Parameters of the weight solve.
+    """Parameters of the weight solve (tuning notes: docs/tuning/prepare_weights.md).
 
     Attributes
     ----------
     heat : float
-        Scale ``c`` of the heat term ``H = c / d^2`` (Baran & Popovic use 1);
-        larger keeps weights closer to the nearest-bone assignment.
+        Unitless scale ``c`` of the heat ``H = c / d^2``; Baran & Popovic 2007, section 4, use 1.
     visibility_slack : float
-        A bone counts as visible from a vertex when the vertex normal points
-        away from it: ``n . (x - c) > -slack * |x - c|`` (a cheap stand-in for
-        Pinocchio's ray test, robust to holes).
+        Cosine; a bone is visible when ``n . (x - c) > -slack * |x - c|`` (stand-in for Pinocchio's ray test).
     min_weight : float
-        Weights below this are dropped before renormalising.
+        Weight (0-1) below which a bone's share is dropped before renormalising.
     min_body_fraction : float
-        Without part labels, shells with at least this fraction of the
-        vertices are solved as body; smaller shells are debris.
+        Fraction of the vertices from which a shell is solved as body without part labels (else debris).
     """
 
     heat: float = 1.0
     visibility_slack: float = 0.2
-    min_weight: float = 1e-3
+    min_weight: float = MIN_WEIGHT
     min_body_fraction: float = 0.02
 
 
@@ -137,7 +146,7 @@ def _cotan_laplacian(V, F, n):
         cot = (u * w).sum(1) / np.maximum(cr, 1e-30)
         rows.append(i)
         cols.append(j)
-        vals.append(np.clip(0.5 * cot, 0.0, 1e3))
+        vals.append(np.clip(0.5 * cot, 0.0, MAX_COTAN_WEIGHT))
     area = corner_sums(F, fa / 3.0, n)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
@@ -285,7 +294,7 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     N = vertex_normals(V, F)[bi]
     d2 = np.empty((len(bi), b))
     d2_vis = np.empty((len(bi), b))
-    chunk = 20000
+    chunk = DISTANCE_CHUNK
     for s in range(0, len(bi), chunk):
         Xc = X[s:s + chunk]
         C = _closest_on_segments(Xc, S)
@@ -309,7 +318,7 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     pick = np.where(np.isfinite(d2_vis.min(axis=1)), d2_vis.argmin(axis=1), d2.argmin(axis=1))
     dmin = d2[np.arange(len(bi)), pick]
     scale = float(np.ptp(X, axis=0).max()) or 1.0
-    dmin = np.maximum(dmin, (1e-3 * scale) ** 2)
+    dmin = np.maximum(dmin, (MIN_BONE_DISTANCE * scale) ** 2)
 
     # --- heat diffusion on the body graph -------------------------------------
     local = -np.ones(n, np.int64)
@@ -327,7 +336,7 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     else:
         Wm = sp.csr_matrix((nb, nb))
         area = np.zeros(nb)
-    area = np.maximum(area, 1e-6 * (area.mean() if area.any() else 1.0) + 1e-30)
+    area = np.maximum(area, MIN_AREA_FRACTION * (area.mean() if area.any() else 1.0) + 1e-30)
     deg = np.asarray(Wm.sum(axis=1)).ravel()
     h = params.heat * area / dmin
     A = (sp.diags(deg + h) - Wm).tocsc()
@@ -352,7 +361,7 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     return sp.csr_matrix(Wfull), names
 
 
-def normalize_limit(W, max_influences=4, min_weight=1e-3):
+def normalize_limit(W, max_influences=4, min_weight=MIN_WEIGHT):
     """Prune and renormalise an arbitrary weight matrix (e.g. read back from Blender).
 
     Parameters
@@ -375,22 +384,14 @@ def normalize_limit(W, max_influences=4, min_weight=1e-3):
 
 @dataclass(frozen=True)
 class ProxyWeightParams:
-    """Parameters of the weight solve on the analysis proxy (large scans).
+    """Parameters of the weight solve on the analysis proxy (tuning notes: docs/tuning/prepare_weights.md).
 
     Attributes
     ----------
     transfer : str
-        How proxy weights reach the input vertices: ``"barycentric"``
-        (interpolated on the closest proxy triangle around the vertex's nearest
-        proxy vertex: smooth, no staircase at the proxy's resolution) or
-        ``"nearest"`` (the nearest proxy vertex's weights).  Measured on the
-        95K-vertex dev11 scan (12K proxy) against the full-resolution solve:
-        barycentric / nearest mean half-L1 weight difference 0.036 / 0.037,
-        95th percentile 0.098 / 0.106, same dominant bone 97.4% / 97.1%, mean
-        weight jump across an edge 0.0250 / 0.0280 (full solve 0.0236).
+        ``"barycentric"`` (on the closest proxy triangle: no staircase at the proxy's resolution) or ``"nearest"``.
     chunk : int
-        Input vertices processed at a time (bounds the transfer's memory to
-        ``chunk * b`` floats).
+        Input vertices per block of the transfer (bounds its memory to ``chunk * b`` floats).
     weights : WeightParams
         The solve on the proxy.
     """

@@ -15,7 +15,8 @@ from .frame import UNIT_SCALES, BodyFrame, detect_frame
 from .order import canonical_order
 from .params import PrepareParams
 from .proxy import cluster_decimate, decimate, surface_roughness, taubin_smooth, uniform_target
-from .validation import _check_single_body, _main_shell, orient_faces, validate_mesh, weld
+from .validation import (MIN_BODY_VERTICES, WELD_TOLERANCE, _check_single_body, _main_shell, orient_faces,
+                         validate_mesh, weld)
 
 __all__ = ["PrepareParams", "BodyFrame", "PreparedMesh", "prepare", "rebuild_proxy", "fine_surface",
            "validate_mesh", "weld", "orient_faces", "detect_frame", "canonical_order", "decimate",
@@ -98,7 +99,7 @@ def prepare(V, F, params=PrepareParams()):
     """
     V, F, warnings = validate_mesh(V, F, params.max_vertices)
     scale = float(np.ptp(V, axis=0).max())
-    Vw, Fw, inv = weld(V, F, scale * 1e-7)
+    Vw, Fw, inv = weld(V, F, scale * WELD_TOLERANCE)
     if len(Vw) < len(V):
         warnings.append(f"merged {len(V) - len(Vw)} duplicate vertices for the analysis.")
     shell_w, body_w, shell_area, main = _main_shell(Vw, Fw)
@@ -116,7 +117,7 @@ def prepare(V, F, params=PrepareParams()):
     used[Fw.ravel()] = True
     body_w &= used
     body_mask &= body_w[inv]
-    if body_w.sum() < 100:
+    if body_w.sum() < MIN_BODY_VERTICES:
         raise SkelexError(
             f"the main shell has only {int(body_w.sum())} vertices; a body scan needs thousands."
         )

@@ -10,6 +10,32 @@ from .params import PrepareParams
 
 #: Candidate unit scales (metres per input unit) and their names.
 UNIT_SCALES = ((1.0, "m"), (0.01, "cm"), (0.001, "mm"), (0.0254, "in"))
+#: Metres; of the units giving a person's stature, the one nearest this (a mean adult) wins.
+REFERENCE_STATURE_M = 1.7
+#: Normals of a hemisphere (Fibonacci spiral) the mirror plane is first ranked over.
+COARSE_DIRECTIONS = 160
+#: Best coarse normals the descent refines (the mirror plane of a posed body is among them).
+COARSE_CANDIDATES = 2
+#: The coarse ranking uses this share (1/8) of ``symmetry_samples``, at least ``COARSE_MIN_SAMPLES``.
+COARSE_SAMPLE_DIVISOR = 8
+#: Samples, at least, of the coarse ranking (a stable error on small sample counts).
+COARSE_MIN_SAMPLES = 200
+#: Degrees; the tilts of the descent refining a candidate normal, coarse then fine.
+DESCENT_STEPS_DEG = (2.5, 0.6)
+#: Moves, at most, of the descent at each tilt (it stops when no tilt lowers the error).
+DESCENT_MAX_STEPS = 60
+#: Fraction of the body's length; mirror distances are capped there (a swung limb is an outlier).
+MIRROR_BOUND = 0.05
+#: Closest-point steps refining a plane's offset, so the error measures symmetry, not the centroid.
+MIRROR_ITERATIONS = 2
+#: Fraction of the height; the end slices compared: the feet (two, with toes) make the wider end.
+END_BAND = 0.05
+#: Fraction of the height; the toes' slice above the floor (front is where the toes point).
+FOOT_BAND = 0.06
+#: Fraction of the height; the ankles' slice, from ``FOOT_BAND`` up to this.
+ANKLE_BAND = 0.12
+
+
 @dataclass(frozen=True)
 class BodyFrame:
     """The body's frame in input coordinates.
@@ -69,7 +95,7 @@ def _sample(P, k):
     return P[idx]
 
 
-def _mirror_errors(P, tree, c, N, iterations=2, bound=np.inf, q=(0.5,), w=(1.0,), offset=None):
+def _mirror_errors(P, tree, c, N, iterations=MIRROR_ITERATIONS, bound=np.inf, q=(0.5,), w=(1.0,), offset=None):
     """Mirror errors of the samples ``P (p, 3)`` across the planes of normals ``N (k, 3)``
     through ``c (3,)``: ``(k,)`` weighted sums (weights ``w``) of the quantiles ``q`` of
     the distances from each mirror image of ``P`` to the surface samples in ``tree``,
@@ -185,14 +211,14 @@ def detect_frame(V, F=None, params=PrepareParams()):
     skew = np.sum((Q @ axes.T) ** 3, axis=0)
     axes = axes * np.where(skew < 0, -1.0, 1.0)[:, None]
     S = _sample(P, params.symmetry_samples)
-    S0 = _sample(P, max(params.symmetry_samples // 8, 200))
+    S0 = _sample(P, max(params.symmetry_samples // COARSE_SAMPLE_DIVISOR, COARSE_MIN_SAMPLES))
     tree = cKDTree(P)
     # The lateral axis is the normal of the body's mirror plane (sagittal
     # symmetry holds in every standing pose far better than any other): a
     # coarse search over a hemisphere of normals, then a local refinement of
     # the best few candidates.
-    bound = 0.05 * float(np.ptp(Q @ axes[0]))
-    k = 160
+    bound = MIRROR_BOUND * float(np.ptp(Q @ axes[0]))
+    k = COARSE_DIRECTIONS
     i = np.arange(k) + 0.5
     zc = i / k  # hemisphere z in (0, 1]
     phi = np.pi * (1 + 5 ** 0.5) * i
@@ -200,10 +226,9 @@ def detect_frame(V, F=None, params=PrepareParams()):
     dirs = np.stack([rc * np.cos(phi), rc * np.sin(phi), zc], axis=1) @ axes
     mw = params.symmetry_median_weight
     qs = dict(q=(params.symmetry_quantile, 0.5), w=(1.0 - mw, mw))
-    # The coarse ranking takes every plane through the centroid (refining each offset
-    # tripled its cost and changed no frame of the dev bodies by more than 0.24 degrees).
+    # The coarse ranking takes every plane through the centroid (docs/tuning: COARSE_DIRECTIONS).
     coarse, _ = _mirror_errors(S0, tree, c, dirs, iterations=0, bound=bound, **qs)
-    cands = dirs[np.argsort(coarse)[:2]]
+    cands = dirs[np.argsort(coarse)[:COARSE_CANDIDATES]]
     best = (np.inf, None)
     moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
     for n0 in cands:
@@ -214,10 +239,10 @@ def detect_frame(V, F=None, params=PrepareParams()):
         cur = (float(e0[0]), n0)
         o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
         o2 = _unit(np.cross(n0, o1))
-        for step in (np.radians(2.5), np.radians(0.6)):
+        for step in (np.radians(DESCENT_STEPS_DEG[0]), np.radians(DESCENT_STEPS_DEG[1])):
             # steepest descent: the four tilts of the current normal are measured in one
             # batched query; the best one is taken while it lowers the error
-            for _ in range(60):
+            for _ in range(DESCENT_MAX_STEPS):
                 N = cur[1][None, :] + np.tan(step) * (moves[:, :1] * o1 + moves[:, 1:] * o2)
                 N /= np.linalg.norm(N, axis=1, keepdims=True)
                 e, _ = _mirror_errors(S, tree, c, N, iterations=0, bound=bound, offset=off, **qs)
@@ -239,7 +264,7 @@ def detect_frame(V, F=None, params=PrepareParams()):
     height = hi - lo
     if height <= 0:
         raise SkelexError("the mesh is flat; a standing body is needed.")
-    band = 0.05 * height
+    band = END_BAND * height
 
     def end_extent(mask):
         X = Q[mask]
@@ -262,8 +287,8 @@ def detect_frame(V, F=None, params=PrepareParams()):
     x = Q @ lat
     score = 0.0
     for side in (x > 0, x <= 0):
-        foot = side & (h < lo + 0.06 * height)
-        ankle = side & (h > lo + 0.06 * height) & (h < lo + 0.12 * height)
+        foot = side & (h < lo + FOOT_BAND * height)
+        ankle = side & (h > lo + FOOT_BAND * height) & (h < lo + ANKLE_BAND * height)
         if foot.sum() >= 3 and ankle.sum() >= 3:
             zc = np.median(z[ankle])
             score += (z[foot].max() - zc) + (z[foot].min() - zc)
@@ -277,7 +302,8 @@ def detect_frame(V, F=None, params=PrepareParams()):
     for s, name in UNIT_SCALES:
         hm = height * s
         if params.min_stature_m <= hm <= params.max_stature_m:
-            if best_unit is None or abs(np.log(hm / 1.7)) < abs(np.log(best_unit[0] * height / 1.7)):
+            if best_unit is None or abs(np.log(hm / REFERENCE_STATURE_M)) < abs(
+                    np.log(best_unit[0] * height / REFERENCE_STATURE_M)):
                 best_unit = (s, name)
     if best_unit is None:
         raise SkelexError(

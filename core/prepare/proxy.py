@@ -36,7 +36,8 @@ def taubin_smooth(V, F, iterations, lam=0.5, mu=-0.53):
     iterations : int
         Number of lambda/mu pass pairs.
     lam, mu : float
-        Shrinking and inflating factors (``0 < lam < -mu``).
+        Shrinking and inflating factors (``0 < lam < -mu``; Taubin's pass band, about 0.1 of
+        the spectrum).
 
     Returns
     -------
@@ -181,9 +182,8 @@ def cluster_decimate(V, F, target_vertices, cell_smoothing=0):
     cell_smoothing : int
         Assign the cells on a copy of ``V`` smoothed by this many umbrella passes
         (:func:`_umbrella_smooth`); the cluster positions stay the means of ``V``.
-        Noise of the order of the vertex spacing otherwise tears the result (a 1M-vertex
-        body with 1 mm of vertex noise: 24,902 boundary edges among 68K faces, against
-        5,364 with 2 passes; 2,461 / 2,263 without noise).
+        Noise of the order of the vertex spacing otherwise tears the result
+        (docs/tuning/prepare_weights.md, ``cluster_smoothing``).
 
     Returns
     -------

@@ -5,6 +5,17 @@ from ..errors import SkelexError
 from ..mesh import connected_components, face_areas
 from .params import PrepareParams
 
+#: Fraction of the mesh's extent; a face of less area than its square is degenerate (zero area).
+DEGENERATE_EXTENT = 1e-9
+#: Fraction of the mesh's extent; vertices this close are one (unwelded seams, duplicates).
+WELD_TOLERANCE = 1e-7
+#: Vertices; a main shell with fewer is not a body scan.
+MIN_BODY_VERTICES = 100
+#: Fraction of the body shell's area from which another shell is of body size (a second person?).
+SHELL_AREA_FRACTION = 0.25
+#: Fraction of the smaller bounding box; a body-size shell overlapping the body less stands apart.
+SHELL_OVERLAP = 0.2
+
 
 def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
     """Check raw arrays and drop degenerate faces.
@@ -58,7 +69,7 @@ def validate_mesh(V, F, max_vertices=PrepareParams.max_vertices):
     if scale <= 0:
         raise SkelexError("all vertices coincide: the mesh has no extent.")
     area = face_areas(V, F)
-    keep = distinct & (area > (scale * 1e-9) ** 2)
+    keep = distinct & (area > (scale * DEGENERATE_EXTENT) ** 2)
     if not keep.all():
         warnings.append(f"dropped {int((~keep).sum())} degenerate faces (repeated vertices or zero area).")
     F = F[keep]
@@ -75,7 +86,7 @@ def _main_shell(V, F):
     return comp, comp == main, shell_area, main
 
 
-def _check_single_body(V, shell, shell_area, main, min_fraction=0.25):
+def _check_single_body(V, shell, shell_area, main, min_fraction=SHELL_AREA_FRACTION):
     """Refuse meshes holding several people: a large shell standing apart from the main one.
 
     Large shells that overlap the body (clothes, hair) are allowed; they are debris.
@@ -89,7 +100,7 @@ def _check_single_body(V, shell, shell_area, main, min_fraction=0.25):
         lo2 = V[shell == s].min(axis=0)
         hi2 = V[shell == s].max(axis=0)
         inter = np.prod(np.clip(np.minimum(hi, hi2) - np.maximum(lo, lo2), 0, None))
-        if inter < 0.2 * min(vol, np.prod(hi2 - lo2)):
+        if inter < SHELL_OVERLAP * min(vol, np.prod(hi2 - lo2)):
             raise SkelexError(
                 f"the mesh holds {int((shell_area > min_fraction * shell_area[main]).sum())} separate shells of "
                 "body size standing apart (several people?); split it so that each file holds one body."

@@ -5,6 +5,7 @@ import struct
 
 from ..errors import SkelexError
 from .files import _kind
+from .limits import MAX_FBX_DEPTH
 
 
 _FBX_MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"
@@ -47,8 +48,8 @@ def check_fbx(data, name, folder=None):
         return SkelexError(f"{name} is truncated or corrupt: {what} at byte {pos:,} of {len(data):,}.")
 
     def element(pos, depth):
-        if depth > 64:
-            raise corrupt("records nested more than 64 deep", pos)
+        if depth > MAX_FBX_DEPTH:
+            raise corrupt(f"records nested more than {MAX_FBX_DEPTH} deep", pos)
         if pos + head.size > len(data):
             raise corrupt("a record runs past the end", pos)
         end, nprops, _, nlen = head.unpack_from(data, pos)

@@ -6,6 +6,7 @@ import stat
 import urllib.parse
 
 from ..errors import SkelexError
+from .limits import READ_CHUNK_BYTES
 
 
 def _kind(mode):
@@ -119,7 +120,7 @@ def read_regular(path, max_bytes, base=None, what=None):
             raise SkelexError(f"{name} is too large ({st.st_size:,} bytes).")
         chunks, left = [], st.st_size
         while left > 0:
-            b = os.read(fd, min(left, 1 << 26))
+            b = os.read(fd, min(left, READ_CHUNK_BYTES))
             if not b:
                 break
             chunks.append(b)

@@ -8,6 +8,7 @@ import urllib.parse
 
 from ..errors import SkelexError
 from .files import _kind, check_regular, read_regular
+from .limits import MAX_GLTF_JSON_BYTES
 
 
 def _describe_output_problem(path):
@@ -121,13 +122,13 @@ def scan_inputs(path):
     try:
         folder = os.path.dirname(path)
         real, size = check_regular(path)
-        if ext == ".gltf" and size < 64 << 20:
-            doc = json.loads(read_regular(path, 64 << 20))
+        if ext == ".gltf" and size < MAX_GLTF_JSON_BYTES:
+            doc = json.loads(read_regular(path, MAX_GLTF_JSON_BYTES))
         elif ext == ".glb" and size >= 20:
             with open(real, "rb") as fh:
                 head = fh.read(20)
                 n = struct.unpack("<I", head[12:16])[0]
-                doc = json.loads(fh.read(min(n, 64 << 20)))
+                doc = json.loads(fh.read(min(n, MAX_GLTF_JSON_BYTES)))
         else:
             return files
         for key in ("buffers", "images"):

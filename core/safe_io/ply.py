@@ -5,7 +5,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import SkelexError
-from .limits import MAX_FACES, MAX_VERTICES
+from .limits import MAX_FACES, MAX_PLY_HEADER_BYTES, MAX_PLY_LIST, MAX_VERTICES
 
 
 def _count_limit(name, n, what, limit):
@@ -74,7 +74,7 @@ def read_ply_header(data, name):
     """
     if not data.startswith(b"ply"):
         raise SkelexError(f"{name} is not a PLY file (it does not start with 'ply').")
-    end = re.search(rb"end_header[ \t]*\r?\n", data[:1 << 20])
+    end = re.search(rb"end_header[ \t]*\r?\n", data[:MAX_PLY_HEADER_BYTES])
     if end is None:
         raise SkelexError(f"{name}: the PLY header has no 'end_header' line (truncated or not a PLY file).")
     try:
@@ -192,7 +192,7 @@ def _check_ply_binary(data, pos, elements, name, endian):
             if off + row + csize > total:
                 raise _truncated(name, e, n, 0)
             k = int(np.frombuffer(data, endian + _PLY_NP[p[1]], 1, off + row)[0])
-            if k < 0 or k > 64:
+            if k < 0 or k > MAX_PLY_LIST:
                 raise SkelexError(f"{name}: a {e} lists {k} items (corrupt data).")
             layout.append((row, endian + _PLY_NP[p[1]], k))
             row += csize + k * _PLY_TYPES[p[2]]
