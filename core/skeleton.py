@@ -70,13 +70,23 @@ def _presets():
     Where the table is silent the names are invented in the preset's own style
     (marked below), so that every joint has a unique name in every preset.
     """
+    hanim2 = {n: n for n in JOINT_NAMES}
+    return {"hanim2": hanim2, "hanim1": _hanim1(), "mixamo": _mixamo(), "unreal": _unreal(), "rigify": _rigify()}
+
+
+def _hanim1():
+    """H-Anim 1.1 names of the H-Anim 2.0 joints."""
     hanim1 = {n: n for n in JOINT_NAMES}
     hanim1.update({"humanoid_root": "HumanoidRoot"})
     for s in "lr":
         hanim1[f"{s}_talocrural"] = f"{s}_ankle"
         hanim1[f"{s}_radiocarpal"] = f"{s}_wrist"
         hanim1[f"{s}_metatarsophalangeal"] = f"{s}_midtarsal"
+    return hanim1
 
+
+def _mixamo():
+    """Mixamo names of the H-Anim 2.0 joints."""
     side = {"l": "Left", "r": "Right"}
     mixamo = {
         "humanoid_root": "mixamorig:Hips",
@@ -103,7 +113,11 @@ def _presets():
             f"{s}_metatarsophalangeal": f"mixamorig:{S}ToeBase",
             f"{s}_forefoot_tip": f"mixamorig:{S}Toe_End",
         })
+    return mixamo
 
+
+def _unreal():
+    """Unreal (UE5 mannequin) names of the H-Anim 2.0 joints."""
     unreal = {
         "humanoid_root": "pelvis",
         "sacroiliac": "sacrum",                   # invented
@@ -128,7 +142,11 @@ def _presets():
             f"{s}_metatarsophalangeal": f"ball_{s}",
             f"{s}_forefoot_tip": f"ball_end_{s}",  # invented
         })
+    return unreal
 
+
+def _rigify():
+    """Rigify names of the H-Anim 2.0 joints."""
     rigify = {
         "humanoid_root": "spine",
         "sacroiliac": "pelvis",                   # invented (Rigify has pelvis.L/.R)
@@ -154,8 +172,7 @@ def _presets():
             f"{s}_metatarsophalangeal": f"toe.{S}",
             f"{s}_forefoot_tip": f"toe_end.{S}",  # invented
         })
-    hanim2 = {n: n for n in JOINT_NAMES}
-    return {"hanim2": hanim2, "hanim1": hanim1, "mixamo": mixamo, "unreal": unreal, "rigify": rigify}
+    return rigify
 
 
 PRESETS = _presets()

@@ -217,6 +217,46 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     SkelexError
         On inconsistent inputs (shapes, no bones, bad parent indices).
     """
+    V, F, P, par = _checked_inputs(V, F, joint_positions, parents, bone_names, max_influences)
+    n = len(V)
+    S, seg_bone, names, _ = _segments(P, par, bone_names)
+    b = len(names)
+    if b == 0:
+        raise SkelexError("weights: the skeleton has no bones.")
+    if parts is not None:
+        parts = np.asarray(parts, np.int64)
+        if parts.shape != (n,):
+            raise SkelexError(f"weights: parts must have one label per vertex ({n}), got {parts.shape}.")
+    body = _body_vertices(F, n, parts, params)
+    allowed = adjacent_parts = nearest_allowed = None
+    if parts is not None and part_bones:
+        allowed, adjacent_parts, nearest_allowed = _allowed_bones(parts, part_bones, par, bone_names, b)
+    bi = np.flatnonzero(body)
+    X = V[bi]
+    pick, dmin = _nearest_bones(X, vertex_normals(V, F)[bi], S, seg_bone, b, params,
+                                None if nearest_allowed is None else nearest_allowed[bi])
+    # heat diffusion on the body graph (parts that do not touch pass no heat)
+    local = -np.ones(n, np.int64)
+    local[bi] = np.arange(len(bi))
+    BF = local[F[body[F].all(axis=1)]]
+    sol = _heat_solve(X, BF, pick, dmin, b, params,
+                      None if adjacent_parts is None else (parts[bi], adjacent_parts))
+    if allowed is not None:
+        sol = np.where(allowed[bi], sol, 0.0)
+    Wb = _prune(sol, pick, max_influences, params.min_weight)
+    # debris copies the nearest body vertex
+    Wfull = np.zeros((n, b), np.float32)
+    Wfull[bi] = Wb
+    rest = np.flatnonzero(~body)
+    if len(rest):
+        _, nn = cKDTree(X).query(V[rest], k=1)
+        Wfull[rest] = Wb[nn]
+    return sp.csr_matrix(Wfull), names
+
+
+def _checked_inputs(V, F, joint_positions, parents, bone_names, max_influences):
+    """``V (n, 3) float64, F (m, 3) int64, P (k, 3) float64`` and the parent index of
+    every joint (-1 for the root), checked (:func:`solve_weights`)."""
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
     P = np.asarray(joint_positions, np.float64)
@@ -232,18 +272,15 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         raise SkelexError("weights: a parent index is out of range or a joint is its own parent.")
     if int(max_influences) < 1:
         raise SkelexError("weights: max_influences must be at least 1.")
-    S, seg_bone, names, _ = _segments(P, par, bone_names)
-    b = len(names)
-    if b == 0:
-        raise SkelexError("weights: the skeleton has no bones.")
+    return V, F, P, par
 
-    # --- which vertices are body (solved) and which copy a neighbour -------
+
+def _body_vertices(F, n, parts, params):
+    """``(n,) bool``: the vertices solved as body (the rest, debris, copies a neighbour):
+    labelled ones with ``parts (n,)``, else those of the large shells."""
     used = np.zeros(n, bool)
     used[F.ravel()] = True
     if parts is not None:
-        parts = np.asarray(parts, np.int64)
-        if parts.shape != (n,):
-            raise SkelexError(f"weights: parts must have one label per vertex ({n}), got {parts.shape}.")
         body = used & (parts >= 0)
     else:
         _, comp = connected_components(F, n)
@@ -253,49 +290,55 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         body = used & big[comp]
     if body.sum() < 3:
         body = used.copy()
+    return body
 
-    # --- allowed bones per vertex (part labels) -------------------------------
-    allowed = None
-    adjacent_parts = None
-    if parts is not None and part_bones:
-        n_parts = int(max(max(part_bones), parts.max())) + 1
-        own = np.zeros((n_parts, b), bool)
-        for p, bl in part_bones.items():
-            own[int(p), list(bl)] = True
-        # parts touch when a bone of one is the parent of a bone of the other
-        # (or they share a bone); their vertices may take each other's bones
-        joint_of_bone = [i for i, nm in enumerate(bone_names) if nm]
-        bone_parent = -np.ones(b, np.int64)
-        bidx = {j: k for k, j in enumerate(joint_of_bone)}
-        for k, j in enumerate(joint_of_bone):
-            q = par[j]
-            while q >= 0 and q not in bidx:
-                q = par[q]
-            if q >= 0:
-                bone_parent[k] = bidx[q]
-        link = np.eye(b, dtype=bool)
-        for k in range(b):
-            if bone_parent[k] >= 0:
-                link[k, bone_parent[k]] = link[bone_parent[k], k] = True
-        ownf = own.astype(np.int64)
-        adjacent_parts = (ownf @ link.astype(np.int64) @ ownf.T) > 0
-        np.fill_diagonal(adjacent_parts, True)
-        allowed_part = (adjacent_parts.astype(np.int64) @ ownf) > 0  # (parts, b)
-        has_bones = own.any(axis=1)
-        allowed = np.ones((n, b), bool)
-        lab = np.where(parts >= 0, parts, 0)
-        valid = (parts >= 0) & has_bones[lab]
-        allowed[valid] = allowed_part[lab[valid]]
-        nearest_allowed = np.ones((n, b), bool)
-        nearest_allowed[valid] = own[lab[valid]]
-    # --- nearest visible bone -------------------------------------------------
-    bi = np.flatnonzero(body)
-    X = V[bi]
-    N = vertex_normals(V, F)[bi]
-    d2 = np.empty((len(bi), b))
-    d2_vis = np.empty((len(bi), b))
+
+def _allowed_bones(parts, part_bones, par, bone_names, b):
+    """The bones each vertex may take from its part label ``parts (n,)``: ``allowed (n, b)``
+    (its part's and the touching parts'), ``adjacent_parts (p, p)`` (parts that touch:
+    a bone of one is the parent of a bone of the other, or they share one) and
+    ``nearest_allowed (n, b)`` (its own part's, for the nearest bone)."""
+    n = len(parts)
+    n_parts = int(max(max(part_bones), parts.max())) + 1
+    own = np.zeros((n_parts, b), bool)
+    for p, bl in part_bones.items():
+        own[int(p), list(bl)] = True
+    joint_of_bone = [i for i, nm in enumerate(bone_names) if nm]
+    bone_parent = -np.ones(b, np.int64)
+    bidx = {j: k for k, j in enumerate(joint_of_bone)}
+    for k, j in enumerate(joint_of_bone):
+        q = par[j]
+        while q >= 0 and q not in bidx:
+            q = par[q]
+        if q >= 0:
+            bone_parent[k] = bidx[q]
+    link = np.eye(b, dtype=bool)
+    for k in range(b):
+        if bone_parent[k] >= 0:
+            link[k, bone_parent[k]] = link[bone_parent[k], k] = True
+    ownf = own.astype(np.int64)
+    adjacent_parts = (ownf @ link.astype(np.int64) @ ownf.T) > 0
+    np.fill_diagonal(adjacent_parts, True)
+    allowed_part = (adjacent_parts.astype(np.int64) @ ownf) > 0  # (parts, b)
+    has_bones = own.any(axis=1)
+    allowed = np.ones((n, b), bool)
+    lab = np.where(parts >= 0, parts, 0)
+    valid = (parts >= 0) & has_bones[lab]
+    allowed[valid] = allowed_part[lab[valid]]
+    nearest_allowed = np.ones((n, b), bool)
+    nearest_allowed[valid] = own[lab[valid]]
+    return allowed, adjacent_parts, nearest_allowed
+
+
+def _nearest_bones(X, N, S, seg_bone, b, params, allowed=None):
+    """The nearest visible bone ``pick (k,)`` of each vertex ``X (k, 3)`` (normals
+    ``N (k, 3)``; the nearest bone when none is visible) and its squared distance
+    ``dmin (k,)``, bounded below (:data:`MIN_BONE_DISTANCE`); segments ``S (s, 2, 3)``
+    of the bones ``seg_bone (s,)``, only the bones ``allowed (k, b)`` when given."""
+    d2 = np.empty((len(X), b))
+    d2_vis = np.empty((len(X), b))
     chunk = DISTANCE_CHUNK
-    for s in range(0, len(bi), chunk):
+    for s in range(0, len(X), chunk):
         Xc = X[s:s + chunk]
         C = _closest_on_segments(Xc, S)
         D = Xc[:, None] - C
@@ -312,25 +355,25 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         d2[s:s + chunk] = bd
         d2_vis[s:s + chunk] = bv
     if allowed is not None:
-        na = nearest_allowed[bi]
-        d2 = np.where(na, d2, np.inf)
-        d2_vis = np.where(na, d2_vis, np.inf)
+        d2 = np.where(allowed, d2, np.inf)
+        d2_vis = np.where(allowed, d2_vis, np.inf)
     pick = np.where(np.isfinite(d2_vis.min(axis=1)), d2_vis.argmin(axis=1), d2.argmin(axis=1))
-    dmin = d2[np.arange(len(bi)), pick]
+    dmin = d2[np.arange(len(X)), pick]
     scale = float(np.ptp(X, axis=0).max()) or 1.0
-    dmin = np.maximum(dmin, (MIN_BONE_DISTANCE * scale) ** 2)
+    return pick, np.maximum(dmin, (MIN_BONE_DISTANCE * scale) ** 2)
 
-    # --- heat diffusion on the body graph -------------------------------------
-    local = -np.ones(n, np.int64)
-    local[bi] = np.arange(len(bi))
-    BF = F[body[F].all(axis=1)]
-    BF = local[BF]
-    nb = len(bi)
+
+def _heat_solve(X, BF, pick, dmin, b, params, cut=None):
+    """The bone heat equilibrium ``(k, b)`` (clipped at 0) on the body ``X (k, 3)``,
+    ``BF (f, 3)``: ``(L + M H) w_j = M H p_j`` with ``H = heat / dmin`` and ``p_j`` the
+    vertices whose nearest bone ``pick`` is ``j``; with ``cut = (parts (k,),
+    adjacent_parts (p, p))`` no heat passes between parts that do not touch."""
+    nb = len(X)
     if len(BF):
         r, c, w, area = _cotan_laplacian(X, BF, nb)
-        if parts is not None and adjacent_parts is not None:
-            pr, pc = parts[bi[r]], parts[bi[c]]
-            w = np.where(adjacent_parts[pr, pc], w, 0.0)
+        if cut is not None:
+            parts, adjacent_parts = cut
+            w = np.where(adjacent_parts[parts[r], parts[c]], w, 0.0)
         Wm = sp.coo_matrix((w, (r, c)), shape=(nb, nb)).tocsr()
         Wm = Wm + Wm.T
     else:
@@ -346,19 +389,7 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         sol = splu(A).solve(rhs)
     except RuntimeError as exc:  # pragma: no cover - singular despite H > 0
         raise SkelexError(f"weights: the heat solve failed ({exc}).") from None
-    sol = np.clip(sol, 0.0, None)
-    if allowed is not None:
-        sol = np.where(allowed[bi], sol, 0.0)
-    Wb = _prune(sol, pick, max_influences, params.min_weight)
-
-    # --- debris copies the nearest body vertex --------------------------------
-    Wfull = np.zeros((n, b), np.float32)
-    Wfull[bi] = Wb
-    rest = np.flatnonzero(~body)
-    if len(rest):
-        _, nn = cKDTree(X).query(V[rest], k=1)
-        Wfull[rest] = Wb[nn]
-    return sp.csr_matrix(Wfull), names
+    return np.clip(sol, 0.0, None)
 
 
 def normalize_limit(W, max_influences=4, min_weight=MIN_WEIGHT):

@@ -204,19 +204,37 @@ def detect_frame(V, F=None, params=PrepareParams()):
     P = _surface_samples(V, F, ns) if F is not None else _sample(V, ns)
     c = P.mean(axis=0)
     Q = P - c
-    _, _, axes = np.linalg.svd(Q, full_matrices=False)  # rows: largest .. smallest variance
-    # Orient each axis by the sign of the third moment, so that the search below
-    # is the same for the body in any pose of the input frame (equivariance:
-    # a rotated, rescaled input gives the same canonical mesh).
+    axes = _principal_axes(Q)
+    lat = _lateral_axis(P, Q, c, axes, params)
+    up, h, lo, height = _up_axis(Q, lat)
+    front, left = _front_left(Q, lat, up, h, lo, height)
+    s, name = _unit_scale(height, params)
+    # origin: on the floor (lowest vertex along up) below the centroid
+    h_all = (V - c) @ up
+    origin = c + h_all.min() * up
+    stature = float((h_all.max() - h_all.min()) * s)
+    return BodyFrame(up=up, front=front, left=left, metres_per_unit=s, units=name,
+                     origin=origin, stature_m=stature)
+
+
+def _principal_axes(Q):
+    """Principal axes ``(3, 3)`` (rows: largest .. smallest variance) of the centred
+    samples ``Q (p, 3)``, each oriented by the sign of its third moment, so that the
+    search is the same for the body in any pose of the input frame (equivariance: a
+    rotated, rescaled input gives the same canonical mesh)."""
+    _, _, axes = np.linalg.svd(Q, full_matrices=False)
     skew = np.sum((Q @ axes.T) ** 3, axis=0)
-    axes = axes * np.where(skew < 0, -1.0, 1.0)[:, None]
+    return axes * np.where(skew < 0, -1.0, 1.0)[:, None]
+
+
+def _lateral_axis(P, Q, c, axes, params):
+    """The lateral axis ``(3,)``: the normal of the body's mirror plane (sagittal symmetry
+    holds in every standing pose far better than any other), from a coarse search over a
+    hemisphere of normals, then a descent from the best few candidates; ``P (p, 3)`` the
+    samples, ``Q`` the same centred on ``c``, ``axes`` their principal axes."""
     S = _sample(P, params.symmetry_samples)
     S0 = _sample(P, max(params.symmetry_samples // COARSE_SAMPLE_DIVISOR, COARSE_MIN_SAMPLES))
     tree = cKDTree(P)
-    # The lateral axis is the normal of the body's mirror plane (sagittal
-    # symmetry holds in every standing pose far better than any other): a
-    # coarse search over a hemisphere of normals, then a local refinement of
-    # the best few candidates.
     bound = MIRROR_BOUND * float(np.ptp(Q @ axes[0]))
     k = COARSE_DIRECTIONS
     i = np.arange(k) + 0.5
@@ -230,32 +248,46 @@ def detect_frame(V, F=None, params=PrepareParams()):
     coarse, _ = _mirror_errors(S0, tree, c, dirs, iterations=0, bound=bound, **qs)
     cands = dirs[np.argsort(coarse)[:COARSE_CANDIDATES]]
     best = (np.inf, None)
-    moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
     for n0 in cands:
-        # the candidate's offset is refined once; the tilts of the descent keep it, so
-        # the plane turns about a point of the candidate's plane (one query per step)
-        e0, off0 = _mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)
-        off = np.full(len(moves), off0[0])
-        cur = (float(e0[0]), n0)
-        o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
-        o2 = _unit(np.cross(n0, o1))
-        for step in (np.radians(DESCENT_STEPS_DEG[0]), np.radians(DESCENT_STEPS_DEG[1])):
-            # steepest descent: the four tilts of the current normal are measured in one
-            # batched query; the best one is taken while it lowers the error
-            for _ in range(DESCENT_MAX_STEPS):
-                N = cur[1][None, :] + np.tan(step) * (moves[:, :1] * o1 + moves[:, 1:] * o2)
-                N /= np.linalg.norm(N, axis=1, keepdims=True)
-                e, _ = _mirror_errors(S, tree, c, N, iterations=0, bound=bound, offset=off, **qs)
-                j = int(np.argmin(e))
-                if not e[j] < cur[0] - 1e-12:
-                    break
-                cur = (float(e[j]), N[j])
-            o1 = _unit(np.cross(cur[1], o2))
-            o2 = _unit(np.cross(cur[1], o1))
+        cur = _descend(S, tree, c, n0, axes, bound, qs)
         if cur[0] < best[0]:
             best = cur
-    lat = best[1]
-    # up: the long direction of the sagittal projection
+    return best[1]
+
+
+def _descend(S, tree, c, n0, axes, bound, qs):
+    """``(error, normal (3,))`` of the steepest descent of the mirror error from the
+    candidate normal ``n0 (3,)`` (samples ``S``, surface ``tree``, centre ``c``,
+    ``bound`` and the quantile weights ``qs`` of :func:`_mirror_errors`)."""
+    moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
+    # the candidate's offset is refined once; the tilts of the descent keep it, so
+    # the plane turns about a point of the candidate's plane (one query per step)
+    e0, off0 = _mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)
+    off = np.full(len(moves), off0[0])
+    cur = (float(e0[0]), n0)
+    o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
+    o2 = _unit(np.cross(n0, o1))
+    for step in (np.radians(DESCENT_STEPS_DEG[0]), np.radians(DESCENT_STEPS_DEG[1])):
+        # steepest descent: the four tilts of the current normal are measured in one
+        # batched query; the best one is taken while it lowers the error
+        for _ in range(DESCENT_MAX_STEPS):
+            N = cur[1][None, :] + np.tan(step) * (moves[:, :1] * o1 + moves[:, 1:] * o2)
+            N /= np.linalg.norm(N, axis=1, keepdims=True)
+            e, _ = _mirror_errors(S, tree, c, N, iterations=0, bound=bound, offset=off, **qs)
+            j = int(np.argmin(e))
+            if not e[j] < cur[0] - 1e-12:
+                break
+            cur = (float(e[j]), N[j])
+        o1 = _unit(np.cross(cur[1], o2))
+        o2 = _unit(np.cross(cur[1], o1))
+    return cur
+
+
+def _up_axis(Q, lat):
+    """Up ``(3,)``: the long direction of the sagittal projection of the centred samples
+    ``Q (p, 3)`` (lateral axis ``lat``), pointing from the wider end (the feet) to the
+    narrower (the head); with the heights ``h (p,)`` along it, the lowest ``lo`` and the
+    body's ``height``."""
     Qs = Q - np.outer(Q @ lat, lat)
     _, _, vt2 = np.linalg.svd(Qs, full_matrices=False)
     up = _unit(vt2[0] - (vt2[0] @ lat) * lat)
@@ -281,8 +313,13 @@ def detect_frame(V, F=None, params=PrepareParams()):
         up = -up
         h = -h
         lo, hi = -hi, -lo
+    return up, h, lo, height
+
+
+def _front_left(Q, lat, up, h, lo, height):
+    """Front and left ``(3,)``: the toes point forwards from the ankles, on each side
+    (centred samples ``Q``, lateral axis ``lat``, ``up``, heights ``h`` from ``lo``)."""
     depth = _unit(np.cross(lat, up))  # either front or back
-    # front: the toes point forwards from the ankles, on each side
     z = Q @ depth
     x = Q @ lat
     score = 0.0
@@ -297,7 +334,12 @@ def detect_frame(V, F=None, params=PrepareParams()):
     front = depth if score > 0 else -depth
     left = _unit(np.cross(up, front))
     front = _unit(np.cross(left, up))
-    # units from the stature
+    return front, left
+
+
+def _unit_scale(height, params):
+    """``(metres per unit, name)`` of the unit that makes ``height`` (input units) a
+    standing person's stature, nearest :data:`REFERENCE_STATURE_M` when several do."""
     best_unit = None
     for s, name in UNIT_SCALES:
         hm = height * s
@@ -310,10 +352,4 @@ def detect_frame(V, F=None, params=PrepareParams()):
             f"the body is {height:.4g} units tall; no unit (m, cm, mm, inch) makes that a standing "
             f"person of {params.min_stature_m}-{params.max_stature_m} m. Check the scan's scale."
         )
-    s, name = best_unit
-    # origin: on the floor (lowest vertex along up) below the centroid
-    h_all = (V - c) @ up
-    origin = c + h_all.min() * up
-    stature = float((h_all.max() - h_all.min()) * s)
-    return BodyFrame(up=up, front=front, left=left, metres_per_unit=s, units=name,
-                     origin=origin, stature_m=stature)
+    return best_unit

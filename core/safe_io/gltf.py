@@ -79,6 +79,24 @@ def gltf_document(data, name, folder, binary):
     buffers : dict
         ``uri -> bytes`` for the external and data-URI buffers.
     """
+    doc, binc = _gltf_json(data, name, binary)
+    buffers, views, accessors = (_gltf_list(doc, k, name) for k in ("buffers", "bufferViews", "accessors"))
+    meshes, nodes, scenes, images = (_gltf_list(doc, k, name) for k in ("meshes", "nodes", "scenes", "images"))
+    resolved, sizes = _gltf_buffers(buffers, name, folder, binary, binc)
+    _gltf_views(views, len(buffers), sizes, name)
+    _gltf_accessors(accessors, views, name)
+    _gltf_images(images, len(views), folder, name)
+    mesh_counts = _gltf_mesh_counts(meshes, accessors, name)
+    parent = _gltf_parents(nodes, len(meshes), name)
+    if doc.get("scene") is not None:
+        _idx(doc.get("scene"), len(scenes), f"{name}: the default scene")
+    _gltf_scene_counts(scenes, nodes, parent, mesh_counts, name)
+    return doc, resolved
+
+
+def _gltf_json(data, name, binary):
+    """The parsed JSON object of a glTF (or GLB) document, and the GLB's binary chunk
+    ``(offset, length)`` or None."""
     if binary:
         js, binc = _glb_chunks(data, name)
     else:
@@ -91,15 +109,20 @@ def gltf_document(data, name, folder, binary):
         raise SkelexError(f"{name}: the glTF JSON is corrupt ({str(exc).splitlines()[0][:80]}).") from None
     if not isinstance(doc, dict):
         raise SkelexError(f"{name}: the glTF JSON is not an object.")
+    return doc, binc
 
-    def arr(key):
-        v = doc.get(key, [])
-        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-            raise SkelexError(f"{name}: glTF '{key}' is not a list of objects.")
-        return v
 
-    buffers, views, accessors = arr("buffers"), arr("bufferViews"), arr("accessors")
-    meshes, nodes, scenes, images = arr("meshes"), arr("nodes"), arr("scenes"), arr("images")
+def _gltf_list(doc, key, name):
+    """The list of objects ``doc[key]`` (empty when absent)."""
+    v = doc.get(key, [])
+    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+        raise SkelexError(f"{name}: glTF '{key}' is not a list of objects.")
+    return v
+
+
+def _gltf_buffers(buffers, name, folder, binary, binc):
+    """Each buffer checked against its ``byteLength``: ``({uri: bytes}`` of the external
+    and data-URI buffers, ``[byteLength, ...])``."""
     resolved, sizes = {}, []
     for i, b in enumerate(buffers):
         what = f"{name}: buffer {i}"
@@ -123,13 +146,22 @@ def gltf_document(data, name, folder, binary):
         if held < length:
             raise SkelexError(f"{what} is truncated: it declares {length:,} bytes, holds {held:,}.")
         sizes.append(length)
+    return resolved, sizes
+
+
+def _gltf_views(views, n_buffers, sizes, name):
+    """Every buffer view inside its buffer."""
     for i, v in enumerate(views):
         what = f"{name}: bufferView {i}"
-        b = _idx(v.get("buffer"), len(buffers), f"{what}'s buffer")
+        b = _idx(v.get("buffer"), n_buffers, f"{what}'s buffer")
         off = _uint(v.get("byteOffset"), f"{what}'s byteOffset", 0)
         n = _uint(v.get("byteLength"), f"{what}'s byteLength")
         if off + n > sizes[b]:
             raise SkelexError(f"{what} runs past its buffer ({off:,} + {n:,} > {sizes[b]:,} bytes).")
+
+
+def _gltf_accessors(accessors, views, name):
+    """Every accessor of a known type, not sparse, inside its buffer view."""
     for i, a in enumerate(accessors):
         what = f"{name}: accessor {i}"
         n = _uint(a.get("count"), f"{what}'s count")
@@ -151,12 +183,16 @@ def gltf_document(data, name, folder, binary):
                                   f"the view holds {vw['byteLength']:,} (truncated or corrupt).")
         elif n:
             raise SkelexError(f"{what} has no data (no bufferView).")
+
+
+def _gltf_images(images, n_views, folder, name):
+    """Every image's reference (buffer view, data URI or file in the folder; never read)."""
     for i, img in enumerate(images):
         what = f"{name}: image {i}"
         uri = img.get("uri")
         if uri is None:
             if "bufferView" in img:
-                _idx(img["bufferView"], len(views), f"{what}'s bufferView")
+                _idx(img["bufferView"], n_views, f"{what}'s bufferView")
             continue
         if not isinstance(uri, str):
             raise SkelexError(f"{what}'s URI is not a string.")
@@ -165,6 +201,10 @@ def gltf_document(data, name, folder, binary):
                 raise SkelexError(f"{what}: a data URI without data.")
             continue
         reference_path(uri, folder, what)  # never read here; Blender's importer may
+
+
+def _gltf_mesh_counts(meshes, accessors, name):
+    """``[(vertices, faces), ...]`` of every mesh, its accessor references checked."""
     mesh_counts = []
     for i, m in enumerate(meshes):
         prims = m.get("primitives", [])
@@ -189,11 +229,17 @@ def gltf_document(data, name, folder, binary):
                     for key, acc in target.items():
                         _idx(acc, len(accessors), f"{what}'s morph target {t} {key}")
         mesh_counts.append((nv, nf))
+    return mesh_counts
+
+
+def _gltf_parents(nodes, n_meshes, name):
+    """``{child: parent}`` of the node tree: no node its own child or with two parents,
+    no cycle, no GPU instancing."""
     parent = {}
     for i, nd in enumerate(nodes):
         what = f"{name}: node {i}"
         if "mesh" in nd:
-            _idx(nd["mesh"], len(meshes), f"{what}'s mesh")
+            _idx(nd["mesh"], n_meshes, f"{what}'s mesh")
         ch = nd.get("children", [])
         if not isinstance(ch, list):
             raise SkelexError(f"{what}'s children are not a list.")
@@ -217,8 +263,11 @@ def gltf_document(data, name, folder, binary):
                 raise SkelexError(f"{name}: the nodes {sorted(seen)[:6]} form a cycle; the scene graph is corrupt.")
             seen.add(j)
             j = parent[j]
-    if doc.get("scene") is not None:
-        _idx(doc.get("scene"), len(scenes), f"{name}: the default scene")
+    return parent
+
+
+def _gltf_scene_counts(scenes, nodes, parent, mesh_counts, name):
+    """The vertices and faces every scene builds through node instancing, within the limits."""
     total_v = total_f = 0
     for s, sc in enumerate(scenes):
         roots = sc.get("nodes", [])
@@ -242,4 +291,3 @@ def gltf_document(data, name, folder, binary):
             raise SkelexError(f"{name}: its scenes would build {total_v:,} vertices and {total_f:,} faces "
                               f"through node instancing, more than the {MAX_VERTICES:,} vertices a scan may "
                               "have; decimate it or export one mesh.")
-    return doc, resolved
