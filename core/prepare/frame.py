@@ -5,6 +5,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import SkelexError
+from ..geometry import unit
 from ..mesh import face_areas
 from .params import PrepareParams
 
@@ -168,10 +169,6 @@ def _surface_samples(V, F, k, seed=0):
     idx = rng.choice(len(F), size=k, p=area / area.sum())
     return C[idx]
 
-def _unit(v):
-    return v / np.linalg.norm(v)
-
-
 def detect_frame(V, F=None, params=PrepareParams()):
     """Find the up axis, the facing direction and the units of a standing body.
 
@@ -265,8 +262,8 @@ def _descend(S, tree, c, n0, axes, bound, qs):
     e0, off0 = _mirror_errors(S, tree, c, n0[None, :], bound=bound, **qs)
     off = np.full(len(moves), off0[0])
     cur = (float(e0[0]), n0)
-    o1 = _unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
-    o2 = _unit(np.cross(n0, o1))
+    o1 = unit(np.cross(n0, axes[2] if abs(n0 @ axes[2]) < 0.9 else axes[0]))
+    o2 = unit(np.cross(n0, o1))
     for step in (np.radians(DESCENT_STEPS_DEG[0]), np.radians(DESCENT_STEPS_DEG[1])):
         # steepest descent: the four tilts of the current normal are measured in one
         # batched query; the best one is taken while it lowers the error
@@ -278,8 +275,8 @@ def _descend(S, tree, c, n0, axes, bound, qs):
             if not e[j] < cur[0] - 1e-12:
                 break
             cur = (float(e[j]), N[j])
-        o1 = _unit(np.cross(cur[1], o2))
-        o2 = _unit(np.cross(cur[1], o1))
+        o1 = unit(np.cross(cur[1], o2))
+        o2 = unit(np.cross(cur[1], o1))
     return cur
 
 
@@ -290,7 +287,7 @@ def _up_axis(Q, lat):
     body's ``height``."""
     Qs = Q - np.outer(Q @ lat, lat)
     _, _, vt2 = np.linalg.svd(Qs, full_matrices=False)
-    up = _unit(vt2[0] - (vt2[0] @ lat) * lat)
+    up = unit(vt2[0] - (vt2[0] @ lat) * lat)
     h = Q @ up
     lo, hi = h.min(), h.max()
     height = hi - lo
@@ -304,7 +301,7 @@ def _up_axis(Q, lat):
         if len(X) < 3:
             return 0.0
         d1 = X @ lat
-        d2 = X @ _unit(np.cross(up, lat))
+        d2 = X @ unit(np.cross(up, lat))
         return float(np.ptp(d1) * np.ptp(d2) + 1e-12)
 
     bottom = end_extent(h < lo + band)
@@ -319,7 +316,7 @@ def _up_axis(Q, lat):
 def _front_left(Q, lat, up, h, lo, height):
     """Front and left ``(3,)``: the toes point forwards from the ankles, on each side
     (centred samples ``Q``, lateral axis ``lat``, ``up``, heights ``h`` from ``lo``)."""
-    depth = _unit(np.cross(lat, up))  # either front or back
+    depth = unit(np.cross(lat, up))  # either front or back
     z = Q @ depth
     x = Q @ lat
     score = 0.0
@@ -332,8 +329,8 @@ def _front_left(Q, lat, up, h, lo, height):
     if score == 0.0:
         score = 1.0
     front = depth if score > 0 else -depth
-    left = _unit(np.cross(up, front))
-    front = _unit(np.cross(left, up))
+    left = unit(np.cross(up, front))
+    front = unit(np.cross(left, up))
     return front, left
 
 
