@@ -24,10 +24,12 @@ Scans are not clean meshes, so three changes to the textbook solve:
 
 A bone is a joint of the skeleton with a name; it covers the segments from
 its joint to each child joint (a joint without children is a point bone).
+
+The weights of a large scan are solved on its analysis proxy and carried to every
+input vertex by :mod:`core.weight_transfer` (:func:`solve_weights_on_proxy`).
 """
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
@@ -35,6 +37,14 @@ from scipy.spatial import cKDTree
 
 from .errors import SkelexError
 from .mesh import connected_components, corner_sums, vertex_normals
+# the proxy-to-scan transfer and its kernels live in core/weight_transfer.py; their names stay
+# here too (the kernels in this namespace let core.pipeline.first_use_note(weights) see them)
+from .weight_transfer import (MIN_WEIGHT, _blend_prune, _closest_triangles, _prune, _vertex_faces,  # noqa: F401
+                              transfer_weights)
+
+__all__ = ["PART_JOINTS", "WeightParams", "ProxyWeightParams", "part_bones_from_names", "solve_weights",
+           "normalize_limit", "transfer_weights", "solve_weights_on_proxy"]
+
 
 #: H-ANIM joints whose bones belong to each body part (the part names of
 #: ``core.annotate`` and of the ground-truth files).  A vertex of a part may be
@@ -55,29 +65,37 @@ PART_JOINTS = {
 }
 
 
+#: Fraction of the body's extent; the distance to the nearest bone is at least this (bounds
+#: the heat ``1 / d^2`` of a vertex on a bone).
+MIN_BONE_DISTANCE = 1e-3
+#: Fraction of the mean vertex area; every lumped area is at least this (keeps the system
+#: regular at isolated vertices).
+MIN_AREA_FRACTION = 1e-6
+#: Upper bound of a half-cotangent edge weight (a sliver triangle of a scan would dominate).
+MAX_COTAN_WEIGHT = 1e3
+#: Vertices per block of the nearest-bone distances (bounds memory to ``chunk * segments * 3`` floats).
+DISTANCE_CHUNK = 20000
+
+
 @dataclass(frozen=True)
 class WeightParams:
-    """Parameters of the weight solve.
+    """Parameters of the weight solve (tuning notes: docs/tuning/prepare_weights.md).
 
     Attributes
     ----------
     heat : float
-        Scale ``c`` of the heat term ``H = c / d^2`` (Baran & Popovic use 1);
-        larger keeps weights closer to the nearest-bone assignment.
+        Unitless scale ``c`` of the heat ``H = c / d^2``; Baran & Popovic 2007, section 4, use 1.
     visibility_slack : float
-        A bone counts as visible from a vertex when the vertex normal points
-        away from it: ``n . (x - c) > -slack * |x - c|`` (a cheap stand-in for
-        Pinocchio's ray test, robust to holes).
+        Cosine; a bone is visible when ``n . (x - c) > -slack * |x - c|`` (stand-in for Pinocchio's ray test).
     min_weight : float
-        Weights below this are dropped before renormalising.
+        Weight (0-1) below which a bone's share is dropped before renormalising.
     min_body_fraction : float
-        Without part labels, shells with at least this fraction of the
-        vertices are solved as body; smaller shells are debris.
+        Fraction of the vertices from which a shell is solved as body without part labels (else debris).
     """
 
     heat: float = 1.0
     visibility_slack: float = 0.2
-    min_weight: float = 1e-3
+    min_weight: float = MIN_WEIGHT
     min_body_fraction: float = 0.02
 
 
@@ -128,7 +146,7 @@ def _cotan_laplacian(V, F, n):
         cot = (u * w).sum(1) / np.maximum(cr, 1e-30)
         rows.append(i)
         cols.append(j)
-        vals.append(np.clip(0.5 * cot, 0.0, 1e3))
+        vals.append(np.clip(0.5 * cot, 0.0, MAX_COTAN_WEIGHT))
     area = corner_sums(F, fa / 3.0, n)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
@@ -199,6 +217,46 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
     SkelexError
         On inconsistent inputs (shapes, no bones, bad parent indices).
     """
+    V, F, P, par = _checked_inputs(V, F, joint_positions, parents, bone_names, max_influences)
+    n = len(V)
+    S, seg_bone, names, _ = _segments(P, par, bone_names)
+    b = len(names)
+    if b == 0:
+        raise SkelexError("weights: the skeleton has no bones.")
+    if parts is not None:
+        parts = np.asarray(parts, np.int64)
+        if parts.shape != (n,):
+            raise SkelexError(f"weights: parts must have one label per vertex ({n}), got {parts.shape}.")
+    body = _body_vertices(F, n, parts, params)
+    allowed = adjacent_parts = nearest_allowed = None
+    if parts is not None and part_bones:
+        allowed, adjacent_parts, nearest_allowed = _allowed_bones(parts, part_bones, par, bone_names, b)
+    bi = np.flatnonzero(body)
+    X = V[bi]
+    pick, dmin = _nearest_bones(X, vertex_normals(V, F)[bi], S, seg_bone, b, params,
+                                None if nearest_allowed is None else nearest_allowed[bi])
+    # heat diffusion on the body graph (parts that do not touch pass no heat)
+    local = -np.ones(n, np.int64)
+    local[bi] = np.arange(len(bi))
+    BF = local[F[body[F].all(axis=1)]]
+    sol = _heat_solve(X, BF, pick, dmin, b, params,
+                      None if adjacent_parts is None else (parts[bi], adjacent_parts))
+    if allowed is not None:
+        sol = np.where(allowed[bi], sol, 0.0)
+    Wb = _prune(sol, pick, max_influences, params.min_weight)
+    # debris copies the nearest body vertex
+    Wfull = np.zeros((n, b), np.float32)
+    Wfull[bi] = Wb
+    rest = np.flatnonzero(~body)
+    if len(rest):
+        _, nn = cKDTree(X).query(V[rest], k=1)
+        Wfull[rest] = Wb[nn]
+    return sp.csr_matrix(Wfull), names
+
+
+def _checked_inputs(V, F, joint_positions, parents, bone_names, max_influences):
+    """``V (n, 3) float64, F (m, 3) int64, P (k, 3) float64`` and the parent index of
+    every joint (-1 for the root), checked (:func:`solve_weights`)."""
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
     P = np.asarray(joint_positions, np.float64)
@@ -214,18 +272,15 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         raise SkelexError("weights: a parent index is out of range or a joint is its own parent.")
     if int(max_influences) < 1:
         raise SkelexError("weights: max_influences must be at least 1.")
-    S, seg_bone, names, _ = _segments(P, par, bone_names)
-    b = len(names)
-    if b == 0:
-        raise SkelexError("weights: the skeleton has no bones.")
+    return V, F, P, par
 
-    # --- which vertices are body (solved) and which copy a neighbour -------
+
+def _body_vertices(F, n, parts, params):
+    """``(n,) bool``: the vertices solved as body (the rest, debris, copies a neighbour):
+    labelled ones with ``parts (n,)``, else those of the large shells."""
     used = np.zeros(n, bool)
     used[F.ravel()] = True
     if parts is not None:
-        parts = np.asarray(parts, np.int64)
-        if parts.shape != (n,):
-            raise SkelexError(f"weights: parts must have one label per vertex ({n}), got {parts.shape}.")
         body = used & (parts >= 0)
     else:
         _, comp = connected_components(F, n)
@@ -235,49 +290,55 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         body = used & big[comp]
     if body.sum() < 3:
         body = used.copy()
+    return body
 
-    # --- allowed bones per vertex (part labels) -------------------------------
-    allowed = None
-    adjacent_parts = None
-    if parts is not None and part_bones:
-        n_parts = int(max(max(part_bones), parts.max())) + 1
-        own = np.zeros((n_parts, b), bool)
-        for p, bl in part_bones.items():
-            own[int(p), list(bl)] = True
-        # parts touch when a bone of one is the parent of a bone of the other
-        # (or they share a bone); their vertices may take each other's bones
-        joint_of_bone = [i for i, nm in enumerate(bone_names) if nm]
-        bone_parent = -np.ones(b, np.int64)
-        bidx = {j: k for k, j in enumerate(joint_of_bone)}
-        for k, j in enumerate(joint_of_bone):
-            q = par[j]
-            while q >= 0 and q not in bidx:
-                q = par[q]
-            if q >= 0:
-                bone_parent[k] = bidx[q]
-        link = np.eye(b, dtype=bool)
-        for k in range(b):
-            if bone_parent[k] >= 0:
-                link[k, bone_parent[k]] = link[bone_parent[k], k] = True
-        ownf = own.astype(np.int64)
-        adjacent_parts = (ownf @ link.astype(np.int64) @ ownf.T) > 0
-        np.fill_diagonal(adjacent_parts, True)
-        allowed_part = (adjacent_parts.astype(np.int64) @ ownf) > 0  # (parts, b)
-        has_bones = own.any(axis=1)
-        allowed = np.ones((n, b), bool)
-        lab = np.where(parts >= 0, parts, 0)
-        valid = (parts >= 0) & has_bones[lab]
-        allowed[valid] = allowed_part[lab[valid]]
-        nearest_allowed = np.ones((n, b), bool)
-        nearest_allowed[valid] = own[lab[valid]]
-    # --- nearest visible bone -------------------------------------------------
-    bi = np.flatnonzero(body)
-    X = V[bi]
-    N = vertex_normals(V, F)[bi]
-    d2 = np.empty((len(bi), b))
-    d2_vis = np.empty((len(bi), b))
-    chunk = 20000
-    for s in range(0, len(bi), chunk):
+
+def _allowed_bones(parts, part_bones, par, bone_names, b):
+    """The bones each vertex may take from its part label ``parts (n,)``: ``allowed (n, b)``
+    (its part's and the touching parts'), ``adjacent_parts (p, p)`` (parts that touch:
+    a bone of one is the parent of a bone of the other, or they share one) and
+    ``nearest_allowed (n, b)`` (its own part's, for the nearest bone)."""
+    n = len(parts)
+    n_parts = int(max(max(part_bones), parts.max())) + 1
+    own = np.zeros((n_parts, b), bool)
+    for p, bl in part_bones.items():
+        own[int(p), list(bl)] = True
+    joint_of_bone = [i for i, nm in enumerate(bone_names) if nm]
+    bone_parent = -np.ones(b, np.int64)
+    bidx = {j: k for k, j in enumerate(joint_of_bone)}
+    for k, j in enumerate(joint_of_bone):
+        q = par[j]
+        while q >= 0 and q not in bidx:
+            q = par[q]
+        if q >= 0:
+            bone_parent[k] = bidx[q]
+    link = np.eye(b, dtype=bool)
+    for k in range(b):
+        if bone_parent[k] >= 0:
+            link[k, bone_parent[k]] = link[bone_parent[k], k] = True
+    ownf = own.astype(np.int64)
+    adjacent_parts = (ownf @ link.astype(np.int64) @ ownf.T) > 0
+    np.fill_diagonal(adjacent_parts, True)
+    allowed_part = (adjacent_parts.astype(np.int64) @ ownf) > 0  # (parts, b)
+    has_bones = own.any(axis=1)
+    allowed = np.ones((n, b), bool)
+    lab = np.where(parts >= 0, parts, 0)
+    valid = (parts >= 0) & has_bones[lab]
+    allowed[valid] = allowed_part[lab[valid]]
+    nearest_allowed = np.ones((n, b), bool)
+    nearest_allowed[valid] = own[lab[valid]]
+    return allowed, adjacent_parts, nearest_allowed
+
+
+def _nearest_bones(X, N, S, seg_bone, b, params, allowed=None):
+    """The nearest visible bone ``pick (k,)`` of each vertex ``X (k, 3)`` (normals
+    ``N (k, 3)``; the nearest bone when none is visible) and its squared distance
+    ``dmin (k,)``, bounded below (:data:`MIN_BONE_DISTANCE`); segments ``S (s, 2, 3)``
+    of the bones ``seg_bone (s,)``, only the bones ``allowed (k, b)`` when given."""
+    d2 = np.empty((len(X), b))
+    d2_vis = np.empty((len(X), b))
+    chunk = DISTANCE_CHUNK
+    for s in range(0, len(X), chunk):
         Xc = X[s:s + chunk]
         C = _closest_on_segments(Xc, S)
         D = Xc[:, None] - C
@@ -294,31 +355,31 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         d2[s:s + chunk] = bd
         d2_vis[s:s + chunk] = bv
     if allowed is not None:
-        na = nearest_allowed[bi]
-        d2 = np.where(na, d2, np.inf)
-        d2_vis = np.where(na, d2_vis, np.inf)
+        d2 = np.where(allowed, d2, np.inf)
+        d2_vis = np.where(allowed, d2_vis, np.inf)
     pick = np.where(np.isfinite(d2_vis.min(axis=1)), d2_vis.argmin(axis=1), d2.argmin(axis=1))
-    dmin = d2[np.arange(len(bi)), pick]
+    dmin = d2[np.arange(len(X)), pick]
     scale = float(np.ptp(X, axis=0).max()) or 1.0
-    dmin = np.maximum(dmin, (1e-3 * scale) ** 2)
+    return pick, np.maximum(dmin, (MIN_BONE_DISTANCE * scale) ** 2)
 
-    # --- heat diffusion on the body graph -------------------------------------
-    local = -np.ones(n, np.int64)
-    local[bi] = np.arange(len(bi))
-    BF = F[body[F].all(axis=1)]
-    BF = local[BF]
-    nb = len(bi)
+
+def _heat_solve(X, BF, pick, dmin, b, params, cut=None):
+    """The bone heat equilibrium ``(k, b)`` (clipped at 0) on the body ``X (k, 3)``,
+    ``BF (f, 3)``: ``(L + M H) w_j = M H p_j`` with ``H = heat / dmin`` and ``p_j`` the
+    vertices whose nearest bone ``pick`` is ``j``; with ``cut = (parts (k,),
+    adjacent_parts (p, p))`` no heat passes between parts that do not touch."""
+    nb = len(X)
     if len(BF):
         r, c, w, area = _cotan_laplacian(X, BF, nb)
-        if parts is not None and adjacent_parts is not None:
-            pr, pc = parts[bi[r]], parts[bi[c]]
-            w = np.where(adjacent_parts[pr, pc], w, 0.0)
+        if cut is not None:
+            parts, adjacent_parts = cut
+            w = np.where(adjacent_parts[parts[r], parts[c]], w, 0.0)
         Wm = sp.coo_matrix((w, (r, c)), shape=(nb, nb)).tocsr()
         Wm = Wm + Wm.T
     else:
         Wm = sp.csr_matrix((nb, nb))
         area = np.zeros(nb)
-    area = np.maximum(area, 1e-6 * (area.mean() if area.any() else 1.0) + 1e-30)
+    area = np.maximum(area, MIN_AREA_FRACTION * (area.mean() if area.any() else 1.0) + 1e-30)
     deg = np.asarray(Wm.sum(axis=1)).ravel()
     h = params.heat * area / dmin
     A = (sp.diags(deg + h) - Wm).tocsc()
@@ -328,42 +389,10 @@ def solve_weights(V, F, joint_positions, parents, bone_names, parts=None, part_b
         sol = splu(A).solve(rhs)
     except RuntimeError as exc:  # pragma: no cover - singular despite H > 0
         raise SkelexError(f"weights: the heat solve failed ({exc}).") from None
-    sol = np.clip(sol, 0.0, None)
-    if allowed is not None:
-        sol = np.where(allowed[bi], sol, 0.0)
-    Wb = _prune(sol, pick, max_influences, params.min_weight)
-
-    # --- debris copies the nearest body vertex --------------------------------
-    Wfull = np.zeros((n, b), np.float32)
-    Wfull[bi] = Wb
-    rest = np.flatnonzero(~body)
-    if len(rest):
-        _, nn = cKDTree(X).query(V[rest], k=1)
-        Wfull[rest] = Wb[nn]
-    return sp.csr_matrix(Wfull), names
+    return np.clip(sol, 0.0, None)
 
 
-def _prune(W, fallback, max_influences, min_weight):
-    """Keep the ``max_influences`` largest weights per row, drop tiny ones, renormalise."""
-    W = np.asarray(W, np.float64)
-    n, b = W.shape
-    k = min(int(max_influences), b)
-    if k < b:
-        idx = np.argpartition(-W, k - 1, axis=1)[:, :k]
-        keep = np.zeros_like(W, dtype=bool)
-        np.put_along_axis(keep, idx, True, axis=1)
-        W = np.where(keep, W, 0.0)
-    s = W.sum(axis=1, keepdims=True)
-    W = np.where(s > 0, W / np.where(s > 0, s, 1.0), 0.0)
-    W[W < min_weight] = 0.0
-    s = W.sum(axis=1)
-    empty = s <= 0
-    W[empty, fallback[empty]] = 1.0
-    s[empty] = 1.0
-    return (W / s[:, None]).astype(np.float32)
-
-
-def normalize_limit(W, max_influences=4, min_weight=1e-3):
+def normalize_limit(W, max_influences=4, min_weight=MIN_WEIGHT):
     """Prune and renormalise an arbitrary weight matrix (e.g. read back from Blender).
 
     Parameters
@@ -386,22 +415,14 @@ def normalize_limit(W, max_influences=4, min_weight=1e-3):
 
 @dataclass(frozen=True)
 class ProxyWeightParams:
-    """Parameters of the weight solve on the analysis proxy (large scans).
+    """Parameters of the weight solve on the analysis proxy (tuning notes: docs/tuning/prepare_weights.md).
 
     Attributes
     ----------
     transfer : str
-        How proxy weights reach the input vertices: ``"barycentric"``
-        (interpolated on the closest proxy triangle around the vertex's nearest
-        proxy vertex: smooth, no staircase at the proxy's resolution) or
-        ``"nearest"`` (the nearest proxy vertex's weights).  Measured on the
-        95K-vertex dev11 scan (12K proxy) against the full-resolution solve:
-        barycentric / nearest mean half-L1 weight difference 0.036 / 0.037,
-        95th percentile 0.098 / 0.106, same dominant bone 97.4% / 97.1%, mean
-        weight jump across an edge 0.0250 / 0.0280 (full solve 0.0236).
+        ``"barycentric"`` (on the closest proxy triangle: no staircase at the proxy's resolution) or ``"nearest"``.
     chunk : int
-        Input vertices processed at a time (bounds the transfer's memory to
-        ``chunk * b`` floats).
+        Input vertices per block of the transfer (bounds its memory to ``chunk * b`` floats).
     weights : WeightParams
         The solve on the proxy.
     """
@@ -409,202 +430,6 @@ class ProxyWeightParams:
     transfer: str = "barycentric"
     chunk: int = 100_000
     weights: WeightParams = WeightParams()
-
-
-@nb.njit(cache=True, nogil=True)
-def _blend_prune(tri, bary, Wd, k, min_weight):
-    """``sum_c bary[:, c] * Wd[tri[:, c]]`` per row, pruned like :func:`_prune` (``(n, b) float32``)."""
-    n, b = tri.shape[0], Wd.shape[1]
-    out = np.zeros((n, b), np.float32)
-    acc = np.empty(b)
-    keep = np.empty(b, np.bool_)
-    for i in range(n):
-        acc[:] = 0.0
-        for c in range(3):
-            w = bary[i, c]
-            if w != 0.0:
-                for j in range(b):
-                    acc[j] += w * Wd[tri[i, c], j]
-        keep[:] = False
-        for _ in range(min(k, b)):
-            m = -1
-            for j in range(b):
-                if not keep[j] and acc[j] > 0.0 and (m < 0 or acc[j] > acc[m]):
-                    m = j
-            if m < 0:
-                break
-            keep[m] = True
-        s = 0.0
-        for j in range(b):
-            if keep[j]:
-                s += acc[j]
-        if s <= 0.0:
-            continue
-        s2 = 0.0
-        for j in range(b):
-            if keep[j] and acc[j] / s >= min_weight:
-                s2 += acc[j]
-        for j in range(b):
-            if keep[j] and acc[j] / s >= min_weight:
-                out[i, j] = acc[j] / s2
-    return out
-
-
-def _vertex_faces(F, n, width):
-    """Incident faces of every vertex, ``(n, width) int64`` padded with -1 (capped at ``width``)."""
-    f = np.repeat(np.arange(len(F)), 3)
-    v = F.ravel()
-    order = np.argsort(v, kind="stable")
-    v, f = v[order], f[order]
-    start = np.searchsorted(v, np.arange(n))
-    rank = np.arange(len(v)) - start[v]
-    out = -np.ones((n, width), np.int64)
-    keep = rank < width
-    out[v[keep], rank[keep]] = f[keep]
-    return out
-
-
-@nb.njit(cache=True, nogil=True)
-def _closest_triangles(X, pV, pF, VF, nearest):
-    """Closest triangle among those around each vertex's nearest proxy vertex.
-
-    Returns the triangle's corners ``(n, 3) int64`` and the barycentric
-    coordinates ``(n, 3) float64`` of the closest point (Ericson, "Real-Time
-    Collision Detection", 5.1.5: Voronoi regions of the corners and edges).
-    A vertex with no incident triangle gets its nearest vertex with weight 1.
-    """
-    n = X.shape[0]
-    tri = np.empty((n, 3), np.int64)
-    bary = np.zeros((n, 3))
-    for i in range(n):
-        q = nearest[i]
-        tri[i, 0] = q
-        tri[i, 1] = q
-        tri[i, 2] = q
-        bary[i, 0] = 1.0
-        best = np.inf
-        for s in range(VF.shape[1]):
-            f = VF[q, s]
-            if f < 0:
-                break
-            a, b, c = pF[f, 0], pF[f, 1], pF[f, 2]
-            ab0, ab1, ab2 = pV[b, 0] - pV[a, 0], pV[b, 1] - pV[a, 1], pV[b, 2] - pV[a, 2]
-            ac0, ac1, ac2 = pV[c, 0] - pV[a, 0], pV[c, 1] - pV[a, 1], pV[c, 2] - pV[a, 2]
-            ap0, ap1, ap2 = X[i, 0] - pV[a, 0], X[i, 1] - pV[a, 1], X[i, 2] - pV[a, 2]
-            d1 = ab0 * ap0 + ab1 * ap1 + ab2 * ap2
-            d2 = ac0 * ap0 + ac1 * ap1 + ac2 * ap2
-            bp0, bp1, bp2 = X[i, 0] - pV[b, 0], X[i, 1] - pV[b, 1], X[i, 2] - pV[b, 2]
-            d3 = ab0 * bp0 + ab1 * bp1 + ab2 * bp2
-            d4 = ac0 * bp0 + ac1 * bp1 + ac2 * bp2
-            cp0, cp1, cp2 = X[i, 0] - pV[c, 0], X[i, 1] - pV[c, 1], X[i, 2] - pV[c, 2]
-            d5 = ab0 * cp0 + ab1 * cp1 + ab2 * cp2
-            d6 = ac0 * cp0 + ac1 * cp1 + ac2 * cp2
-            vc = d1 * d4 - d3 * d2
-            vb = d5 * d2 - d1 * d6
-            va = d3 * d6 - d5 * d4
-            if d1 <= 0.0 and d2 <= 0.0:
-                u, v, w = 1.0, 0.0, 0.0
-            elif d3 >= 0.0 and d4 <= d3:
-                u, v, w = 0.0, 1.0, 0.0
-            elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-                t = d1 / (d1 - d3)
-                u, v, w = 1.0 - t, t, 0.0
-            elif d6 >= 0.0 and d5 <= d6:
-                u, v, w = 0.0, 0.0, 1.0
-            elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-                t = d2 / (d2 - d6)
-                u, v, w = 1.0 - t, 0.0, t
-            elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-                t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-                u, v, w = 0.0, 1.0 - t, t
-            else:
-                den = va + vb + vc
-                if den <= 0.0:  # degenerate triangle
-                    continue
-                v = vb / den
-                w = vc / den
-                u = 1.0 - v - w
-            e0 = u * pV[a, 0] + v * pV[b, 0] + w * pV[c, 0] - X[i, 0]
-            e1 = u * pV[a, 1] + v * pV[b, 1] + w * pV[c, 1] - X[i, 1]
-            e2 = u * pV[a, 2] + v * pV[b, 2] + w * pV[c, 2] - X[i, 2]
-            d = e0 * e0 + e1 * e1 + e2 * e2
-            if d < best:
-                best = d
-                tri[i, 0], tri[i, 1], tri[i, 2] = a, b, c
-                bary[i, 0], bary[i, 1], bary[i, 2] = u, v, w
-    return tri, bary
-
-
-def transfer_weights(W_proxy, proxy_V, proxy_F, X, nearest, max_influences=4, method="barycentric",
-                     chunk=100_000, min_weight=1e-3):
-    """Carry per-vertex weights of a proxy mesh to other vertices.
-
-    Parameters
-    ----------
-    W_proxy : (p, b) float array or sparse
-        Weights of the proxy vertices.
-    proxy_V : (p, 3) float
-    proxy_F : (q, 3) int
-    X : (n, 3) float
-        Vertices to weight, same coordinates as ``proxy_V``.
-    nearest : (n,) int
-        Nearest proxy vertex of every ``X`` (e.g. ``PreparedMesh.proxy_of_input``).
-    max_influences : int
-    method : {"barycentric", "nearest"}
-        ``"barycentric"`` interpolates on the closest of the triangles around
-        ``nearest`` (the same region the part labels come from);
-        ``"nearest"`` copies ``W_proxy[nearest]``.
-    chunk : int
-        Vertices processed at a time.
-    min_weight : float
-
-    Returns
-    -------
-    W : (n, b) scipy.sparse.csr_matrix of float32
-        Rows sum to 1 where the proxy rows did; at most ``max_influences`` non-zeros.
-
-    Raises
-    ------
-    SkelexError
-        On inconsistent shapes or an unknown method.
-    """
-    Wp = sp.csr_matrix(W_proxy, dtype=np.float32)
-    pV = np.asarray(proxy_V, np.float64)
-    pF = np.asarray(proxy_F, np.int64)
-    X = np.asarray(X, np.float64)
-    nearest = np.asarray(nearest, np.int64)
-    p = len(pV)
-    if Wp.shape[0] != p or X.ndim != 2 or X.shape[1] != 3 or nearest.shape != (len(X),):
-        raise SkelexError("weights: proxy weights, proxy vertices, target vertices and nearest indices disagree.")
-    if len(nearest) and (nearest.min() < 0 or nearest.max() >= p):
-        raise SkelexError("weights: a nearest proxy index is out of range.")
-    if method not in ("barycentric", "nearest"):
-        raise SkelexError(f"weights: unknown transfer method '{method}' (use 'barycentric' or 'nearest').")
-    if int(max_influences) < 1:
-        raise SkelexError("weights: max_influences must be at least 1.")
-    n, b = len(X), Wp.shape[1]
-    if method == "nearest" or len(pF) == 0:
-        return sp.csr_matrix(Wp[nearest])
-    valence = np.bincount(pF.ravel(), minlength=p)
-    width = int(min(max(valence.max(), 1), 32))
-    VF = _vertex_faces(pF, p, width)
-    k = min(int(max_influences), b)
-    Wd = Wp.toarray().astype(np.float64)
-    has = Wd.sum(axis=1) > 0
-    out_rows, out_cols, out_vals = [], [], []
-    for s in range(0, n, chunk):
-        near = nearest[s:s + chunk]
-        t, bw = _closest_triangles(X[s:s + chunk], pV, pF, VF, near)
-        Wc = _blend_prune(t, bw, Wd, k, float(min_weight))
-        empty = (Wc.max(axis=1) <= 0) & has[near]           # cannot happen with rows summing to 1
-        Wc[empty] = _prune(Wd[near[empty]], Wd[near[empty]].argmax(axis=1), k, min_weight)
-        rr, cc = np.nonzero(Wc)
-        out_rows.append(rr + s)
-        out_cols.append(cc)
-        out_vals.append(Wc[rr, cc])
-    W = sp.csr_matrix((np.concatenate(out_vals), (np.concatenate(out_rows), np.concatenate(out_cols))),
-                      shape=(n, b), dtype=np.float32)
-    return W
 
 
 def solve_weights_on_proxy(prepared, joint_positions, parents, bone_names, proxy_parts=None, part_bones=None,
