@@ -1,7 +1,8 @@
 """The core's compiled numba kernels: where their caches live, prebuilt caches, warm-up.
 
-The stages ``mesh``, ``tailor``, ``plumber``, ``annotate``, ``joints`` and ``weights``
-hold numba kernels (``@njit(cache=True)``).  numba compiles each on its first call and
+The flat modules of :data:`STAGE_MODULES` (mesh and geometry operations, the Tailor
+kernel, the Plumber's sphere cut, the weight transfer) hold the numba kernels
+(``@njit(cache=True)``) the stages call.  numba compiles each on its first call and
 keeps the machine code in an on-disk cache: by default in ``__pycache__`` next to the
 sources (the repository, the command line and the tests keep that default), and its
 index is stamped with the source file's modification time and size.
@@ -40,8 +41,9 @@ from .errors import SkelexError
 
 __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
 
-#: The core modules with numba kernels.
-STAGE_MODULES = ("mesh", "geometry", "tailor", "plumber", "annotate", "joints", "weight_transfer")
+#: The core modules with numba kernels: flat modules in core/ (the cache locator only
+#: serves kernels whose source sits beside this file).
+STAGE_MODULES = ("mesh", "geometry", "tailor", "plumber", "weight_transfer")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -430,7 +432,7 @@ def warm_up(progress=None, names=None, processes=0):
 
 #: Rough CPU seconds of each module's kernels compiled cold (numba 0.61, this project's
 #: 2-core host): how :func:`warm_up` shares them among child processes.
-COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "joints": 3.0, "weights": 1.5, "mesh": 1.0, "annotate": 0.5}
+COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "geometry": 3.5, "weight_transfer": 1.5, "mesh": 1.0}
 
 #: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
 #: its own top-level name), configure the same cache folder, compile the kernels named.
