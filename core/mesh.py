@@ -191,6 +191,28 @@ def iso_line_sums(V, F, dist, step, K):
     return lengths, W
 
 
+@njit(cache=True, inline="always")
+def _faces_by_corner_key(K, n):
+    """CSR ``ptr (n+1,), idx (3m,)`` of the faces by the keys ``K (m, 3)`` of their
+    corners or sides (vertex ids, edge ids): the faces of key ``k``, ascending, are
+    ``idx[ptr[k]:ptr[k+1]]`` (a face once per corner holding ``k``)."""
+    m = K.shape[0]
+    ptr = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for j in range(3):
+            ptr[K[f, j] + 1] += 1
+    for k in range(n):
+        ptr[k + 1] += ptr[k]
+    idx = np.empty(3 * m, np.int64)
+    fill = ptr[:n].copy()
+    for f in range(m):
+        for j in range(3):
+            k = K[f, j]
+            idx[fill[k]] = f
+            fill[k] += 1
+    return ptr, idx
+
+
 @njit(cache=True, nogil=True)
 def topology(F, n):
     """Edges and incidences of a triangle mesh, in one pass.
@@ -201,20 +223,7 @@ def topology(F, n):
     faces (ascending) and edge -> faces (ascending).
     """
     m = F.shape[0]
-    # vertex -> faces
-    vf_ptr = np.zeros(n + 1, np.int64)
-    for f in range(m):
-        for j in range(3):
-            vf_ptr[F[f, j] + 1] += 1
-    for v in range(n):
-        vf_ptr[v + 1] += vf_ptr[v]
-    vf_idx = np.empty(3 * m, np.int64)
-    fill = vf_ptr[:n].copy()
-    for f in range(m):
-        for j in range(3):
-            v = F[f, j]
-            vf_idx[fill[v]] = f
-            fill[v] += 1
+    vf_ptr, vf_idx = _faces_by_corner_key(F, n)  # vertex -> faces
     # edges (lo, hi) in lexicographic order: per vertex, the distinct his of its sides
     his = np.empty(3 * m, np.int64)
     e_ptr = np.zeros(n + 1, np.int64)
@@ -283,17 +292,7 @@ def topology(F, n):
             adj_nbr[fill[v]] = w
             adj_eid[fill[v]] = e
             fill[v] += 1
-    # edge -> faces
-    ef_ptr = np.zeros(ne + 1, np.int64)
-    for e in range(ne):
-        ef_ptr[e + 1] = ef_ptr[e] + efc[e]
-    ef_idx = np.empty(3 * m, np.int64)
-    fill = ef_ptr[:ne].copy()
-    for f in range(m):
-        for j in range(3):
-            e = FE[f, j]
-            ef_idx[fill[e]] = f
-            fill[e] += 1
+    ef_ptr, ef_idx = _faces_by_corner_key(FE, ne)  # edge -> faces
     return E, FE, efc, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, ef_ptr, ef_idx
 
 

@@ -85,10 +85,37 @@ def _hanim1():
     return hanim1
 
 
+#: Names of the sided joints in the Mixamo, Unreal (UE5 mannequin) and Rigify presets:
+#: templates with ``{S}`` for the preset's side token (:data:`_SIDE_TOKENS`).
+_SIDED = {  # H-Anim 2.0 joint without side: (mixamo, unreal, rigify)
+    "sternoclavicular": ("mixamorig:{S}Shoulder", "clavicle_{S}", "shoulder.{S}"),
+    "shoulder": ("mixamorig:{S}Arm", "upperarm_{S}", "upper_arm.{S}"),
+    "elbow": ("mixamorig:{S}ForeArm", "lowerarm_{S}", "forearm.{S}"),
+    "radiocarpal": ("mixamorig:{S}Hand", "hand_{S}", "hand.{S}"),
+    # invented in all three (no finger bones here)
+    "hand_tip": ("mixamorig:{S}HandMiddle_End", "hand_end_{S}", "hand_end.{S}"),
+    "hip": ("mixamorig:{S}UpLeg", "thigh_{S}", "thigh.{S}"),
+    "knee": ("mixamorig:{S}Leg", "calf_{S}", "shin.{S}"),
+    "talocrural": ("mixamorig:{S}Foot", "foot_{S}", "foot.{S}"),
+    "metatarsophalangeal": ("mixamorig:{S}ToeBase", "ball_{S}", "toe.{S}"),
+    "forefoot_tip": ("mixamorig:{S}Toe_End", "ball_end_{S}", "toe_end.{S}"),  # invented: unreal, rigify
+}
+_SIDE_TOKENS = {"mixamo": ("Left", "Right"), "unreal": ("l", "r"), "rigify": ("L", "R")}
+_SIDED_COLUMN = {"mixamo": 0, "unreal": 1, "rigify": 2}
+
+
+def _with_sides(preset, central):
+    """``central`` (the joints without side) followed by the sided joints of ``preset``."""
+    names = dict(central)
+    col = _SIDED_COLUMN[preset]
+    for s, token in zip("lr", _SIDE_TOKENS[preset]):
+        names.update({f"{s}_{joint}": templates[col].format(S=token) for joint, templates in _SIDED.items()})
+    return names
+
+
 def _mixamo():
     """Mixamo names of the H-Anim 2.0 joints."""
-    side = {"l": "Left", "r": "Right"}
-    mixamo = {
+    return _with_sides("mixamo", {
         "humanoid_root": "mixamorig:Hips",
         "sacroiliac": "mixamorig:Pelvis",          # invented (Mixamo merges it into Hips)
         "vl5": "mixamorig:Spine",
@@ -98,27 +125,12 @@ def _mixamo():
         "vc4": "mixamorig:Neck",
         "skullbase": "mixamorig:Head",
         "skull_tip": "mixamorig:HeadTop_End",
-    }
-    for s in "lr":
-        S = side[s]
-        mixamo.update({
-            f"{s}_sternoclavicular": f"mixamorig:{S}Shoulder",
-            f"{s}_shoulder": f"mixamorig:{S}Arm",
-            f"{s}_elbow": f"mixamorig:{S}ForeArm",
-            f"{s}_radiocarpal": f"mixamorig:{S}Hand",
-            f"{s}_hand_tip": f"mixamorig:{S}HandMiddle_End",   # invented (no finger bones here)
-            f"{s}_hip": f"mixamorig:{S}UpLeg",
-            f"{s}_knee": f"mixamorig:{S}Leg",
-            f"{s}_talocrural": f"mixamorig:{S}Foot",
-            f"{s}_metatarsophalangeal": f"mixamorig:{S}ToeBase",
-            f"{s}_forefoot_tip": f"mixamorig:{S}Toe_End",
-        })
-    return mixamo
+    })
 
 
 def _unreal():
     """Unreal (UE5 mannequin) names of the H-Anim 2.0 joints."""
-    unreal = {
+    return _with_sides("unreal", {
         "humanoid_root": "pelvis",
         "sacroiliac": "sacrum",                   # invented
         "vl5": "spine_01",
@@ -128,26 +140,12 @@ def _unreal():
         "vc4": "neck_01",
         "skullbase": "head",
         "skull_tip": "head_end",                  # invented
-    }
-    for s in "lr":
-        unreal.update({
-            f"{s}_sternoclavicular": f"clavicle_{s}",
-            f"{s}_shoulder": f"upperarm_{s}",
-            f"{s}_elbow": f"lowerarm_{s}",
-            f"{s}_radiocarpal": f"hand_{s}",
-            f"{s}_hand_tip": f"hand_end_{s}",     # invented
-            f"{s}_hip": f"thigh_{s}",
-            f"{s}_knee": f"calf_{s}",
-            f"{s}_talocrural": f"foot_{s}",
-            f"{s}_metatarsophalangeal": f"ball_{s}",
-            f"{s}_forefoot_tip": f"ball_end_{s}",  # invented
-        })
-    return unreal
+    })
 
 
 def _rigify():
     """Rigify names of the H-Anim 2.0 joints."""
-    rigify = {
+    return _with_sides("rigify", {
         "humanoid_root": "spine",
         "sacroiliac": "pelvis",                   # invented (Rigify has pelvis.L/.R)
         "vl5": "spine.001",
@@ -157,22 +155,7 @@ def _rigify():
         "vc4": "spine.004",
         "skullbase": "spine.006",
         "skull_tip": "spine.006_end",             # invented
-    }
-    for s in "lr":
-        S = s.upper()
-        rigify.update({
-            f"{s}_sternoclavicular": f"shoulder.{S}",
-            f"{s}_shoulder": f"upper_arm.{S}",
-            f"{s}_elbow": f"forearm.{S}",
-            f"{s}_radiocarpal": f"hand.{S}",
-            f"{s}_hand_tip": f"hand_end.{S}",     # invented
-            f"{s}_hip": f"thigh.{S}",
-            f"{s}_knee": f"shin.{S}",
-            f"{s}_talocrural": f"foot.{S}",
-            f"{s}_metatarsophalangeal": f"toe.{S}",
-            f"{s}_forefoot_tip": f"toe_end.{S}",  # invented
-        })
-    return rigify
+    })
 
 
 PRESETS = _presets()

@@ -4,10 +4,15 @@ import bpy
 from . import operators, rigs, warmup
 
 
-class SKELEX_PT_main(bpy.types.Panel):
+class _SidebarTab:
+    """Where every Skelex panel sits: the 3D View's sidebar, tab "Skelex"."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Skelex"
+
+
+class SKELEX_PT_main(_SidebarTab, bpy.types.Panel):
     bl_label = "Skelex"
 
     def draw(self, context):
@@ -55,10 +60,7 @@ def redraw_while_warming():
     return 0.5 if warmup.busy() else None
 
 
-class SKELEX_PT_settings(bpy.types.Panel):
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Skelex"
+class SKELEX_PT_settings(_SidebarTab, bpy.types.Panel):
     bl_label = "Settings"
     bl_parent_id = "SKELEX_PT_main"
 
@@ -86,10 +88,7 @@ def _rig_of(context):
     return None
 
 
-class SKELEX_PT_result(bpy.types.Panel):
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Skelex"
+class SKELEX_PT_result(_SidebarTab, bpy.types.Panel):
     bl_label = "Result"
     bl_parent_id = "SKELEX_PT_main"
 

@@ -50,17 +50,8 @@ class PlyHeader(NamedTuple):
 
 
 def parse_ply_header(data, name):
-    """The format and elements a PLY header declares.
-
-    Returns
-    -------
-    fmt : str
-        'ascii', 'binary_little_endian' or 'binary_big_endian'.
-    elements : list of (name, count, props)
-        ``props`` is a list of ('scalar', type, name) or ('list', count_type, item_type, name).
-    body : int
-        Offset of the first data byte.
-    """
+    """``(fmt, elements, body)``: the first three fields of :func:`read_ply_header`
+    (see :class:`PlyHeader`)."""
     return read_ply_header(data, name)[:3]
 
 
