@@ -15,7 +15,7 @@ from .mesh import iso_line_sums
 
 __all__ = ["unit", "Polyline", "catmull_rom", "running_mean", "plane_sections", "sagittal_cut_depths",
            "iso_lines", "iso_centres", "geodesic_profile", "planar_profile", "dijkstra", "geodesic_distance",
-           "sphere_fit"]
+           "sphere_fit", "face_edges", "back_profile", "soft_extremum"]
 
 
 # --------------------------------------------------------------------------- #
@@ -500,3 +500,64 @@ def sphere_fit(P):
     x = np.linalg.lstsq(A, (P ** 2).sum(1), rcond=None)[0]
     c = x[:3]
     return c, float(np.sqrt(max(x[3] + c @ c, 0.0)))
+
+
+# --------------------------------------------------------------------------- #
+# profiles of the body surface (the joints)
+# --------------------------------------------------------------------------- #
+
+def soft_extremum(y, dev, i, sign, tol, gap=0):
+    """Height of the extremum at sample ``i`` of the depth deviation ``dev`` (``sign``
+    -1 for a minimum, +1 for a maximum): the mean height of the run of samples
+    around ``i`` within ``tol`` (metres) of the extreme value, weighted by their
+    closeness to it.  The buttocks and the upper back are broad, flat curves whose
+    single extreme sample jumped along the plateau with the triangulation.  (Used the
+    same way on relative section perimeters: the forearm's narrowest section.)  The run
+    goes on across at most ``gap`` consecutive samples outside ``tol`` (weight 0): a
+    one-sample notch in a plateau cut it in two, and the mean jumped to one half."""
+    v = sign * np.asarray(dev)
+    ok = v >= v[i] - tol
+
+    def reach(k, step):
+        last, miss = k, 0
+        while 0 <= k + step < len(v):
+            k += step
+            if ok[k]:
+                last, miss = k, 0
+            else:
+                miss += 1
+                if miss > gap:
+                    break
+        return last
+
+    a, b = reach(i, -1), reach(i, 1)
+    w = np.clip(v[a:b + 1] - (v[i] - tol), 0.0, None)
+    return float(np.sum(w * y[a:b + 1]) / max(float(np.sum(w)), 1e-12))
+
+
+def back_profile(V, F, vmask, x0, band, y_bot, y_top, nb, n_planes=9):
+    """The back's depth profile: at ``nb`` heights from ``y_bot`` to ``y_top`` (bin
+    centres) the most posterior point of ``n_planes`` sagittal cuts ``x = const`` across
+    the strip ``|x - x0| <= band`` of the faces whose corners are all in ``vmask``.  The
+    cuts are exact (edge intersections interpolated at each height), so the profile
+    follows the surface, not where its vertices happen to lie.  Returns ``ys, zs``
+    (lists of the heights with a cut and their depths); the cuts run in a compiled
+    kernel (:func:`sagittal_cut_depths`)."""
+    fm = vmask[F].all(1)
+    xs = V[F, 0]
+    fm &= (xs.max(1) >= x0 - band) & (xs.min(1) <= x0 + band)  # faces the strip can cut
+    T = V[F[fm]]                                               # (f, 3, 3)
+    yq = y_bot + (np.arange(nb) + 0.5) * (y_top - y_bot) / nb
+    zbest = np.full(nb, np.inf)
+    if not len(T):
+        return [], []
+    xc = x0 + band * np.linspace(-1.0, 1.0, n_planes)
+    sagittal_cut_depths(np.ascontiguousarray(T), xc, float(y_bot), float(y_top), yq, zbest)
+    ok = np.isfinite(zbest)
+    return list(yq[ok]), list(zbest[ok])
+
+
+def face_edges(F):
+    """The ``(3m, 2)`` directed edges of the faces ``F (m, 3)``, one per face side (shared
+    edges appear once per face)."""
+    return np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])

@@ -140,7 +140,7 @@ def test_exact_1d_kmeans_is_the_optimum_and_never_worse_than_lloyd():
 
 
 def test_exact_1d_kmeans_column_by_column_for_many_values(monkeypatch):
-    import core.joints as J
+    import core.joints.tailor_cues as J
 
     x = np.random.default_rng(8).normal(size=120)
     want = J.kmeans_1d(x, 3)
@@ -151,7 +151,7 @@ def test_exact_1d_kmeans_column_by_column_for_many_values(monkeypatch):
 
 
 def test_cap_tip_is_the_end_of_a_fingertip_whatever_vertex_lies_nearest_it():
-    from core.joints import _cap_tip
+    from core.joints.head_tips import _cap_tip
 
     # a fingertip (8 mm hemisphere pointing along d) sampled as a coarse scan would,
     # by a 3 mm grid of points across it, shifted at random: the farthest point lies up
@@ -179,7 +179,9 @@ def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     """Integrity check (section 4.2): the left arm's best-alone candidate (a strong
     narrowing at a wrong place) is replaced by the candidate whose segment lengths
     match the right arm; the right arm keeps its own choice."""
-    from core.joints import JointParams, _Cand, _choose_mids
+    from core.joints import JointParams
+    from core.joints.limb_choice import _choose_mids
+    from core.joints.types import _Cand
 
     p = JointParams()
     left = [_Cand(s=0.14, cue="narrowing", strength=1.0, cost=-0.2),
@@ -202,7 +204,9 @@ def test_near_tie_pairs_share_the_joint_instead_of_jumping():
     (within 1 mm) when one place costs a whole tolerance less."""
     from dataclasses import replace
 
-    from core.joints import JointParams, _Cand, _choose_mids, _mid_pairs, _pair_mean
+    from core.joints import JointParams
+    from core.joints.limb_choice import _choose_mids, _mid_pairs, _pair_mean
+    from core.joints.types import _Cand
 
     lens = {"l": (0.0, 0.5), "r": (0.0, 0.5)}
 
@@ -338,7 +342,9 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     """Integrity by symmetry: the left elbow's only cue is far off the control proportion,
     the right one is plausible; the left takes the right's segment proportion (scaled to
     its own length) and is flagged; with a plausible left cue nothing is mirrored."""
-    from core.joints import JointParams, _Cand, _choose_mids
+    from core.joints import JointParams
+    from core.joints.limb_choice import _choose_mids
+    from core.joints.types import _Cand
 
     p = JointParams()
     lens = {"l": (0.0, 0.50), "r": (0.0, 0.55)}
@@ -365,7 +371,9 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     temperature of 0 leaves the places alone."""
     from dataclasses import replace
 
-    from core.joints import JointParams, _Cand, _pool_proportions
+    from core.joints import JointParams
+    from core.joints.limb_choice import _pool_proportions
+    from core.joints.types import _Cand
 
     p = JointParams()
     lens = {"l": (0.0, 0.90), "r": (0.02, 0.94)}
@@ -397,7 +405,9 @@ def test_a_tailor_cluster_vouches_for_the_knee_but_the_narrowing_places_it():
     the cluster's centroid moves the knee by tailor_place_weight/(1 + weight) of it
     (0.4 cm) and the same move of the narrowing by 1.6 cm; a mirrored candidate keeps
     its own place."""
-    from core.joints import JointParams, _Cand, _cue_merged
+    from core.joints import JointParams
+    from core.joints.limb_choice import _cue_merged
+    from core.joints.types import _Cand
 
     p = JointParams()
     w = p.tailor_place_weight
@@ -421,7 +431,7 @@ def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
     """Section centres on a straight upper arm (with a curved start into the armpit
     beyond the fitted stretch): the fitted line is the arm's line, pointing along +x
     for the left side, with at least three sections, else None."""
-    from core.joints import _upper_arm_line
+    from core.joints.roots import _upper_arm_line
 
     class Prof:
         pass
@@ -446,7 +456,8 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
     """Arms held alike (directions within shoulder_pool_deg, one mirrored): the two
     shoulders become mirror images across the mid-plane x = x0, each the mean of itself
     and the other mirrored; with one arm raised 30 degrees they stay where they were."""
-    from core.joints import Joint, JointParams, _pool_shoulders
+    from core.joints import Joint, JointParams
+    from core.joints.roots import _pool_shoulders
 
     x0 = 0.01
 
@@ -478,7 +489,7 @@ def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
     vertex of 1 cm slabs was up to a slab off in height)."""
     from shapes import icosphere
 
-    from core.joints import _back_profile
+    from core.geometry import back_profile
 
     r = 0.2
     V, F = icosphere(4, r)
@@ -486,7 +497,7 @@ def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
     Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     out = []
     for W in (V, V @ Ry.T):
-        ys, zs = _back_profile(W, F, W[:, 2] < 0.05, 0.0, 0.03, -0.15, 0.15, 30)
+        ys, zs = back_profile(W, F, W[:, 2] < 0.05, 0.0, 0.03, -0.15, 0.15, 30)
         ys, zs = np.asarray(ys), np.asarray(zs)
         assert len(ys) == 30 and np.allclose(np.diff(ys), 0.01)
         assert np.abs(zs + np.sqrt(r ** 2 - ys ** 2)).max() < 1.5e-3
@@ -497,7 +508,8 @@ def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
 def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
     though the profile goes lower further on; the plain taper has none."""
-    from core.joints import JointParams, _narrowings
+    from core.joints import JointParams
+    from core.joints.limbs import _narrowings
 
     s = np.linspace(0.0, 0.4, 81)
     taper = 0.30 - 0.2 * s
@@ -512,7 +524,7 @@ def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid()
     through the lowest station and its neighbours), not on a station; a flat-topped
     bulge with 0.1 mm perimeter noise is located at its centre to 3 mm in every noise
     draw, where its highest station wanders over the plateau."""
-    from core.joints import _extremum_centre
+    from core.joints.limbs import _extremum_centre
 
     s = np.arange(0.0, 0.4, 0.005)
     c = 0.2025  # half-way between two stations
@@ -538,7 +550,9 @@ def test_root_joint_is_projected_on_the_straight_limb_line_not_its_curved_start(
     """A centre line straight along +x except its first 2 cm, which curve up into the
     junction: a hip/shoulder point 5 cm before the line and 3 cm above it gets the arc
     length of its projection on the straight limb (-5 cm), whatever the curl."""
-    from core.joints import JointParams, _Profile, _root_s
+    from core.joints import JointParams
+    from core.joints.limbs import _root_s
+    from core.joints.types import _Profile
 
     s = np.arange(0.0, 0.30, 0.005)
     P = np.stack([s, np.zeros_like(s), np.zeros_like(s)], 1)
@@ -559,7 +573,8 @@ def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     from plumber_shapes import _union
     from shapes import capsule_sdf, sdf_mesh
 
-    from core.joints import JointParams, _crotch_height
+    from core.joints import JointParams
+    from core.joints.roots import _crotch_height
 
     sdf = _union(capsule_sdf((0, 0.95, 0), (0, 1.4, 0), 0.16),
                  capsule_sdf((0.09, 0.95, 0), (0.09, 0.3, 0), 0.07),
@@ -579,7 +594,8 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
     0.95, lordosis at 1.12, a flat kyphosis plateau 1.30-1.40 and a neck leaning far
     forward above it.  The extrema come out where they are built; the plateau's
     height is its middle."""
-    from core.joints import JointParams, _spine_extrema
+    from core.joints import JointParams
+    from core.joints.spine import _spine_extrema
 
     y = np.linspace(0.85, 1.6, 301)
     z = (-0.02 * np.exp(-((y - 0.95) / 0.04) ** 2)          # buttocks (posterior)
@@ -600,7 +616,7 @@ def test_horizontal_cut_of_a_tilted_tube_is_centred_on_its_axis():
     faces on the other side of the mid-plane are left out."""
     from shapes import cylinder
 
-    from core.joints import _horizontal_centres
+    from core.joints.roots import _horizontal_centres
 
     V, F = cylinder(rho=0.08, length=0.6, n_around=48)
     V = V - V.mean(0)
@@ -627,7 +643,8 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
     section is a flat maximum: its place is the weighted mean of the near-widest run)."""
     from shapes import icosphere, sdf_mesh
 
-    from core.joints import JointParams, _ball_of_foot
+    from core.joints import JointParams
+    from core.joints.head_tips import _ball_of_foot
 
     axes, centre = np.array([0.045, 0.025, 0.09]), np.array([0.0, 0.03, 0.13])
     Vi, Fi = icosphere(4)
@@ -652,7 +669,8 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     top, though the highest vertices of the two meshes are farther apart."""
     from shapes import icosphere, sdf_mesh
 
-    from core.joints import JointParams, _skull_tip
+    from core.joints import JointParams
+    from core.joints.head_tips import _skull_tip
 
     axes, centre = np.array([0.09, 0.11, 0.10]), np.array([0.012, 1.60, -0.004])
     top = centre + np.array([0.0, axes[1], 0.0])
@@ -677,7 +695,8 @@ def test_open_top_of_the_head_is_a_hole_in_its_cap_only():
     (the neck cut) has none in the cap."""
     from shapes import icosphere
 
-    from core.joints import JointParams, _open_top
+    from core.joints import JointParams
+    from core.joints.head_tips import _open_top
 
     p = JointParams()
     V, F = icosphere(3, 0.1)
@@ -695,7 +714,9 @@ def test_wrist_follows_the_widening_into_the_hand_continuously():
     follows it in steps of less than 2.5 mm (the lowest station alone jumps by a whole
     station), at ``wrist_before`` radii before the place where the section has widened
     by ``wrist_widening`` (to 2 mm)."""
-    from core.joints import JointParams, _end_joint, _Profile
+    from core.joints import JointParams
+    from core.joints.limbs import _end_joint
+    from core.joints.types import _Profile
 
     p = JointParams()
     s = np.arange(0.0, 0.6, p.profile_step)
@@ -720,7 +741,9 @@ def test_wrist_on_a_long_flat_forearm_minimum_stays_at_the_hand():
     (``wrist_widening`` 0) it follows the plateau."""
     from dataclasses import replace
 
-    from core.joints import JointParams, _end_joint, _Profile
+    from core.joints import JointParams
+    from core.joints.limbs import _end_joint
+    from core.joints.types import _Profile
 
     p = JointParams()
     s = np.arange(0.0, 0.6, p.profile_step)
@@ -745,15 +768,15 @@ def test_soft_extremum_spans_a_notched_plateau():
     """A flat extremum with a one-sample notch: without a gap allowance the run stops at
     the notch and the place is the mean of one side; with it, the middle of the whole
     plateau."""
-    from core.joints import _soft_extremum
+    from core.geometry import soft_extremum
 
     y = np.arange(40) * 0.0075
     dev = np.where((y > 0.06) & (y < 0.21), -0.018, 0.0)
     dev[17] = -0.011                       # the notch, 7 mm above the plateau
     i = 19                                 # an extreme sample right of the notch
     dev[i] = -0.0185
-    whole = _soft_extremum(y, dev, i, -1, 0.005, gap=3)
-    cut = _soft_extremum(y, dev, i, -1, 0.005, gap=0)
+    whole = soft_extremum(y, dev, i, -1, 0.005, gap=3)
+    cut = soft_extremum(y, dev, i, -1, 0.005, gap=0)
     assert abs(whole - 0.135) < 0.01, whole
     assert cut > whole + 0.02, (cut, whole)
 
@@ -819,7 +842,10 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     narrowing is a candidate (the dip would win by its proportion); on an arm the
     shallow dip stays a candidate (elbow narrowings can be that shallow)."""
     from core.geometry import Polyline
-    from core.joints import JointParams, _Limb, _mid_pool, _Profile
+    from core.joints import JointParams
+    from core.joints.limbs import _mid_pool
+    from core.joints.tailor_cues import _tailor_mid_candidates
+    from core.joints.types import _Limb, _Profile
 
     p = JointParams()
     s = np.arange(0.0, 0.8, p.profile_step)
@@ -833,7 +859,8 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     i_end = len(s) - 4
     narrow = {}
     for kind in ("leg", "arm"):
-        pool, _ = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, limb, 8, p)
+        tmid, _ = _tailor_mid_candidates(limb, prof, 0.0, float(s[i_end]), 8, p)
+        pool = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, tmid, p)
         narrow[kind] = sorted(c.s for c in pool if c.cue == "narrowing")
     off = p.knee_offset * 0.05
     assert len(narrow["leg"]) == 1 and abs(narrow["leg"][0] - (0.33 - off)) < 0.011, narrow
@@ -843,7 +870,8 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
 def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forwards():
     """The knee/elbow hinge offset: k section radii towards +z, perpendicular to the limb
     tangent; none for k = 0; a limb pointing straight forwards has no front side."""
-    from core.joints import _front_offset, _Profile
+    from core.joints.limbs import _front_offset
+    from core.joints.types import _Profile
 
     s = np.linspace(0.0, 0.4, 41)
     r = np.full(len(s), 0.05)
@@ -869,7 +897,7 @@ def test_prominent_peaks_match_scipy_find_peaks():
 
     from scipy.signal import find_peaks
 
-    from core.joints import _prominent_peaks
+    from core.joints.limbs import _prominent_peaks
 
     rng = np.random.default_rng(7)
     n_peaks = 0
