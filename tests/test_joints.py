@@ -373,7 +373,7 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
 
     from core.joints import JointParams
     from core.joints.limb_choice import _pool_proportions
-    from core.joints.types import _Cand
+    from core.joints.types import Placed, _Cand
 
     p = JointParams()
     lens = {"l": (0.0, 0.90), "r": (0.02, 0.94)}
@@ -381,22 +381,18 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     weak = _Cand(s=0.45 * 0.90, cue="narrowing", strength=0.2, cost=0.8)
 
     def placed():
-        return {"l": (weak.s, 0.5, "", [], weak), "r": (strong.s, 0.7, "", [], strong)}
+        return {"l": Placed(weak.s, 0.5, "", (), weak), "r": Placed(strong.s, 0.7, "", (), strong)}
 
-    got = placed()
-    _pool_proportions(got, lens, p)
-    f = {s: (got[s][0] - lens[s][0]) / (lens[s][1] - lens[s][0]) for s in "lr"}
+    got = _pool_proportions(placed(), lens, p)
+    f = {s: (got[s].s - lens[s][0]) / (lens[s][1] - lens[s][0]) for s in "lr"}
     assert f["l"] == pytest.approx(f["r"])
     w = np.exp(-1.0 / p.symmetric_pool_temperature)  # the weak side's weight (cost 1 higher)
     assert f["l"] == pytest.approx((0.50 + w * 0.45) / (1 + w))
     assert f["l"] > 0.475  # nearer the strong side's 0.50 than the weak side's 0.45
-    got = placed()
-    _pool_proportions(got, lens, replace(p, symmetric_pool_temperature=0.0))
-    assert got == placed()
-    got = placed()
-    got["l"] = (0.4, 0.5, "", [], replace(weak, cue="mirror"))
-    _pool_proportions(got, lens, p)
-    assert got["l"][0] == 0.4 and got["r"][0] == strong.s
+    assert _pool_proportions(placed(), lens, replace(p, symmetric_pool_temperature=0.0)) == placed()
+    mirrored = dict(placed(), l=Placed(0.4, 0.5, "", (), replace(weak, cue="mirror")))
+    got = _pool_proportions(mirrored, lens, p)
+    assert got["l"].s == 0.4 and got["r"].s == strong.s
 
 
 def test_a_tailor_cluster_vouches_for_the_knee_but_the_narrowing_places_it():
@@ -471,12 +467,14 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
         return J
 
     J = body(3.0)
-    _pool_shoulders(J, x0, JointParams())
+    moved = _pool_shoulders(J, x0, JointParams())
+    assert sorted(moved) == ["l_shoulder", "r_shoulder"]
+    J.update(moved)
     L, R = J["l_shoulder"].position, J["r_shoulder"].position
     assert np.allclose(L, [x0 + 0.175, 1.505, -0.025])
     assert np.allclose(R, [2 * x0 - L[0], L[1], L[2]])
     J0, J = body(30.0), body(30.0)
-    _pool_shoulders(J, x0, JointParams())
+    assert _pool_shoulders(J, x0, JointParams()) == {}
     for k in ("l_shoulder", "r_shoulder"):
         assert np.array_equal(J[k].position, J0[k].position)
 
@@ -596,6 +594,7 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
     height is its middle."""
     from core.joints import JointParams
     from core.joints.spine import _spine_extrema
+    from core.joints.types import SpineProfile
 
     y = np.linspace(0.85, 1.6, 301)
     z = (-0.02 * np.exp(-((y - 0.95) / 0.04) ** 2)          # buttocks (posterior)
@@ -603,7 +602,8 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
          - 0.02 * ((y > 1.30) & (y < 1.40))                 # flat upper back
          - 0.02 * np.clip(1 - np.minimum(np.abs(y - 1.30), np.abs(y - 1.40)) / 0.03, 0, 1) * ((y <= 1.30) | (y >= 1.40))
          + 0.3 * np.clip(y - 1.45, 0, None))                # neck leaning forward
-    spine = {"y": y, "z": z, "basin_y": 0.0, "lumbar_y": 0.0, "dorsal_y": 0.0}
+    spine = SpineProfile(y=y, z=z, kappa=np.zeros_like(y), x0=0.0, half_w=0.15, basin_y=0.0, lumbar_y=0.0,
+                         dorsal_y=0.0, shoulder_y=1.5, top_y=1.5, bottom_y=0.85, confidence=1.0)
     yb, yl, yd = _spine_extrema(spine, 1.0, 1.5, JointParams())
     assert abs(yb - 0.95) < 0.01
     assert abs(yl - 1.12) < 0.01

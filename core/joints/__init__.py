@@ -86,15 +86,15 @@ from ..errors import SkelexError
 from ..geometry import Polyline
 from ..mesh import edge_topology, vertex_normals
 from ..parts import PART_NAMES
-from .head_tips import _neck_axis, _tips_and_neck
-from .limb_choice import _choose_mids, _cue_merged, _mid_pairs, _pair_mean, _pool_proportions
-from .limbs import _boundary_s, _end_joint, _front_offset, _limb_profile, _mid_pool, _root_s
+from .head_tips import _hand_and_foot_tips, _head, _neck_axis, _neck_base
+from .limb_choice import place_mids
+from .limbs import _ankle_offset, _boundary_s, _end_joint, _front_offset, _limb_profile, _mid_pool, _root_s
 from .params import JointParams
 from .plausibility import implausible
-from .roots import _crotch_height, _hip_from_profile, _pool_shoulders, _shoulder_from_profile
+from .roots import _pool_shoulders, _shoulder_from_profile, provisional_roots
 from .spine import _spine, _spine_joints
-from .tailor_cues import _limb_candidates, _tailor_mid_candidates, kmeans_1d
-from .types import Joint, JointSet, _Limb, _part_mask
+from .tailor_cues import _limb_candidates, _tailor_mid_candidates, _tailor_region, kmeans_1d
+from .types import Body, Joint, JointSet, LimbSide, _Limb, _part_mask
 
 __all__ = ["find_joints", "JointParams", "JointSet", "Joint", "implausible", "kmeans_1d"]
 
@@ -175,177 +175,95 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
     p = params or JointParams()
     fine = _validate_fine(fine, len(np.asarray(V)))
     V, F, labels = _validate(V, F, tailor_result, annotation)
-    warnings = []
-    joints = {}
-    N = vertex_normals(V, F)
-    n_scales = labels.shape[1]
-
     masks = {n: _part_mask(annotation, n) for n in PART_NAMES}
-    edges = edge_topology(F, len(V))[0]  # shared by the limbs' geodesic distances
-
-    # ---- limbs: section profiles and Tailor candidates ------------------------
-    limbs, profs, axes = {}, {}, {}
-    for s in "lr":
-        for kind, distal in (("arm", "hand"), ("leg", "foot")):
-            name = f"{s}_{kind}"
-            prof = _limb_profile(V, F, edges, masks, name, f"{s}_{distal}", p)
-            profs[name] = prof
-            poly = Polyline(prof.P)
-            axes[name] = poly
-            radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
-            # the limb plus the first part of the hand / foot (the wrist / ankle zone)
-            dm = masks[f"{s}_{distal}"]
-            region = masks[name].copy()
-            if dm.any() and masks[name].any():
-                td = poly.project(V[dm])[0]
-                ext = float(np.max(td)) - float(np.min(td))
-                near = td <= float(np.min(td)) + p.distal_margin * ext
-                region[np.flatnonzero(dm)[near]] = True
-            cand, pos = _limb_candidates(V, F, labels, p.feature_labels, region, poly, radius, p)
-            limbs[name] = _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius,
-                                candidates=cand, cand_pos=pos)
-    axes["neck"] = _neck_axis(V, masks, annotation, warnings)
-
-    # ---- spine (back profile) -----------------------------------------------
-    spine = _spine(V, F, N, labels, masks, axes, p, warnings)
-
-    # ---- hips and shoulders -------------------------------------------------
-    roots = {}
-    crotch = _crotch_height(V, F, masks, spine["x0"], p)
-    for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], spine["x0"], p, masks[f"{s}_leg"],
-                                              crotch)
-        # provisional shoulder (upper-arm direction from the centre line) so that the
-        # upper segment of the proportion check starts at the joint, not at the loop
-        pa = profs[f"{s}_arm"]
-        ok = np.isfinite(pa.c).all(1)
-        k0 = int(np.flatnonzero(ok)[0]) if ok.any() else 0
-        below = pa.at(pa.s[k0] + p.upper_arm_probe)
-        roots[f"{s}_arm"] = _shoulder_from_profile(V, F, masks, f"{s}_arm", pa, below, p)
-
-    # ---- limb joints: end joints, then the knee/elbow candidate pools -------------
-    names_mid = {"arm": "elbow", "leg": "knee"}
-    names_end = {"arm": "radiocarpal", "leg": "talocrural"}
-    names_root = {"arm": "shoulder", "leg": "hip"}
-    distal_of = {"arm": "hand", "leg": "foot"}
+    body = Body(V=V, F=F, N=vertex_normals(V, F), labels=labels, masks=masks,
+                edges=edge_topology(F, len(V))[0], fine=fine)  # (edges: the limbs' geodesic distances)
+    limbs = {f"{s}_{kind}": _limb(body, s, kind, p) for s in "lr" for kind in ("arm", "leg")}
+    neck, warnings = _neck_axis(V, masks, annotation)
+    spine, w = _spine(body, neck, p)
+    warnings += w
+    roots = provisional_roots(body, {n: lb.profile for n, lb in limbs.items()}, spine.x0, p)
+    joints, s_end = {}, {}
     for kind in ("arm", "leg"):
-        pools, lens, ends = {}, {}, {}
-        for s in "lr":
-            name = f"{s}_{kind}"
-            limb, prof = limbs[name], profs[name]
-            rp, rc, rsrc = roots[name]
-            joints[f"{s}_{names_root[kind]}"] = Joint(rp, rc, "joint", rsrc)
-            root_s = _root_s(prof, rp, p) if p.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
-            s_bound = _boundary_s(V, masks, prof, name, f"{s}_{distal_of[kind]}")
-            s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p)
-            tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p)
-            pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p)
-            if any(abs(c.s - s_end) < p.tailor_support * prof.r[i_min] for c in tend):
-                conf_end = min(1.0, conf_end + 0.2)
-            for nt in notes:
-                warnings.append(f"{name}: {nt}")
-            jn = names_end[kind]
-            joints[f"{s}_{jn}"] = Joint(prof.at(s_end), conf_end, "joint", src_end,
-                                        tuple(nt for nt in notes if nt.startswith(jn[:4])))
-            pools[s], lens[s], ends[s] = pool, (root_s, s_end), (s_end, i_min)
-            limb.joints["pool"] = pool
-            limb.joints["end_s"] = s_end
-        pairs = _mid_pairs(pools, lens, p)
-        chosen = _choose_mids(pools, lens, p, pairs)
-        placed = {}
-        for s in "lr":
-            name = f"{s}_{kind}"
-            prof, jn = profs[name], names_mid[kind]
-            root_s, s_end = lens[s]
-            c, by_sym = chosen[s]
-            rejected = None
-            if c is not None and c.ratio_term > p.max_ratio_term:
-                # integrity: a candidate this far off the control-skeleton proportion is
-                # no knee/elbow (a bulge of the shin 10 cm below the knee on one scan)
-                rejected, c = c, None
-            corr = []
-            ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
-            if c is None:
-                s_mid = root_s + (s_end - root_s) / (1.0 + ratio)
-                msg = f"{jn}: no section narrowing, bend or stable Tailor cluster; placed by the " \
-                      f"control-skeleton proportion"
-                if rejected is not None:
-                    msg = (f"{jn}: integrity: the best candidate ({rejected.cue}) is "
-                           f"{rejected.ratio_term:.1f} tolerances off the control-skeleton proportion; "
-                           f"placed by the proportion")
-                warnings.append(f"{name}: {msg}")
-                corr.append(msg)
-                conf, src = 0.2, "control-skeleton proportion (no cue)"
-            else:
-                if p.pair_temperature > 0:
-                    # near-ties between pairs (the narrowing above the elbow against the
-                    # bony prominence at it, 4 cm apart) share the joint
-                    s_mid = _pair_mean(pairs, 0 if s == "l" else 1,
-                                       lambda q, pool=pools[s]: _cue_merged(q, pool, p), p.pair_temperature)
-                else:
-                    s_mid = _cue_merged(c, pools[s], p)
-                cues = {c.cue} | {q.cue for q in pools[s] if q.cue != c.cue
-                                  and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
-                src = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
-                       "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)",
-                       "bulge": "bony prominence between the narrowings",
-                       "mirror": "the other side's segment proportion (symmetry)"}[c.cue]
-                if len(cues) > 1:
-                    src += " + " + ", ".join(sorted(cues - {c.cue}))
-                rt = abs(np.log(((s_end - s_mid) / max(s_mid - root_s, 1e-6)) / ratio)) / p.ratio_tolerance
-                conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
-                if c.cue == "bulge" and not any(q.cue not in ("bulge", "mirror") and q.ratio_term <= 1.0
-                                                for q in pools[s]):
-                    msg = (f"{jn}: integrity: no narrowing, bend or Tailor cluster with plausible "
-                           f"proportions; the bony prominence between the narrowings was used")
-                    warnings.append(f"{name}: {msg}")
-                    corr.append(msg)
-                other = "right" if s == "l" else "left"
-                if c.cue == "mirror":
-                    msg = (f"{jn}: integrity (symmetry): no candidate of this side has plausible proportions; "
-                           f"placed by the segment proportion of the {other} side")
-                    warnings.append(f"{name}: {msg}")
-                    corr.append(msg)
-                elif by_sym:
-                    msg = (f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
-                           f"the {c.cue} candidate whose segment lengths match the {other} side")
-                    warnings.append(f"{name}: {msg}")
-                    corr.append(msg)
-                if rt > 1.0:
-                    msg = (f"{jn}: lower/upper ratio {(s_end - s_mid) / max(s_mid - root_s, 1e-6):.2f} "
-                           f"outside the control-skeleton range")
-                    warnings.append(f"{name}: {msg}")
-                    corr.append(msg)
-            placed[s] = (s_mid, conf, src, corr, c)
-        _pool_proportions(placed, lens, p)
-        for s in "lr":
-            name, prof, jn = f"{s}_{kind}", profs[f"{s}_{kind}"], names_mid[kind]
-            s_mid, conf, src, corr, _ = placed[s]
-            for msg in corr:  # (the shared proportion's move is reported here)
-                if not any(msg in w for w in warnings):
-                    warnings.append(f"{name}: {jn}: {msg}")
-            limbs[name].joints["mid_s"] = s_mid
-            q = prof.at(s_mid) + _front_offset(prof, s_mid, p.knee_front if kind == "leg" else p.elbow_front)
-            joints[f"{s}_{jn}"] = Joint(q, conf, "joint", src, tuple(corr))
-            if kind == "arm":
-                # (from the elbow's section centre: the shoulder's rules were measured on it)
-                q, cf, src = _shoulder_from_profile(V, F, masks, name, prof, prof.at(s_mid), p)
-                joints[f"{s}_shoulder"] = Joint(q, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
-
-    _pool_shoulders(joints, spine["x0"], p)
-
-    # ---- tips, neck, head -----------------------------------------------------
-    _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, spine["x0"], fine)
-
+        new, w, ends = _limb_joints(body, limbs, roots, kind, tuple(warnings), p)
+        joints.update(new)
+        warnings += w
+        s_end.update(ends)
+    joints.update(_pool_shoulders(joints, spine.x0, p))
+    joints.update(_hand_and_foot_tips(body, joints, p))
+    new, w = _head(body, neck, p)
+    joints.update(new)
+    warnings += w
+    joints.update(_neck_base(neck, joints, spine.x0, p))
     # the ankle between the malleoli, behind and medial of the shank section's centre
     # (after the feet: their axis and tips were measured from the section centre)
     for s in "lr":
-        prof, J0 = profs[f"{s}_leg"], joints[f"{s}_talocrural"]
-        s_end = limbs[f"{s}_leg"].joints["end_s"]
-        off = _front_offset(prof, s_end, p.ankle_front) + _front_offset(
-            prof, s_end, p.ankle_medial, (-1.0 if s == "l" else 1.0, 0.0, 0.0))
+        J0 = joints[f"{s}_talocrural"]
+        off = _ankle_offset(limbs[f"{s}_leg"].profile, s_end[f"{s}_leg"], s, p)
         joints[f"{s}_talocrural"] = Joint(J0.position + off, J0.confidence, J0.kind, J0.source, J0.corrections)
-
-    # ---- spine joints -----------------------------------------------------------
-    _spine_joints(V, masks, spine, joints, p, warnings)
+    joints.update(_spine_joints(body, spine, joints, p))
     return JointSet(joints=joints, warnings=tuple(warnings))
+
+
+_DISTAL = {"arm": "hand", "leg": "foot"}
+_MID, _END, _ROOT = {"arm": "elbow", "leg": "knee"}, {"arm": "radiocarpal", "leg": "talocrural"}, \
+    {"arm": "shoulder", "leg": "hip"}
+
+
+def _limb(body, s, kind, p):
+    """One limb (side ``s``, ``kind`` 'arm' / 'leg'): its section profile, centre line,
+    typical radius and Tailor candidates (:class:`_Limb`)."""
+    V, F, masks = body.V, body.F, body.masks
+    name, distal = f"{s}_{kind}", f"{s}_{_DISTAL[kind]}"
+    prof = _limb_profile(V, F, body.edges, masks, name, distal, p)
+    poly = Polyline(prof.P)
+    radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
+    region = _tailor_region(V, masks, name, distal, poly, p)
+    cand, pos = _limb_candidates(V, F, body.labels, p.feature_labels, region, poly, radius, p)
+    return _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius, candidates=cand, cand_pos=pos,
+                 profile=prof)
+
+
+def _limb_side(body, limb, root, p):
+    """Root and end joints of one limb and its costed knee/elbow candidates
+    (:class:`LimbSide`); ``root``: the provisional root joint ``(position, confidence,
+    source)``."""
+    s, kind, name, prof = limb.side, limb.kind, limb.name, limb.profile
+    rp, rc, rsrc = root
+    root_s = _root_s(prof, rp, p) if p.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
+    s_bound = _boundary_s(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}")
+    s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p)
+    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p)
+    pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p)
+    if any(abs(c.s - s_end) < p.tailor_support * prof.r[i_min] for c in tend):
+        conf_end = min(1.0, conf_end + 0.2)
+    jn = _END[kind]
+    joints = {f"{s}_{_ROOT[kind]}": Joint(rp, rc, "joint", rsrc),
+              f"{s}_{jn}": Joint(prof.at(s_end), conf_end, "joint", src_end,
+                                 tuple(nt for nt in notes if nt.startswith(jn[:4])))}
+    return LimbSide(name=name, kind=kind, profile=prof, root_s=root_s, s_end=s_end, pool=pool, joints=joints,
+                    warnings=tuple(f"{name}: {nt}" for nt in notes))
+
+
+def _limb_joints(body, limbs, roots, kind, seen, p):
+    """The joints of both arms or both legs (section 4.2): root, end, and the knees /
+    elbows chosen together (:func:`place_mids`); for the arms the shoulders again, from
+    the elbow.  ``seen``: the warnings so far.  Returns ``(name -> Joint, warnings,
+    limb name -> end joint arc length)``."""
+    sides = {s: _limb_side(body, limbs[f"{s}_{kind}"], roots[f"{s}_{kind}"], p) for s in "lr"}
+    joints, warnings = {}, []
+    for s in "lr":
+        joints.update(sides[s].joints)
+        warnings += sides[s].warnings
+    jn = _MID[kind]
+    placed, w = place_mids(sides, jn, seen + tuple(warnings), p)
+    warnings += w
+    for s in "lr":
+        prof, q = sides[s].profile, placed[s]
+        pos = prof.at(q.s) + _front_offset(prof, q.s, p.knee_front if kind == "leg" else p.elbow_front)
+        joints[f"{s}_{jn}"] = Joint(pos, q.confidence, "joint", q.source, tuple(q.corrections))
+        if kind == "arm":
+            # (from the elbow's section centre: the shoulder's rules were measured on it)
+            sq, cf, src = _shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s), p)
+            joints[f"{s}_shoulder"] = Joint(sq, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
+    return joints, warnings, {sides[s].name: sides[s].s_end for s in "lr"}

@@ -8,16 +8,17 @@ from ..mesh import edge_topology
 from .types import Joint
 
 
-def _neck_axis(V, masks, annotation, warnings):
-    """The neck's tube axis from the annotation, or derived from the neck vertices
-    (slices from the trunk towards the head) when the annotation has none."""
+def _neck_axis(V, masks, annotation):
+    """The neck's tube axis (Polyline) from the annotation, or derived from the neck
+    vertices (slices from the trunk towards the head) when the annotation has none.
+    Returns ``(axis, warnings)``."""
     ax = getattr(annotation, "axes", {}).get("neck") if getattr(annotation, "axes", None) else None
     if ax is not None and len(ax) >= 2:
         try:
-            return Polyline(ax)
+            return Polyline(ax), []
         except SkelexError:
             pass
-    warnings.append("neck: the annotation gave no tube axis; it was derived from the neck vertices")
+    warnings = ["neck: the annotation gave no tube axis; it was derived from the neck vertices"]
     Nk = V[masks["neck"]]
     start = V[masks["trunk"]]
     from scipy.spatial import cKDTree
@@ -28,7 +29,7 @@ def _neck_axis(V, masks, annotation, warnings):
     b = Nk[dH <= np.percentile(dH, 10)].mean(0)
     if np.linalg.norm(b - a) < 1e-4:
         b = a + np.array([0.0, 0.05, 0.0])
-    return Polyline(np.stack([a, b]))
+    return Polyline(np.stack([a, b])), warnings
 
 
 def _boundary_centroid(V, masks, a, b):
@@ -212,25 +213,23 @@ def _cap_tip(P, origin, d, depth):
     return c + (top - float((c - origin) @ d)) * d
 
 
-def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None):
-    def points(part):
-        # a part's points: the full-resolution surface's when given (see find_joints)
-        if fine is None:
-            return V[masks[part]]
-        return fine[0][masks[part][fine[2]]]
-
-    # hand and foot tips: the ends of the caps along the limb direction
+def _hand_and_foot_tips(body, joints, p):
+    """Hand and foot tips (the ends of the caps along the limb direction) and the ball
+    of the foot, from the wrists, elbows and ankles in ``joints``.  Returns name -> Joint
+    (per side: hand tip, forefoot tip, metatarsophalangeal)."""
+    V, F, masks, fine = body.V, body.F, body.masks, body.fine
+    out = {}
     for s in "lr":
         wr = joints[f"{s}_radiocarpal"].position
-        H = points(f"{s}_hand")
+        H = body.points(f"{s}_hand")
         # the hand's direction: the bisector of the forearm (elbow -> wrist) and of the
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
         # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
         d = unit(unit(wr - joints[f"{s}_elbow"].position) + unit(H.mean(0) - wr))
         tip = _cap_tip(H, wr, d, p.tip_cap_depth)
-        joints[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: centre of its end")
+        out[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: centre of its end")
         an = joints[f"{s}_talocrural"].position
-        Ft = points(f"{s}_foot")
+        Ft = body.points(f"{s}_foot")
         d = Ft.mean(0) - an
         d[1] = 0.0
         d = unit(d)
@@ -254,15 +253,20 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         else:
             cand = Ft
         tip = _cap_tip(cand, an, d, p.tip_cap_depth)
-        joints[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: centre of its end along the foot axis")
+        out[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: centre of its end along the foot axis")
         if mtp is None:
             mtp = an + 0.7 * (tip - an)
-        joints[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
-    # head
-    neck = axes["neck"]
-    Hd = points("head")
-    tip, how = _skull_tip(Hd, p)
-    joints["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
+        out[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
+    return out
+
+
+def _head(body, neck, p):
+    """The crown (skull_tip) and the skull base, ``neck`` the neck axis (Polyline).
+    Returns ``(name -> Joint, warnings)``."""
+    V, F, masks = body.V, body.F, body.masks
+    out, warnings = {}, []
+    tip, how = _skull_tip(body.points("head"), p)
+    out["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
     if how == "dome" and _open_top(V, F, masks["head"], p):
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
@@ -270,10 +274,17 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     if sb is None:
         _, q, _ = neck.project(jb[None])
         warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")
-        joints["skullbase"] = Joint(q[0], 0.3, "joint", "neck/head junction on the neck axis")
+        out["skullbase"] = Joint(q[0], 0.3, "joint", "neck/head junction on the neck axis")
     else:
-        q = sb[None]
-        joints["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
+        out["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
+    return out, warnings
+
+
+def _neck_base(neck, joints, x0, p):
+    """vt1 at the base of the ``neck`` axis in the mid-plane ``x = x0`` and the
+    sternoclavicular joints between it and the shoulders of ``joints``.  Returns name
+    -> Joint."""
+    out = {}
     # vt1 at the base of the neck axis: the centre of the section where the neck's
     # sections widen into the shoulders (the annotation's neck/trunk cut).  (The centroid
     # of the neck/trunk label boundary was used: it moves by a proxy edge between
@@ -285,7 +296,7 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
     q1 = neck.A[:1].copy()
     q1[0, 0] = x0
     # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)
-    joints["vt1"] = Joint(q1[0], 0.7, "joint", "base of the neck axis, in the mid-plane")
+    out["vt1"] = Joint(q1[0], 0.7, "joint", "base of the neck axis, in the mid-plane")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position
@@ -293,5 +304,6 @@ def _tips_and_neck(V, F, masks, axes, joints, limbs, p, warnings, x0, fine=None)
         y = v1[1] - p.sternoclavicular_drop * abs(sh[0] - v1[0])
         x = v1[0] + p.sternoclavicular_across * (sh[0] - v1[0])
         z = v1[2] + p.sternoclavicular_front
-        joints[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + 0.03), z]), 0.4, "joint",
-                                                "between the neck base and the shoulder")
+        out[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + 0.03), z]), 0.4, "joint",
+                                             "between the neck base and the shoulder")
+    return out

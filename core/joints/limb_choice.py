@@ -3,9 +3,11 @@
 Both sides are chosen together (segment-length symmetry), near-ties share the joint,
 and both knees (elbows) end at one segment proportion.
 """
+from dataclasses import replace
+
 import numpy as np
 
-from .types import _Cand
+from .types import Placed, _Cand
 
 
 def _mirror(c, own, other):
@@ -95,26 +97,121 @@ def _pair_mean(pairs, side, position, temperature):
 
 def _pool_proportions(placed, lens, p):
     """Both knees (elbows) at one segment proportion (``symmetric_pool_temperature``):
-    ``placed``: side -> (s_mid, confidence, source, corrections, candidate), changed in
-    place, each side weighed by its chosen candidate's cost; ``lens``: side -> (root_s,
-    s_end).  Sides placed by the proportion alone or by mirroring are left as they are."""
+    ``placed``: side -> :class:`Placed`, each side weighed by its chosen candidate's
+    cost; ``lens``: side -> (root_s, s_end).  Returns the new side -> :class:`Placed`
+    (a side moved by more than a centimetre has that correction added).  Sides placed
+    by the proportion alone or by mirroring are left as they are."""
     T = p.symmetric_pool_temperature
-    if T <= 0 or any(placed[s][4] is None or placed[s][4].cue == "mirror" for s in "lr"):
-        return
+    if T <= 0 or any(placed[s].cand is None or placed[s].cand.cue == "mirror" for s in "lr"):
+        return dict(placed)
     f, w = {}, {}
     for s in "lr":
-        s_mid, c = placed[s][0], placed[s][4]
         r0, e0 = lens[s]
-        f[s] = (s_mid - r0) / max(e0 - r0, 1e-9)
-        w[s] = c.cost
+        f[s] = (placed[s].s - r0) / max(e0 - r0, 1e-9)
+        w[s] = placed[s].cand.cost
     lo = min(w.values())
     wt = {s: float(np.exp(-(w[s] - lo) / T)) for s in "lr"}
     fm = (wt["l"] * f["l"] + wt["r"] * f["r"]) / (wt["l"] + wt["r"])
+    out = {}
     for s in "lr":
         r0, e0 = lens[s]
-        s_mid, conf, src, corr, c = placed[s]
+        q = placed[s]
         s_new = float(r0 + fm * (e0 - r0))
-        if abs(s_new - s_mid) > 0.01:
-            corr = list(corr) + [f"integrity (symmetry): moved {100 * (s_new - s_mid):+.1f} cm along the limb to "
-                                 f"the segment proportion shared with the other side"]
-        placed[s] = (s_new, conf, src, corr, c)
+        corr = q.corrections
+        if abs(s_new - q.s) > 0.01:
+            corr = corr + (f"integrity (symmetry): moved {100 * (s_new - q.s):+.1f} cm along the limb to "
+                           f"the segment proportion shared with the other side",)
+        out[s] = replace(q, s=s_new, corrections=corr)
+    return out
+
+
+#: The source of a knee/elbow per cue (for the reports).
+CUE_SOURCES = {"narrowing": "narrowest section between the two bulges", "bend": "bend of the limb axis",
+               "tailor": "Tailor Blend/Dip cluster (K-means, stable pair)",
+               "bulge": "bony prominence between the narrowings",
+               "mirror": "the other side's segment proportion (symmetry)"}
+
+
+def _by_proportion(side, rejected, jn, ratio):
+    """The knee/elbow of a side without an acceptable candidate: at the control-skeleton
+    proportion ``ratio`` (lower/upper), flagged.  Returns ``(Placed, message)``."""
+    s_mid = side.root_s + (side.s_end - side.root_s) / (1.0 + ratio)
+    msg = f"{jn}: no section narrowing, bend or stable Tailor cluster; placed by the " \
+          f"control-skeleton proportion"
+    if rejected is not None:
+        msg = (f"{jn}: integrity: the best candidate ({rejected.cue}) is "
+               f"{rejected.ratio_term:.1f} tolerances off the control-skeleton proportion; "
+               f"placed by the proportion")
+    return Placed(s_mid, 0.2, "control-skeleton proportion (no cue)", (msg,), None), msg
+
+
+def _integrity_notes(c, by_sym, pool, jn, other, ratio_now, rt):
+    """The corrections (messages) of a knee/elbow placed from candidate ``c``."""
+    out = []
+    if c.cue == "bulge" and not any(q.cue not in ("bulge", "mirror") and q.ratio_term <= 1.0 for q in pool):
+        out.append(f"{jn}: integrity: no narrowing, bend or Tailor cluster with plausible "
+                   f"proportions; the bony prominence between the narrowings was used")
+    if c.cue == "mirror":
+        out.append(f"{jn}: integrity (symmetry): no candidate of this side has plausible proportions; "
+                   f"placed by the segment proportion of the {other} side")
+    elif by_sym:
+        out.append(f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
+                   f"the {c.cue} candidate whose segment lengths match the {other} side")
+    if rt > 1.0:
+        out.append(f"{jn}: lower/upper ratio {ratio_now:.2f} outside the control-skeleton range")
+    return out
+
+
+def _place_mid(s, side, c, by_sym, pairs, jn, p):
+    """The knee/elbow of side ``s`` (``'l'``/``'r'``, a :class:`LimbSide`) from its
+    chosen candidate ``c`` (None: none) and the candidate ``pairs`` of both sides.
+    Returns ``(Placed, messages)``."""
+    ratio = p.leg_ratio if side.kind == "leg" else p.arm_ratio
+    rejected = None
+    if c is not None and c.ratio_term > p.max_ratio_term:
+        # integrity: a candidate this far off the control-skeleton proportion is
+        # no knee/elbow (a bulge of the shin 10 cm below the knee on one scan)
+        rejected, c = c, None
+    if c is None:
+        placed, msg = _by_proportion(side, rejected, jn, ratio)
+        return placed, [msg]
+    pool, prof, root_s, s_end = side.pool, side.profile, side.root_s, side.s_end
+    if p.pair_temperature > 0:
+        # near-ties between pairs (the narrowing above the elbow against the
+        # bony prominence at it, 4 cm apart) share the joint
+        s_mid = _pair_mean(pairs, 0 if s == "l" else 1, lambda q: _cue_merged(q, pool, p), p.pair_temperature)
+    else:
+        s_mid = _cue_merged(c, pool, p)
+    cues = {c.cue} | {q.cue for q in pool if q.cue != c.cue
+                      and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
+    src = CUE_SOURCES[c.cue]
+    if len(cues) > 1:
+        src += " + " + ", ".join(sorted(cues - {c.cue}))
+    ratio_now = (s_end - s_mid) / max(s_mid - root_s, 1e-6)
+    rt = abs(np.log(ratio_now / ratio)) / p.ratio_tolerance
+    conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
+    msgs = _integrity_notes(c, by_sym, pool, jn, "right" if s == "l" else "left", ratio_now, rt)
+    return Placed(s_mid, conf, src, tuple(msgs), c), msgs
+
+
+def place_mids(sides, jn, seen, p):
+    """Integrity check of one pair of limbs (section 4.2): the knees (elbows) of
+    ``sides`` (side -> :class:`LimbSide`), chosen together, placed, then pooled to one
+    segment proportion.  ``jn``: the joint's name ('knee', 'elbow'); ``seen``: the
+    warnings so far (a correction already reported is not repeated).  Returns
+    ``(side -> Placed, warnings)``."""
+    pools = {s: sides[s].pool for s in "lr"}
+    lens = {s: sides[s].lens for s in "lr"}
+    pairs = _mid_pairs(pools, lens, p)
+    chosen = _choose_mids(pools, lens, p, pairs)
+    placed, warnings = {}, []
+    for s in "lr":
+        c, by_sym = chosen[s]
+        placed[s], msgs = _place_mid(s, sides[s], c, by_sym, pairs, jn, p)
+        warnings += [f"{sides[s].name}: {m}" for m in msgs]
+    placed = _pool_proportions(placed, lens, p)
+    for s in "lr":
+        for msg in placed[s].corrections:  # (the shared proportion's move is reported here)
+            if not any(msg in w for w in tuple(seen) + tuple(warnings)):
+                warnings.append(f"{sides[s].name}: {jn}: {msg}")
+    return placed, warnings

@@ -413,3 +413,11 @@ def _front_offset(prof, sq, k, direction=(0.0, 0.0, 1.0)):
     f = d - (d @ t) * t
     r = prof.r[i] if prof.r[i] > 0 else float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.0
     return k * r * f
+
+
+def _ankle_offset(prof, s_end, side, p):
+    """Offset ``(3,)`` of the ankle (talocrural) centre from the shank section centre at
+    arc length ``s_end``: behind it (``ankle_front``) and medial of it (``ankle_medial``,
+    towards the mid-plane; ``side`` 'l' or 'r')."""
+    return _front_offset(prof, s_end, p.ankle_front) + _front_offset(
+        prof, s_end, p.ankle_medial, (-1.0 if side == "l" else 1.0, 0.0, 0.0))

@@ -220,17 +220,35 @@ def _pool_shoulders(joints, x0, p):
     mirrored, within ``shoulder_pool_deg``) are mirror images across the mid-plane
     ``x = x0``: each is moved to the mean of itself and the other mirrored (each side's
     place rests on the top of its arm/trunk label loop, which moves by an edge of the
-    proxy from one triangulation to the next).  ``joints`` is changed in place."""
+    proxy from one triangulation to the next).  Returns the moved shoulders (name ->
+    Joint; empty when they stay)."""
     if p.shoulder_pool_deg <= 0:
-        return
+        return {}
     L, R = joints["l_shoulder"], joints["r_shoulder"]
     ul = unit(joints["l_elbow"].position - L.position)
     ur = unit(joints["r_elbow"].position - R.position) * np.array([-1.0, 1.0, 1.0])
     if np.degrees(np.arccos(np.clip(ul @ ur, -1.0, 1.0))) > p.shoulder_pool_deg:
-        return
+        return {}
     mir = np.array([-1.0, 1.0, 1.0])
     ql = 0.5 * (L.position + (R.position - [x0, 0, 0]) * mir + [x0, 0, 0])
     qr = (ql - [x0, 0, 0]) * mir + [x0, 0, 0]
-    for key, q, J0 in (("l_shoulder", ql, L), ("r_shoulder", qr, R)):
-        joints[key] = Joint(q, J0.confidence, J0.kind, J0.source + " (mirror-averaged with the other side)",
-                            J0.corrections)
+    return {key: Joint(q, J0.confidence, J0.kind, J0.source + " (mirror-averaged with the other side)",
+                       J0.corrections) for key, q, J0 in (("l_shoulder", ql, L), ("r_shoulder", qr, R))}
+
+
+def provisional_roots(body, profs, x0, p):
+    """The hips and provisional shoulders (upper-arm direction from the centre line, so
+    that the upper segment of the proportion check starts at the joint, not at the
+    loop): limb name -> ``(position (3,), confidence, source)``.  ``profs``: limb name
+    -> its section profile; ``x0``: the mid-plane."""
+    V, F, masks = body.V, body.F, body.masks
+    roots = {}
+    crotch = _crotch_height(V, F, masks, x0, p)
+    for s in "lr":
+        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], x0, p, masks[f"{s}_leg"], crotch)
+        pa = profs[f"{s}_arm"]
+        ok = np.isfinite(pa.c).all(1)
+        k0 = int(np.flatnonzero(ok)[0]) if ok.any() else 0
+        below = pa.at(pa.s[k0] + p.upper_arm_probe)
+        roots[f"{s}_arm"] = _shoulder_from_profile(V, F, masks, f"{s}_arm", pa, below, p)
+    return roots

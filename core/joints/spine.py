@@ -3,17 +3,21 @@ import numpy as np
 
 from ..errors import SkelexError
 from ..geometry import back_profile, catmull_rom, soft_extremum
-from .types import _DIP, Joint
+from .types import _DIP, Joint, SpineProfile
 
 
-def _spine(V, F, N, labels, masks, axes, p, warnings):
-    """The back profile and its three characteristic heights (section 4.2, torso)."""
+def _spine(body, neck_axis, p):
+    """The back profile and its three characteristic heights (section 4.2, torso),
+    from the trunk up to the base of the ``neck_axis`` (Polyline).  Returns
+    ``(SpineProfile, warnings)``."""
+    V, F, N, labels, masks = body.V, body.F, body.N, body.labels, body.masks
+    warnings = []
     trunk = masks["trunk"]
     legs = masks["l_leg"] | masks["r_leg"]
     neck = masks["neck"]
     T = V[trunk]
     # vertical range of the back: from the crotch (lowest trunk point) to the neck junction
-    neck_base = axes["neck"].A[0]
+    neck_base = neck_axis.A[0]
     y_top = float(neck_base[1])
     y_bot = float(np.percentile(T[:, 1], 0.5))
     # spine main direction: the Dip features on the back
@@ -57,14 +61,14 @@ def _spine(V, F, N, labels, masks, axes, p, warnings):
         if top.any() else n - 1
     if dev[i_lumbar] - dev[i_basin] < 0.5 * sd:
         warnings.append("spine: the lumbar curve is weak; spine heights are less certain.")
-    return {"y": y, "z": z, "kappa": kappa, "x0": x0, "half_w": half_w,
-            "basin_y": float(y[i_basin]), "lumbar_y": float(y[i_lumbar]), "dorsal_y": float(y[i_dorsal]),
-            "shoulder_y": float(y[i_sh]), "top_y": y_top, "bottom_y": y_bot,
-            "confidence": float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))}
+    return SpineProfile(y=y, z=z, kappa=kappa, x0=x0, half_w=half_w, basin_y=float(y[i_basin]),
+                        lumbar_y=float(y[i_lumbar]), dorsal_y=float(y[i_dorsal]), shoulder_y=float(y[i_sh]),
+                        top_y=y_top, bottom_y=y_bot,
+                        confidence=float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))), warnings
 
 
 def _back_z(spine, yq):
-    return float(np.interp(yq, spine["y"], spine["z"]))
+    return float(np.interp(yq, spine.y, spine.z))
 
 
 def _slice(V, mask, y, half=0.01):
@@ -77,7 +81,7 @@ def _spine_point(V, masks, spine, y, p, depth=None):
     ``spine_depth``) of the trunk depth at that height (section 4.2; bodies README)."""
     body = masks["trunk"] | masks["neck"] | masks["l_leg"] | masks["r_leg"]
     S = _slice(V, body, y, 0.012)
-    x0 = spine["x0"]
+    x0 = spine.x0
     zb = _back_z(spine, y)
     if len(S):
         mid = S[np.abs(S[:, 0] - x0) < 0.05]
@@ -99,12 +103,12 @@ def _spine_extrema(spine, yh, yt, p):
     bent pose, tilted a fit over the whole back and the extrema with it (a bent body
     had its basin at 44% of the span).  Falls back to the unconstrained extrema of
     :func:`_spine` when the span is not measurable."""
-    y, z = spine["y"], spine["z"]
+    y, z = spine.y, spine.z
     L = yt - yh
     (b0, b1), l1, gap = p.spine_windows
     span = (y >= yh + b0 * L) & (y <= yt)
     if L <= 0.05 or span.sum() < 10:
-        return spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
+        return spine.basin_y, spine.lumbar_y, spine.dorsal_y
     dev = z - np.polyval(np.polyfit(y[span], z[span], 1), y)
     idx = np.arange(len(y))
 
@@ -117,41 +121,48 @@ def _spine_extrema(spine, yh, yt, p):
     il = pick(span & (idx > ib) & (y <= yh + l1 * L), 1) if ib is not None else None
     idr = pick(span & (y >= y[il] + gap * L), -1) if il is not None else None
     if idr is None:
-        return spine["basin_y"], spine["lumbar_y"], spine["dorsal_y"]
+        return spine.basin_y, spine.lumbar_y, spine.dorsal_y
     tol, g = p.spine_extremum_tol, int(p.spine_extremum_gap)
     return (soft_extremum(y, dev, ib, -1, tol, g), soft_extremum(y, dev, il, 1, tol, g),
             soft_extremum(y, dev, idr, -1, tol, g))
 
 
-def _spine_joints(V, masks, spine, joints, p, warnings):
-    c = spine["confidence"]
+def _spine_joints(body, spine, joints, p):
+    """The spine joints (section 4.2) from the back profile ``spine`` and the joints
+    found so far (read: the hips, vt1 at the neck base, the skull base).  Returns name
+    -> Joint: humanoid_root, sacroiliac, vl5, vl1, vt10, vt1 (moved to the spine's
+    depth) and vc4."""
+    V, masks = body.V, body.masks
+    out = {}
+    c = spine.confidence
     hip_mid = 0.5 * (joints["l_hip"].position + joints["r_hip"].position)
-    joints["humanoid_root"] = Joint(hip_mid, min(joints["l_hip"].confidence, joints["r_hip"].confidence),
-                                    "joint", "midpoint of the hips")
+    out["humanoid_root"] = Joint(hip_mid, min(joints["l_hip"].confidence, joints["r_hip"].confidence),
+                                 "joint", "midpoint of the hips")
     vt1 = joints["vt1"].position
     yb, yl, yd = _spine_extrema(spine, float(hip_mid[1]), float(vt1[1]), p)
     sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
-    joints["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
+    out["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
     # vl5, vl1 and vt10 between the hips' height and the dorsal maximum (section 4.2:
     # the spine's curvature extrema; the lumbar minimum, the deepest point of the
     # lordosis, lies high on some bodies and low on others, see vl5_fraction)
     yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
     yh = float(hip_mid[1])
     y5 = yh + p.vl5_fraction * (yd - yh)
-    joints["vl5"] = Joint(_spine_point(V, masks, spine, y5, p, p.lumbar_depth), c, "joint",
-                          "spine: between the hips' height and the dorsal maximum")
+    out["vl5"] = Joint(_spine_point(V, masks, spine, y5, p, p.lumbar_depth), c, "joint",
+                       "spine: between the hips' height and the dorsal maximum")
     y1 = yh + p.vl1_fraction * (yd - yh)
-    joints["vl1"] = Joint(_spine_point(V, masks, spine, y1, p, p.lumbar_depth), c, "joint",
-                          "spine: between the hips' height and the dorsal maximum")
+    out["vl1"] = Joint(_spine_point(V, masks, spine, y1, p, p.lumbar_depth), c, "joint",
+                       "spine: between the hips' height and the dorsal maximum")
     y10 = yh + p.vt10_fraction * (yd - yh)
-    joints["vt10"] = Joint(_spine_point(V, masks, spine, y10, p, p.thoracic_depth), c, "joint",
-                           "spine: just below the dorsal maximum")
+    out["vt10"] = Joint(_spine_point(V, masks, spine, y10, p, p.thoracic_depth), c, "joint",
+                        "spine: just below the dorsal maximum")
     # vt1: in depth, like the other vertebrae, a fraction of the body's depth in front of
     # the back at its height (the neck axis it was found on is the neck's centre; the
     # vertebrae lie behind it); vc4 then on the cervical line to the skull base
     j1 = joints["vt1"]
     q1 = _spine_point(V, masks, spine, float(j1.position[1]), p, p.cervical_depth)
-    joints["vt1"] = Joint(q1, j1.confidence, j1.kind, j1.source + ", at the spine depth", j1.corrections)
+    out["vt1"] = Joint(q1, j1.confidence, j1.kind, j1.source + ", at the spine depth", j1.corrections)
     sb = joints["skullbase"].position
-    joints["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), 0.6, "joint",
-                          "cervical middle between vt1 and the skull base")
+    out["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), 0.6, "joint",
+                       "cervical middle between vt1 and the skull base")
+    return out

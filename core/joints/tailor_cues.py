@@ -198,3 +198,17 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
             elif abs(t - s_end) < p.end_tolerance * r_typ:
                 ends.append(c)
     return mids, ends
+
+
+def _tailor_region(V, masks, name, distal, poly, p):
+    """Vertex mask ``(n,)`` of the limb ``name`` plus the first ``distal_margin`` of its
+    ``distal`` part (hand, foot) along the limb's centre line ``poly``: the region whose
+    uniform Tailor labels give the limb's candidates (the wrist / ankle zone included)."""
+    dm = masks[distal]
+    region = masks[name].copy()
+    if dm.any() and masks[name].any():
+        td = poly.project(V[dm])[0]
+        ext = float(np.max(td)) - float(np.min(td))
+        near = td <= float(np.min(td)) + p.distal_margin * ext
+        region[np.flatnonzero(dm)[near]] = True
+    return region

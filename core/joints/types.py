@@ -68,7 +68,7 @@ class _Limb:
     radius: float        # typical tube radius, metres
     candidates: np.ndarray   # (c, 4): t, scale index, region size, stability (track std)
     cand_pos: np.ndarray     # (c, 3) centroid positions
-    joints: dict = field(default_factory=dict)   # 'mid'/'end' -> (t, confidence, source)
+    profile: object = None   # its section profile (_Profile)
 
 
 @dataclass
@@ -111,6 +111,88 @@ class _Cand:
     agree: float = 0.0  # 0..1: support by an independent cue at the same place
     cost: float = 0.0   # plausibility cost of this candidate alone (lower is better)
     ratio_term: float = np.inf  # |log(lower/upper / expected)| in ratio_tolerance units
+
+
+@dataclass(frozen=True)
+class Body:
+    """What every region measures: the analysis mesh and its annotation.
+
+    ``V (n, 3)`` canonical metres, ``F (m, 3)``, ``N (n, 3)`` vertex normals,
+    ``labels (n, k)`` Tailor labels per scale, ``masks``: part name -> ``(n,)`` bool,
+    ``edges (e, 2)`` the unique edges of ``F``, ``fine``: ``(V_fine, F_fine,
+    proxy_of_fine)`` or None (see :func:`core.joints.find_joints`).
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    N: np.ndarray
+    labels: np.ndarray
+    masks: dict
+    edges: np.ndarray
+    fine: tuple = None
+
+    def points(self, part):
+        """A part's points ``(k, 3)``: the full-resolution surface's when given."""
+        if self.fine is None:
+            return self.V[self.masks[part]]
+        return self.fine[0][self.masks[part][self.fine[2]]]
+
+
+@dataclass(frozen=True)
+class SpineProfile:
+    """The back profile (section 4.2, torso): the Catmull-Rom curve ``y, z (k,)``
+    (height, depth of the back surface), its curvature ``kappa (k,)``, the mid-plane
+    ``x0`` and half-width ``half_w`` of the trunk, the unconstrained extrema heights
+    (basin, lumbar minimum, dorsal maximum, shoulder), the traced range
+    (``bottom_y`` .. ``top_y``) and a confidence 0..1 from the lumbar curve's depth."""
+
+    y: np.ndarray
+    z: np.ndarray
+    kappa: np.ndarray
+    x0: float
+    half_w: float
+    basin_y: float
+    lumbar_y: float
+    dorsal_y: float
+    shoulder_y: float
+    top_y: float
+    bottom_y: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class LimbSide:
+    """One limb after its root and end joints: the candidates of its knee/elbow.
+
+    ``root_s``, ``s_end``: arc lengths of the root (hip, shoulder) and the end joint
+    (ankle, wrist) on the limb centre line; ``pool``: its costed knee/elbow candidates
+    (:class:`_Cand`); ``joints``: the root and end joints found; ``warnings``."""
+
+    name: str
+    kind: str
+    profile: object
+    root_s: float
+    s_end: float
+    pool: list
+    joints: dict
+    warnings: tuple
+
+    @property
+    def lens(self):
+        """``(root_s, s_end)``."""
+        return self.root_s, self.s_end
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A knee/elbow placed on its limb: arc length ``s``, confidence, source,
+    corrections (tuple of str) and the chosen candidate (None: by the proportion)."""
+
+    s: float
+    confidence: float
+    source: str
+    corrections: tuple
+    cand: object
 
 
 def _part_mask(ann, name):
