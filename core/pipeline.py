@@ -370,7 +370,7 @@ def _analyse(result, prep, params, progress, t0):
     result.annotation = ann
     result.warnings.extend(getattr(ann, "warnings", []))
     fine = fine_surface(prep) if prep.decimated else None
-    js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, seg, ann, params.joints,
+    js = _stage(result, "joints", lambda: _joints.find_joints(pS, pF, result.tailor, ann, params.joints,
                                                               fine=fine), progress, 0.7)
     result.joints = js
     result.warnings.extend(getattr(js, "warnings", []))

@@ -183,7 +183,7 @@ def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     from core.joints.limb_choice import _choose_mids
     from core.joints.types import _Cand
 
-    p = JointParams()
+    p = JointParams().integrity
     left = [_Cand(s=0.14, cue="narrowing", strength=1.0, cost=-0.2),
             _Cand(s=0.25, cue="tailor", strength=0.5, cost=0.1)]
     right = [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.0)]
@@ -215,13 +215,13 @@ def test_near_tie_pairs_share_the_joint_instead_of_jumping():
             return [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.3, ratio_term=0.5),
                     _Cand(s=0.29, cue="bulge", strength=1.0, cost=0.3 + delta, ratio_term=0.5)]
         pools = {"l": pool(), "r": pool()}
-        p = replace(JointParams(), pair_temperature=T)
+        p = replace(JointParams().integrity, pair_temperature=T)
         pairs = _mid_pairs(pools, lens, p)
         if T == 0:
             return _choose_mids(pools, lens, p, pairs)["l"][0].s
         return _pair_mean(pairs, 0, lambda c: c.s, T)
 
-    T = JointParams().pair_temperature
+    T = JointParams().integrity.pair_temperature
     assert T > 0
     assert abs(place(-0.02, 0) - place(0.02, 0)) > 0.039          # the choice jumps
     assert abs(place(-0.02, T) - place(0.02, T)) < 0.01           # the shared place moves
@@ -238,11 +238,11 @@ def test_missing_parts_raise_a_clear_error():
     tr = type("T", (), {"labels": np.zeros((10, 2), np.int8)})()
     ann = StandinAnnotation(parts=np.zeros(10, np.int8), part_names=PART_NAMES, axes={}, sections={})
     with pytest.raises(SkelexError, match="not recognised"):
-        find_joints(V, F, tr, None, ann)
+        find_joints(V, F, tr, ann)
     # a full-resolution surface that does not fit the analysis mesh is refused first
     for bad in ((V, F), (V, F, np.zeros(9, int)), (V, F, np.full(10, 10)), (V[:, :2], F, np.zeros(10, int))):
         with pytest.raises(SkelexError, match="full-resolution surface"):
-            find_joints(V, F, tr, None, ann, fine=bad)
+            find_joints(V, F, tr, ann, fine=bad)
 
 
 # --------------------------------------------------------------------------- #
@@ -267,7 +267,7 @@ def body(request):
     from core.skeleton import build_skeleton
 
     pV, pF, tr, ann, gt = prepared_body(request.param)
-    js = find_joints(pV, pF, tr, None, ann)
+    js = find_joints(pV, pF, tr, ann)
     return request.param, pV, js, build_skeleton(js), gt
 
 
@@ -346,7 +346,7 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     from core.joints.limb_choice import _choose_mids
     from core.joints.types import _Cand
 
-    p = JointParams()
+    p = JointParams().integrity
     lens = {"l": (0.0, 0.50), "r": (0.0, 0.55)}
 
     def cand(s, side, cue="narrowing"):
@@ -375,7 +375,7 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     from core.joints.limb_choice import _pool_proportions
     from core.joints.types import Placed, _Cand
 
-    p = JointParams()
+    p = JointParams().integrity
     lens = {"l": (0.0, 0.90), "r": (0.02, 0.94)}
     strong = _Cand(s=0.02 + 0.50 * 0.92, cue="tailor", strength=0.8, cost=-0.2)
     weak = _Cand(s=0.45 * 0.90, cue="narrowing", strength=0.2, cost=0.8)
@@ -405,7 +405,7 @@ def test_a_tailor_cluster_vouches_for_the_knee_but_the_narrowing_places_it():
     from core.joints.limb_choice import _cue_merged
     from core.joints.types import _Cand
 
-    p = JointParams()
+    p = JointParams().integrity
     w = p.tailor_place_weight
     assert 0 < w < 1
 
@@ -467,14 +467,14 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
         return J
 
     J = body(3.0)
-    moved = _pool_shoulders(J, x0, JointParams())
+    moved = _pool_shoulders(J, x0, JointParams().shoulder)
     assert sorted(moved) == ["l_shoulder", "r_shoulder"]
     J.update(moved)
     L, R = J["l_shoulder"].position, J["r_shoulder"].position
     assert np.allclose(L, [x0 + 0.175, 1.505, -0.025])
     assert np.allclose(R, [2 * x0 - L[0], L[1], L[2]])
     J0, J = body(30.0), body(30.0)
-    assert _pool_shoulders(J, x0, JointParams()) == {}
+    assert _pool_shoulders(J, x0, JointParams().shoulder) == {}
     for k in ("l_shoulder", "r_shoulder"):
         assert np.array_equal(J[k].position, J0[k].position)
 
@@ -512,9 +512,9 @@ def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     s = np.linspace(0.0, 0.4, 81)
     taper = 0.30 - 0.2 * s
     dip = taper - 0.012 * np.exp(-((s - 0.2) / 0.02) ** 2)
-    found = _narrowings(dip, 5, 76, 6, JointParams())
+    found = _narrowings(dip, 5, 76, 6, JointParams().limb)
     assert len(found) == 1 and abs(s[found[0]] - 0.2) <= 0.01
-    assert _narrowings(taper, 5, 76, 6, JointParams()) == []
+    assert _narrowings(taper, 5, 76, 6, JointParams().limb) == []
 
 
 def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid():
@@ -562,7 +562,7 @@ def test_root_joint_is_projected_on_the_straight_limb_line_not_its_curved_start(
         Pc[first, 1] = curl * (1.0 - s[first] / 0.02) ** 2
         prof = _Profile(s=s, P=Pc, T=np.tile([1.0, 0.0, 0.0], (len(s), 1)), c=Pc.copy(),
                         per=2 * np.pi * r, r=r)
-        assert abs(_root_s(prof, q, JointParams()) - (-0.05)) < 2e-3
+        assert abs(_root_s(prof, q, JointParams().limb) - (-0.05)) < 2e-3
 
 
 def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
@@ -582,7 +582,7 @@ def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     fork = V[(np.abs(V[:, 0]) < 0.01) & (np.abs(V[:, 2]) < 0.02)]
     fork_y = fork[:, 1][fork[:, 1] < 1.0].min() if len(fork) else None
     masks = {"trunk": V[:, 1] > (fork_y if fork_y is not None else 0.9) + 0.03}
-    y, how = _crotch_height(V, F, masks, 0.0, JointParams())
+    y, how = _crotch_height(V, F, masks, 0.0, JointParams().hip)
     assert how == "midplane"
     assert fork_y is not None and abs(y - fork_y) < 0.006
 
@@ -604,7 +604,7 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
          + 0.3 * np.clip(y - 1.45, 0, None))                # neck leaning forward
     spine = SpineProfile(y=y, z=z, kappa=np.zeros_like(y), x0=0.0, half_w=0.15, basin_y=0.0, lumbar_y=0.0,
                          dorsal_y=0.0, shoulder_y=1.5, top_y=1.5, bottom_y=0.85, confidence=1.0)
-    yb, yl, yd = _spine_extrema(spine, 1.0, 1.5, JointParams())
+    yb, yl, yd = _spine_extrema(spine, 1.0, 1.5, JointParams().spine)
     assert abs(yb - 0.95) < 0.01
     assert abs(yl - 1.12) < 0.01
     assert abs(yd - 1.35) < 0.015
@@ -654,7 +654,7 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
     an, d, L = np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.22
     got = []
     for V, F in meshes:
-        q = _ball_of_foot(V, F, np.ones(len(V), bool), an, d, L, JointParams())
+        q = _ball_of_foot(V, F, np.ones(len(V), bool), an, d, L, JointParams().tips)
         assert q is not None
         assert abs(q[2] - centre[2]) < 0.004, q
         assert np.abs(q[:2] - centre[:2]).max() < 0.0015, q
@@ -681,7 +681,7 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     for V in (Vi * axes + centre, Vs):
         H = V[V[:, 1] > centre[1] - 0.05]
         raw.append(H[np.argmax(H[:, 1])])
-        q, how = _skull_tip(H, JointParams())
+        q, how = _skull_tip(H, JointParams().tips)
         assert how == "mesh"
         assert np.linalg.norm(q - top) < 0.002, (q, top)
         got.append(q)
@@ -698,7 +698,7 @@ def test_open_top_of_the_head_is_a_hole_in_its_cap_only():
     from core.joints import JointParams
     from core.joints.head_tips import _open_top
 
-    p = JointParams()
+    p = JointParams().tips
     V, F = icosphere(3, 0.1)
     V = V[:, [0, 2, 1]] + [0.0, 1.6, 0.0]           # the icosphere's pole up (+Y)
     head = np.ones(len(V), bool)
@@ -718,7 +718,7 @@ def test_wrist_follows_the_widening_into_the_hand_continuously():
     from core.joints.limbs import _end_joint
     from core.joints.types import _Profile
 
-    p = JointParams()
+    p = JointParams().limb
     s = np.arange(0.0, 0.6, p.profile_step)
     r = np.full(len(s), 0.025)
     P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
@@ -745,7 +745,7 @@ def test_wrist_on_a_long_flat_forearm_minimum_stays_at_the_hand():
     from core.joints.limbs import _end_joint
     from core.joints.types import _Profile
 
-    p = JointParams()
+    p = JointParams().limb
     s = np.arange(0.0, 0.6, p.profile_step)
     r = np.full(len(s), 0.025)
     P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
@@ -848,7 +848,7 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     from core.joints.types import _Limb, _Profile
 
     p = JointParams()
-    s = np.arange(0.0, 0.8, p.profile_step)
+    s = np.arange(0.0, 0.8, p.limb.profile_step)
     r = np.full(len(s), 0.05)
     P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
     T = np.tile([0.0, -1.0, 0.0], (len(s), 1))
@@ -859,12 +859,12 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     i_end = len(s) - 4
     narrow = {}
     for kind in ("leg", "arm"):
-        tmid, _ = _tailor_mid_candidates(limb, prof, 0.0, float(s[i_end]), 8, p)
-        pool = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, tmid, p)
+        tmid, _ = _tailor_mid_candidates(limb, prof, 0.0, float(s[i_end]), 8, p.tailor, p.limb.mid_margin)
+        pool = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, tmid, p.limb, p.integrity)
         narrow[kind] = sorted(c.s for c in pool if c.cue == "narrowing")
-    off = p.knee_offset * 0.05
+    off = p.limb.knee_offset * 0.05
     assert len(narrow["leg"]) == 1 and abs(narrow["leg"][0] - (0.33 - off)) < 0.011, narrow
-    assert any(abs(x - (0.41 - p.elbow_offset * 0.05)) < 0.011 for x in narrow["arm"]), narrow
+    assert any(abs(x - (0.41 - p.limb.elbow_offset * 0.05)) < 0.011 for x in narrow["arm"]), narrow
 
 
 def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forwards():

@@ -137,7 +137,7 @@ def _validate_fine(fine, n):
     return Vf, Ff, pof
 
 
-def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine=None):
+def find_joints(V, F, tailor_result, annotation, params=None, fine=None):
     """Locate the H-ANIM joints of an annotated body (paper section 4.2).
 
     Parameters
@@ -147,8 +147,6 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
     F : (m, 3) int
     tailor_result : core.tailor.TailorResult
         ``labels (n, k)`` are used.
-    segmentation : core.plumber.Segmentation
-        Not needed beyond the annotation (kept for the pipeline's signature).
     annotation : core.annotate.Annotation
         ``parts (n,)``, ``part_names``, ``axes`` (part -> (p, 3) ordered from the
         trunk outwards), ``sections`` (part -> (p,) lengths).
@@ -180,28 +178,28 @@ def find_joints(V, F, tailor_result, segmentation, annotation, params=None, fine
                 edges=edge_topology(F, len(V))[0], fine=fine)  # (edges: the limbs' geodesic distances)
     limbs = {f"{s}_{kind}": _limb(body, s, kind, p) for s in "lr" for kind in ("arm", "leg")}
     neck, warnings = _neck_axis(V, masks, annotation)
-    spine, w = _spine(body, neck, p)
+    spine, w = _spine(body, neck, p.spine)
     warnings += w
-    roots = provisional_roots(body, {n: lb.profile for n, lb in limbs.items()}, spine.x0, p)
+    roots = provisional_roots(body, {n: lb.profile for n, lb in limbs.items()}, spine.x0, p.hip, p.shoulder)
     joints, s_end = {}, {}
     for kind in ("arm", "leg"):
         new, w, ends = _limb_joints(body, limbs, roots, kind, tuple(warnings), p)
         joints.update(new)
         warnings += w
         s_end.update(ends)
-    joints.update(_pool_shoulders(joints, spine.x0, p))
-    joints.update(_hand_and_foot_tips(body, joints, p))
-    new, w = _head(body, neck, p)
+    joints.update(_pool_shoulders(joints, spine.x0, p.shoulder))
+    joints.update(_hand_and_foot_tips(body, joints, p.tips))
+    new, w = _head(body, neck, p.head, p.tips, p.limb.profile_step)
     joints.update(new)
     warnings += w
-    joints.update(_neck_base(neck, joints, spine.x0, p))
+    joints.update(_neck_base(neck, joints, spine.x0, p.head))
     # the ankle between the malleoli, behind and medial of the shank section's centre
     # (after the feet: their axis and tips were measured from the section centre)
     for s in "lr":
         J0 = joints[f"{s}_talocrural"]
-        off = _ankle_offset(limbs[f"{s}_leg"].profile, s_end[f"{s}_leg"], s, p)
+        off = _ankle_offset(limbs[f"{s}_leg"].profile, s_end[f"{s}_leg"], s, p.limb)
         joints[f"{s}_talocrural"] = Joint(J0.position + off, J0.confidence, J0.kind, J0.source, J0.corrections)
-    joints.update(_spine_joints(body, spine, joints, p))
+    joints.update(_spine_joints(body, spine, joints, p.spine))
     return JointSet(joints=joints, warnings=tuple(warnings))
 
 
@@ -215,11 +213,11 @@ def _limb(body, s, kind, p):
     typical radius and Tailor candidates (:class:`_Limb`)."""
     V, F, masks = body.V, body.F, body.masks
     name, distal = f"{s}_{kind}", f"{s}_{_DISTAL[kind]}"
-    prof = _limb_profile(V, F, body.edges, masks, name, distal, p)
+    prof = _limb_profile(V, F, body.edges, masks, name, distal, p.limb)
     poly = Polyline(prof.P)
     radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
-    region = _tailor_region(V, masks, name, distal, poly, p)
-    cand, pos = _limb_candidates(V, F, body.labels, p.feature_labels, region, poly, radius, p)
+    region = _tailor_region(V, masks, name, distal, poly, p.tailor)
+    cand, pos = _limb_candidates(V, F, body.labels, p.tailor.feature_labels, region, poly, radius, p.tailor)
     return _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius, candidates=cand, cand_pos=pos,
                  profile=prof)
 
@@ -230,12 +228,12 @@ def _limb_side(body, limb, root, p):
     source)``."""
     s, kind, name, prof = limb.side, limb.kind, limb.name, limb.profile
     rp, rc, rsrc = root
-    root_s = _root_s(prof, rp, p) if p.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
+    root_s = _root_s(prof, rp, p.limb) if p.limb.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
     s_bound = _boundary_s(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}")
-    s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p)
-    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p)
-    pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p)
-    if any(abs(c.s - s_end) < p.tailor_support * prof.r[i_min] for c in tend):
+    s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p.limb)
+    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor, p.limb.mid_margin)
+    pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p.limb, p.integrity)
+    if any(abs(c.s - s_end) < p.tailor.tailor_support * prof.r[i_min] for c in tend):
         conf_end = min(1.0, conf_end + 0.2)
     jn = _END[kind]
     joints = {f"{s}_{_ROOT[kind]}": Joint(rp, rc, "joint", rsrc),
@@ -256,14 +254,15 @@ def _limb_joints(body, limbs, roots, kind, seen, p):
         joints.update(sides[s].joints)
         warnings += sides[s].warnings
     jn = _MID[kind]
-    placed, w = place_mids(sides, jn, seen + tuple(warnings), p)
+    placed, w = place_mids(sides, jn, seen + tuple(warnings), p.integrity, p.limb.agree_radius)
     warnings += w
     for s in "lr":
         prof, q = sides[s].profile, placed[s]
-        pos = prof.at(q.s) + _front_offset(prof, q.s, p.knee_front if kind == "leg" else p.elbow_front)
+        pos = prof.at(q.s) + _front_offset(prof, q.s, p.limb.knee_front if kind == "leg" else p.limb.elbow_front)
         joints[f"{s}_{jn}"] = Joint(pos, q.confidence, "joint", q.source, tuple(q.corrections))
         if kind == "arm":
             # (from the elbow's section centre: the shoulder's rules were measured on it)
-            sq, cf, src = _shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s), p)
+            sq, cf, src = _shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s),
+                                                 p.shoulder)
             joints[f"{s}_shoulder"] = Joint(sq, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
     return joints, warnings, {sides[s].name: sides[s].s_end for s in "lr"}

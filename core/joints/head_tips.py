@@ -43,7 +43,7 @@ def _boundary_centroid(V, masks, a, b):
     return A[d <= thr].mean(0)
 
 
-def _skullbase(V, F, masks, p):
+def _skullbase(V, F, masks, p, step):
     """Skull base (atlanto-occipital joint) from the head/neck midline profile.
 
     The joint sits where the neck meets the skull, behind the underside of the jaw:
@@ -66,7 +66,6 @@ def _skullbase(V, F, masks, p):
     # the front profile: the most anterior point of exact sagittal cuts across the strip
     # (:func:`back_profile` of the mirrored depth) at heights of a fixed grid (the most
     # anterior vertex of bins from the lowest neck vertex moved with the neck label)
-    step = p.profile_step
     y0 = np.floor(y_lo / step) * step
     nbin = int(np.ceil((hc[1] - y0) / step))
     flip = np.array([1.0, 1.0, -1.0])
@@ -260,17 +259,18 @@ def _hand_and_foot_tips(body, joints, p):
     return out
 
 
-def _head(body, neck, p):
-    """The crown (skull_tip) and the skull base, ``neck`` the neck axis (Polyline).
+def _head(body, neck, p, tp, step):
+    """The crown (skull_tip) and the skull base, ``neck`` the neck axis (Polyline);
+    ``p``: HeadParams, ``tp``: TipParams, ``step``: the profile spacing (metres).
     Returns ``(name -> Joint, warnings)``."""
     V, F, masks = body.V, body.F, body.masks
     out, warnings = {}, []
-    tip, how = _skull_tip(body.points("head"), p)
+    tip, how = _skull_tip(body.points("head"), tp)
     out["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
-    if how == "dome" and _open_top(V, F, masks["head"], p):
+    if how == "dome" and _open_top(V, F, masks["head"], tp):
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head")
-    sb = _skullbase(V, F, masks, p)
+    sb = _skullbase(V, F, masks, p, step)
     if sb is None:
         _, q, _ = neck.project(jb[None])
         warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")

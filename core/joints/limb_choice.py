@@ -162,7 +162,7 @@ def _integrity_notes(c, by_sym, pool, jn, other, ratio_now, rt):
     return out
 
 
-def _place_mid(s, side, c, by_sym, pairs, jn, p):
+def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
     """The knee/elbow of side ``s`` (``'l'``/``'r'``, a :class:`LimbSide`) from its
     chosen candidate ``c`` (None: none) and the candidate ``pairs`` of both sides.
     Returns ``(Placed, messages)``."""
@@ -183,7 +183,7 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p):
     else:
         s_mid = _cue_merged(c, pool, p)
     cues = {c.cue} | {q.cue for q in pool if q.cue != c.cue
-                      and abs(q.s - c.s) < p.agree_radius * prof.r[prof.index(c.s)]}
+                      and abs(q.s - c.s) < agree_radius * prof.r[prof.index(c.s)]}
     src = CUE_SOURCES[c.cue]
     if len(cues) > 1:
         src += " + " + ", ".join(sorted(cues - {c.cue}))
@@ -194,11 +194,12 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p):
     return Placed(s_mid, conf, src, tuple(msgs), c), msgs
 
 
-def place_mids(sides, jn, seen, p):
+def place_mids(sides, jn, seen, p, agree_radius):
     """Integrity check of one pair of limbs (section 4.2): the knees (elbows) of
     ``sides`` (side -> :class:`LimbSide`), chosen together, placed, then pooled to one
     segment proportion.  ``jn``: the joint's name ('knee', 'elbow'); ``seen``: the
-    warnings so far (a correction already reported is not repeated).  Returns
+    warnings so far (a correction already reported is not repeated); ``p``:
+    IntegrityParams; ``agree_radius``: LimbParams.agree_radius.  Returns
     ``(side -> Placed, warnings)``."""
     pools = {s: sides[s].pool for s in "lr"}
     lens = {s: sides[s].lens for s in "lr"}
@@ -207,7 +208,7 @@ def place_mids(sides, jn, seen, p):
     placed, warnings = {}, []
     for s in "lr":
         c, by_sym = chosen[s]
-        placed[s], msgs = _place_mid(s, sides[s], c, by_sym, pairs, jn, p)
+        placed[s], msgs = _place_mid(s, sides[s], c, by_sym, pairs, jn, p, agree_radius)
         warnings += [f"{sides[s].name}: {m}" for m in msgs]
     placed = _pool_proportions(placed, lens, p)
     for s in "lr":

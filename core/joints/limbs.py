@@ -360,13 +360,14 @@ def _extremum_centre(s, x, i, a, b, level):
     return float(np.dot(w, s[lo:hi + 1]) / w.sum())
 
 
-def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p):
+def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     """All knee/elbow candidates of one limb (geometric cues and the Tailor clusters),
     each with its plausibility cost: the lower/upper ratio (``leg_ratio``,
     ``arm_ratio``), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence).
     ``tailor_mids``: the limb's Tailor knee/elbow candidates
-    (:func:`core.joints.tailor_cues._tailor_mid_candidates`), costed here in place."""
+    (:func:`core.joints.tailor_cues._tailor_mid_candidates`), costed here in place.
+    ``p``: LimbParams, ``ip``: IntegrityParams (the control-skeleton ratios)."""
     prom = p.knee_narrowing_prominence if kind == "leg" else p.narrowing_prominence
     geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prom)
     off = p.knee_offset if kind == "leg" else p.elbow_offset
@@ -375,7 +376,7 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p):
         sq = sc if cue in ("bend", "bulge") else float(sc - off * prof.r[i])
         pool.append(_Cand(s=sq, cue=cue, strength=strength))
     pool += tailor_mids
-    ratio = p.leg_ratio if kind == "leg" else p.arm_ratio
+    ratio = ip.leg_ratio if kind == "leg" else ip.arm_ratio
     R = p.agree_radius * r_typ
     weight = {"narrowing": p.prominence_weight, "bend": p.prominence_weight, "tailor": p.tailor_weight,
               "bulge": p.bulge_weight}
@@ -391,7 +392,7 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p):
         if up <= 0 or low <= 0:
             c.cost = np.inf
             continue
-        c.ratio_term = abs(np.log((low / up) / ratio)) / p.ratio_tolerance
+        c.ratio_term = abs(np.log((low / up) / ratio)) / ip.ratio_tolerance
         c.cost = c.ratio_term - weight[c.cue] * c.strength - p.agree_weight * c.agree
     # the bony prominences compete like the other cues, with their lower weight (they
     # used to enter only when no other cue had plausible proportions: that gate flipped

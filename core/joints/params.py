@@ -1,12 +1,12 @@
 """Parameters of joint location (paper section 4.2)."""
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .types import _BLEND, _DIP
 
 
 @dataclass(frozen=True)
-class JointParams:
-    """Parameters of joint location (paper section 4.2; NOTES.md sections 3 and 5)."""
+class TailorParams:
+    """The paper's Tailor cues on the limbs (section 4.2; :mod:`core.joints.tailor_cues`)."""
 
     feature_labels: tuple = (_BLEND, _DIP)
     """Tailor labels whose uniform regions are joint candidates (section 4.2: "regions
@@ -36,92 +36,39 @@ class JointParams:
     min_track_scales: int = 2
     """A candidate must be seen at this many scales at least."""
 
-    leg_ratio: float = 1.03
-    """Expected lower/upper leg ratio, measured as the joints measure it: along the leg's
-    centre line from the hip's projection to the ankle (section 4.2 integrity check).
-    The paper's control skeleton uses 0.95; the ground-truth knees of the 19 dev bodies
-    lie at 1.00-1.18 on that line (median 1.03, log s.d. 0.045; Drillis & Contini's
-    shank/thigh is 1.0).  0.95 pulled the choice towards candidates below the knee:
-    knee error 1.23 -> 1.13 cm (clean and 0.2 mm noise draws), and a near-tie on dev14
-    that moved both knees 7 cm under 0.2 mm of noise is gone."""
-
-    arm_ratio: float = 1.0
-    """Expected lower/upper arm ratio, measured the same way (shoulder to wrist along the
-    arm's centre line).  The paper uses 0.90; the dev bodies' ground truth lies at
-    0.86-1.21 (median 1.03, log s.d. 0.094): elbow error 1.38 -> 1.21 cm (1.02: 1.18, but
-    an elbow near-tie flips by 5 cm under noise)."""
-
-    ratio_tolerance: float = 0.22
-    """A limb whose |log(ratio / expected)| exceeds this is implausible (the crural and
-    brachial indices vary by about 1% s.d.; the control-skeleton ratios are less exact,
-    and poses shorten projected segments; reconstructed)."""
-
     end_tolerance: float = 2.0
     """The wrist/ankle lies within this many limb radii of the end of the limb tube
     (where the hand/foot cap begins; reconstructed)."""
 
-    stability_weight: float = 0.3
-    """Weight of the candidates' instability (pair displacement in limb radii, and
-    1 / number of scales) against the proportion terms (reconstructed)."""
+    tailor_kmax: int = 3
+    """Tailor candidates: the clusters of K-means with k = 2 (the paper's number of
+    joints per limb) and of finer partitions up to this k (the "other clusters" the
+    integrity check chooses from, section 4.2)."""
 
-    symmetry_tolerance: float = 0.12
-    """Left and right segment lengths may differ by this fraction before the less
-    plausible side is re-chosen (section 4.2: "the first resulting skeleton is not
-    necessarily symmetric")."""
+    tailor_support: float = 1.5
+    """Stable Tailor Blend/Dip candidates within this many radii of a joint raise its
+    confidence (the paper's cue, used as corroboration)."""
 
-    spine_band: float = 0.25
-    """Half-width of the back strip searched for the spine, as a fraction of the trunk
-    half-width (section 4.2: the nearest mesh points to the spine's main axis)."""
 
-    hip_probe: float = 0.5
-    """The leg section for the hip's lateral position is cut this many leg radii
-    below the crotch (the leg tube section nearest the trunk; reconstructed)."""
-
-    spine_samples: int = 120
-    """Catmull-Rom resampling density of the back profile (section 4.2)."""
-
-    spine_extremum_tol: float = 0.005
-    """Back-profile samples within this depth (metres) of an extremum share it (see
-    :func:`soft_extremum`)."""
-
-    spine_extremum_gap: int = 3
-    """... and that run of samples goes on across notches of at most this many samples
-    (about 2 cm of back) outside the tolerance: a one-sample notch in the flat upper
-    back cut the run, the kyphosis jumping 3.7 cm between a 1M and a 20K version of one
-    body (vt10 shifts on 12 dev bodies 3.2 cm at most -> 1.3; vt10 error 2.63 -> 2.72
-    cm; measured when the profile was the most posterior vertex per height bin -- the
-    exact cuts of :func:`back_profile` are smoother, the gap was kept)."""
-
-    spine_windows: tuple = ((-0.15, 0.25), 0.6, 0.1)
-    """Anatomical ranges of the back-profile extrema, in fractions of the hips-to-neck
-    span: the basin's range, the lordosis' upper bound, the kyphosis' least height
-    above the lordosis (see :func:`_spine_extrema`)."""
-
-    spine_depth: float = 0.30
-    """Spine joints lie this fraction of the trunk depth in front of the back surface
-    (the control spine runs inside the torso, a few cm in front of the vertebrae;
-    bodies README); used where no level-specific depth below applies."""
-
-    sacroiliac_depth: float = 0.47
-    """Sacroiliac depth as a fraction of the trunk section depth from the back surface:
-    the pelvis centre lies deep behind the flat sacrum (dev bodies, measured at the
-    true height: 0.39-0.54)."""
-
-    lumbar_depth: float = 0.19
-    """vl5 and vl1 depth fraction from the back surface (dev bodies: 0.11-0.27; the
-    belly makes the lumbar section deep in front of the spine)."""
-
-    thoracic_depth: float = 0.25
-    """vt10 depth fraction from the back surface (dev bodies: 0.09-0.39, lower on
-    male chests)."""
-
-    cervical_depth: float = 0.35
-    """vt1 depth fraction from the back surface at the neck base (dev bodies:
-    0.28-0.41)."""
+@dataclass(frozen=True)
+class LimbParams:
+    """Limb profiles, end joints and knee/elbow cues (section 4.2; :mod:`core.joints.limbs`)."""
 
     profile_step: float = 0.005
     """Spacing (metres) of the cross-sections cut along each limb's centre line
     (reconstructed: well below the size of the narrowings, about a vertex spacing)."""
+
+    root_line: float = 0.10
+    """The root joint of a limb (hip, shoulder) lies off the limb's centre line, before
+    its start: its arc length is its projection on the straight line fitted to this
+    length (metres) of the centre line (:func:`_root_s`), not on the curved start of
+    the line (0 = the old projection on the centre line, extended straight beyond its
+    first segment).  12 dev bodies at 20K vs 1M vertices: worst joint shift per body
+    0.85 -> 0.74 cm on average, 1.56 -> 1.03 at most (elbows that flipped with the arm's
+    upper length); limb error unchanged (1.046 / 1.048 cm on the 19 bodies)."""
+
+    root_line_skip: float = 0.02
+    """The fitted stretch starts this far (metres) from the start of the centre line."""
 
     foot_turn_deg: float = 40.0
     """The foot begins where the leg centre line turns below this elevation (degrees
@@ -167,6 +114,13 @@ class JointParams:
     wrist_before: float = 0.4
     """See ``wrist_widening`` (dev bodies: the ground-truth wrist 0.41 radii, sd 0.11,
     before the widening by 1.08)."""
+
+    wrist_min_tol: float = 0.01
+    """The narrowest forearm section is the weighted mean station of the run of
+    stations whose perimeter is within this fraction of the least one
+    (:func:`soft_extremum`): the forearm's taper ends in a shallow minimum whose single
+    lowest station jumped between triangulations (10 dev bodies, 1M vs 20K wrists up
+    to 1.24 cm apart -> 0.66).  0 = that lowest station."""
 
     knee_offset: float = 0.6
     """The knee centre lies this many section radii proximal of the narrowest section
@@ -223,51 +177,6 @@ class JointParams:
     """Weight of a narrowing's depth against the control-skeleton ratio when choosing
     among several narrowings (integrity check, section 4.2)."""
 
-    tailor_support: float = 1.5
-    """Stable Tailor Blend/Dip candidates within this many radii of a joint raise its
-    confidence (the paper's cue, used as corroboration)."""
-
-    crotch_band: float = 0.02
-    """Half-width (metres) of the mid-plane strip whose lowest trunk vertex starts the
-    crotch search."""
-
-    crotch_window: tuple = (0.08, 0.03)
-    """How far below and above that vertex (metres) the mid-plane cut is searched for
-    the crotch (dev bodies: the crotch is 0.3-6 cm below it, 6 cm with a crotch hole)."""
-
-    hip_probe_m: float = 0.03
-    """The thigh section measured for the hip is cut this far (metres) below the
-    crotch: the first section of the thigh as a tube of its own."""
-
-    hip_rise: float = 0.95
-    """The hip centre lies this many thigh radii above the crotch (dev bodies:
-    0.75-1.24; the femoral head sits in the pelvis above the thigh junction)."""
-
-    hip_rise_fold: float = 0.62
-    """The same above the lowest trunk vertex, where the crotch cannot be cut on the
-    mid-plane (thighs touching there)."""
-
-    hip_depth_back: float = 0.35
-    """... and this many thigh radii behind the thigh section centre (dev bodies:
-    0.15-0.75: the femoral head is behind the bulk of the thigh)."""
-
-    hip_depth_fraction: float = 0.45
-    """The hip centre lies this fraction of the body depth (back to front of the trunk
-    and thigh section at the hip height, on that side) in front of the back (dev
-    bodies: 0.37-0.51; the femoral head sits slightly behind the middle)."""
-
-    hip_slab: tuple = (0.04, 0.015)
-    """Half-width across and half-height (metres) of that section's slab."""
-
-    hip_cut_offsets: tuple = (-0.02, -0.01, 0.0, 0.01, 0.02)
-    """Heights (metres, relative to the probe height) of the horizontal thigh cuts whose
-    median centre gives the hip's across position."""
-
-    shoulder_inset: float = 0.3
-    """The shoulder centre lies on the upper-arm line extended this many upper-arm
-    radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
-    truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
-
     narrowing_prominence: float = 0.002
     """A perimeter minimum is a narrowing when it is at least this fraction of the
     median perimeter below the lower of its two neighbouring maxima."""
@@ -307,11 +216,6 @@ class JointParams:
     bulge_weight: float = 0.2
     """Weight of such a bulge's relative height (weaker evidence than a narrowing)."""
 
-    tailor_kmax: int = 3
-    """Tailor candidates: the clusters of K-means with k = 2 (the paper's number of
-    joints per limb) and of finer partitions up to this k (the "other clusters" the
-    integrity check chooses from, section 4.2)."""
-
     tailor_weight: float = 0.5
     """Weight of a Tailor cluster's stability across scales (pair displacement, number
     of scales) against the proportion term when choosing the knee/elbow."""
@@ -323,27 +227,41 @@ class JointParams:
     agree_weight: float = 0.5
     """Weight of the agreement between independent cues."""
 
-    cue_merge_radius: float = 0.03
-    """Knee/elbow candidates of one limb within this distance (metres, along the limb)
-    of the chosen one are averaged with it, weighted by ``exp(-cost / temperature)``."""
 
-    cue_merge_temperature: float = 0.3
-    """Temperature of that weighting (cost units)."""
+@dataclass(frozen=True)
+class IntegrityParams:
+    """The integrity check of the knee/elbow choice (section 4.2; :mod:`core.joints.limb_choice`)."""
 
-    tailor_place_weight: float = 0.05
-    """Relative weight of a Tailor cluster's place in that average: a Tailor cluster
-    vouches for the place (its stability lowers the cost) but its centroid is a coarse
-    measure of it (a K-means centre of labelled vertices, which moved 1-4 cm along the
-    leg between triangulations of one body while the narrowing moved 0.5 cm).  On 14
-    clean dev bodies remade at 20K vertices in four vertex orders, the largest knee
-    move between the orders: 0.78 -> 0.56 cm on average, the knee error 1.00 -> 0.96 cm;
-    elbows 0.72 -> 0.62 cm (1 -> 0.25).  0.25 -> 0.05 (with ``pair_temperature`` 0.2 ->
-    0.4), same bodies: the largest joint move per body between the four orders 0.83 ->
-    0.75 cm on average, between a 20K and a 1M remake 0.83 -> 0.69 (2.76 -> 1.60 at
-    most: dev05's elbows, whose Tailor cluster came and went between the narrowing and
-    the bony prominence 5 cm below); the 19-body evaluation unchanged (limb mean 1.00
-    -> 1.01 cm, worst body 1.48 -> 1.42).  0: a Tailor cluster places a joint only
-    where no other cue lies within ``cue_merge_radius``."""
+    leg_ratio: float = 1.03
+    """Expected lower/upper leg ratio, measured as the joints measure it: along the leg's
+    centre line from the hip's projection to the ankle (section 4.2 integrity check).
+    The paper's control skeleton uses 0.95; the ground-truth knees of the 19 dev bodies
+    lie at 1.00-1.18 on that line (median 1.03, log s.d. 0.045; Drillis & Contini's
+    shank/thigh is 1.0).  0.95 pulled the choice towards candidates below the knee:
+    knee error 1.23 -> 1.13 cm (clean and 0.2 mm noise draws), and a near-tie on dev14
+    that moved both knees 7 cm under 0.2 mm of noise is gone."""
+
+    arm_ratio: float = 1.0
+    """Expected lower/upper arm ratio, measured the same way (shoulder to wrist along the
+    arm's centre line).  The paper uses 0.90; the dev bodies' ground truth lies at
+    0.86-1.21 (median 1.03, log s.d. 0.094): elbow error 1.38 -> 1.21 cm (1.02: 1.18, but
+    an elbow near-tie flips by 5 cm under noise)."""
+
+    ratio_tolerance: float = 0.22
+    """A limb whose |log(ratio / expected)| exceeds this is implausible (the crural and
+    brachial indices vary by about 1% s.d.; the control-skeleton ratios are less exact,
+    and poses shorten projected segments; reconstructed)."""
+
+    max_ratio_term: float = 1.5
+    """A chosen knee/elbow candidate more than this many ratio tolerances off the
+    control-skeleton proportion is rejected (integrity check): the joint is placed by
+    the proportion, flagged, with a low confidence (the 408 choices on the dev bodies and
+    their degraded, remeshed and 1M versions: at most 1.32, median 0.36)."""
+
+    symmetry_tolerance: float = 0.12
+    """Left and right segment lengths may differ by this fraction before the less
+    plausible side is re-chosen (section 4.2: "the first resulting skeleton is not
+    necessarily symmetric")."""
 
     symmetry_weight: float = 1.0
     """Weight of the left/right segment-length mismatch (in ``symmetry_tolerance``
@@ -367,6 +285,12 @@ class JointParams:
     (integrity check, section 4.2: the bones of both sides have the same lengths,
     whatever the pose)."""
 
+    mirror_min_ratio_term: float = 2.0
+    """Mirroring is considered only when every narrowing, bend and Tailor candidate of
+    the side is this many ratio tolerances off the control-skeleton proportion (the
+    real lower/upper ratios of the dev bodies span 0.88-1.08 arms, 1.00-1.18 legs, so
+    a candidate one tolerance off may well be right)."""
+
     symmetric_pool_temperature: float = 1.0
     """The two knees (elbows) are placed at one segment proportion (the bones of both
     sides have the same lengths): the cost-weighted mean, ``exp(-cost / temperature)``,
@@ -374,65 +298,82 @@ class JointParams:
     cue is weak then follows a side whose cue is strong (a Tailor cluster found on one
     knee only, depending on the triangulation).  0 = each side keeps its own."""
 
-    shoulder_pool_deg: float = 10.0
-    """Upper arms held alike (directions within this many degrees, one mirrored): the
-    two shoulders are mirror-averaged across the mid-plane (:func:`_pool_shoulders`);
-    0 = off."""
+    cue_merge_radius: float = 0.03
+    """Knee/elbow candidates of one limb within this distance (metres, along the limb)
+    of the chosen one are averaged with it, weighted by ``exp(-cost / temperature)``."""
 
-    max_ratio_term: float = 1.5
-    """A chosen knee/elbow candidate more than this many ratio tolerances off the
-    control-skeleton proportion is rejected (integrity check): the joint is placed by
-    the proportion, flagged, with a low confidence (the 408 choices on the dev bodies and
-    their degraded, remeshed and 1M versions: at most 1.32, median 0.36)."""
+    cue_merge_temperature: float = 0.3
+    """Temperature of that weighting (cost units)."""
 
-    mirror_min_ratio_term: float = 2.0
-    """Mirroring is considered only when every narrowing, bend and Tailor candidate of
-    the side is this many ratio tolerances off the control-skeleton proportion (the
-    real lower/upper ratios of the dev bodies span 0.88-1.08 arms, 1.00-1.18 legs, so
-    a candidate one tolerance off may well be right)."""
+    tailor_place_weight: float = 0.05
+    """Relative weight of a Tailor cluster's place in that average: a Tailor cluster
+    vouches for the place (its stability lowers the cost) but its centroid is a coarse
+    measure of it (a K-means centre of labelled vertices, which moved 1-4 cm along the
+    leg between triangulations of one body while the narrowing moved 0.5 cm).  On 14
+    clean dev bodies remade at 20K vertices in four vertex orders, the largest knee
+    move between the orders: 0.78 -> 0.56 cm on average, the knee error 1.00 -> 0.96 cm;
+    elbows 0.72 -> 0.62 cm (1 -> 0.25).  0.25 -> 0.05 (with ``pair_temperature`` 0.2 ->
+    0.4), same bodies: the largest joint move per body between the four orders 0.83 ->
+    0.75 cm on average, between a 20K and a 1M remake 0.83 -> 0.69 (2.76 -> 1.60 at
+    most: dev05's elbows, whose Tailor cluster came and went between the narrowing and
+    the bony prominence 5 cm below); the 19-body evaluation unchanged (limb mean 1.00
+    -> 1.01 cm, worst body 1.48 -> 1.42).  0: a Tailor cluster places a joint only
+    where no other cue lies within ``cue_merge_radius``."""
 
-    crown_fit_radius: float = 0.03
-    """The crown is the apex of the paraboloid fitted to the head surface within this
-    distance (metres; across and below) of its highest vertex, when that apex is a
-    maximum within the same distance (0 = the highest vertex itself).  The highest
-    vertex alone is wherever a triangulation happened to put one on the flat top of
-    the head: 1M vs 20K versions of the dev bodies 2.3 cm apart at most -> 0.7; crown
-    error on the dev bodies 0.76 -> 0.73 cm."""
 
-    wrist_min_tol: float = 0.01
-    """The narrowest forearm section is the weighted mean station of the run of
-    stations whose perimeter is within this fraction of the least one
-    (:func:`soft_extremum`): the forearm's taper ends in a shallow minimum whose single
-    lowest station jumped between triangulations (10 dev bodies, 1M vs 20K wrists up
-    to 1.24 cm apart -> 0.66).  0 = that lowest station."""
+@dataclass(frozen=True)
+class HipParams:
+    """Hips and the crotch (section 4.2 crotch junction; :mod:`core.joints.roots`)."""
 
-    skullbase_depth: float = 0.37
-    """The skull base lies this fraction of the head depth (back of the head to the
-    chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
-    the atlanto-occipital joint is behind the jaw, in the posterior half of the head)."""
+    crotch_band: float = 0.02
+    """Half-width (metres) of the mid-plane strip whose lowest trunk vertex starts the
+    crotch search."""
 
-    skullbase_strip: float = 0.015
-    """Half-width (metres) of the mid-sagittal strip whose front profile gives the chin."""
+    crotch_window: tuple = (0.08, 0.03)
+    """How far below and above that vertex (metres) the mid-plane cut is searched for
+    the crotch (dev bodies: the crotch is 0.3-6 cm below it, 6 cm with a crotch hole)."""
 
-    skullbase_slab: float = 0.01
-    """Half-height (metres) of the slab at the chin height measured for the head depth
-    (wide enough to hold vertices of sparse scans)."""
+    hip_probe_m: float = 0.03
+    """The thigh section measured for the hip is cut this far (metres) below the
+    crotch: the first section of the thigh as a tube of its own."""
 
-    root_line: float = 0.10
-    """The root joint of a limb (hip, shoulder) lies off the limb's centre line, before
-    its start: its arc length is its projection on the straight line fitted to this
-    length (metres) of the centre line (:func:`_root_s`), not on the curved start of
-    the line (0 = the old projection on the centre line, extended straight beyond its
-    first segment).  12 dev bodies at 20K vs 1M vertices: worst joint shift per body
-    0.85 -> 0.74 cm on average, 1.56 -> 1.03 at most (elbows that flipped with the arm's
-    upper length); limb error unchanged (1.046 / 1.048 cm on the 19 bodies)."""
+    hip_rise: float = 0.95
+    """The hip centre lies this many thigh radii above the crotch (dev bodies:
+    0.75-1.24; the femoral head sits in the pelvis above the thigh junction)."""
 
-    root_line_skip: float = 0.02
-    """The fitted stretch starts this far (metres) from the start of the centre line."""
+    hip_rise_fold: float = 0.62
+    """The same above the lowest trunk vertex, where the crotch cannot be cut on the
+    mid-plane (thighs touching there)."""
+
+    hip_depth_back: float = 0.35
+    """... and this many thigh radii behind the thigh section centre (dev bodies:
+    0.15-0.75: the femoral head is behind the bulk of the thigh)."""
+
+    hip_depth_fraction: float = 0.45
+    """The hip centre lies this fraction of the body depth (back to front of the trunk
+    and thigh section at the hip height, on that side) in front of the back (dev
+    bodies: 0.37-0.51; the femoral head sits slightly behind the middle)."""
+
+    hip_slab: tuple = (0.04, 0.015)
+    """Half-width across and half-height (metres) of that section's slab."""
+
+    hip_cut_offsets: tuple = (-0.02, -0.01, 0.0, 0.01, 0.02)
+    """Heights (metres, relative to the probe height) of the horizontal thigh cuts whose
+    median centre gives the hip's across position."""
+
+
+@dataclass(frozen=True)
+class ShoulderParams:
+    """Shoulders (section 4.2 armpit junction; :mod:`core.joints.roots`)."""
 
     upper_arm_probe: float = 0.10
     """Before the elbow is known, the upper-arm direction is taken from the arm
     junction to the centre line this far (metres) down the arm."""
+
+    shoulder_inset: float = 0.3
+    """The shoulder centre lies on the upper-arm line extended this many upper-arm
+    radii beyond the armpit junction loop, into the trunk (dev bodies: the ground
+    truth lies within 1.5 cm of that line, -1..+1 radii around the junction)."""
 
     shoulder_drop: float = 1.0
     """The shoulder centre lies this many upper-arm radii below the top of the armpit
@@ -447,15 +388,6 @@ class JointParams:
     1.23 -> 0.42 / 0.76 cm (mean / max; the shoulder's own 0.31 / 1.23 -> 0.28 / 0.76);
     0.35: 1.66 cm, 0.65: 1.61."""
 
-    shoulder_chest_offset: float = 0.04
-    """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
-    far (metres) lateral of the chest wall below the armpit (the humeral head sits on
-    the glenoid, lateral of the ribcage; dev bodies 2.5-5.5 cm, pose invariant: the
-    same body in A and T pose gives the same offset)."""
-
-    shoulder_chest_band: tuple = (0.06, 0.10)
-    """Height band (metres below the armpit) where the chest wall is measured."""
-
     shoulder_front: float = 0.08
     """Front to back, the shoulder centre of a lowered arm lies on the upper-arm centre
     line (a line fitted to the upper-arm sections, extended into the junction), this
@@ -465,51 +397,76 @@ class JointParams:
     0.4-2.7 cm front to back between triangulations of one body: the label boundary it
     follows runs 1-2 cm differently round the arm."""
 
+    shoulder_chest_offset: float = 0.04
+    """For an elevated arm, the shoulder centre lies on the upper-arm centre line this
+    far (metres) lateral of the chest wall below the armpit (the humeral head sits on
+    the glenoid, lateral of the ribcage; dev bodies 2.5-5.5 cm, pose invariant: the
+    same body in A and T pose gives the same offset)."""
+
+    shoulder_chest_band: tuple = (0.06, 0.10)
+    """Height band (metres below the armpit) where the chest wall is measured."""
+
     shoulder_elevation: tuple = (55.0, 85.0)
     """Arm elevation (degrees from hanging) over which the shoulder moves from the
     armpit-loop rule (lowered / A pose: the loop top is the acromion) to the chest-wall
     rule (T pose, raised arm: the arm tube ends lateral of the joint and the loop top
     slides along the trapezius).  Blended in between (smoothstep)."""
 
-    foot_ball_range: tuple = (0.45, 0.9)
-    """Part of the ankle-to-tip length searched for the ball of the foot (the widest
-    section: the metatarsophalangeal joints)."""
+    shoulder_pool_deg: float = 10.0
+    """Upper arms held alike (directions within this many degrees, one mirrored): the
+    two shoulders are mirror-averaged across the mid-plane (:func:`_pool_shoulders`);
+    0 = off."""
 
-    foot_ball_stations: int = 19
-    """Number of cuts across the foot over that range."""
 
-    foot_tip_halfwidth: float = 0.015
-    """The forefoot tip is sought among the foot vertices within this distance
-    (metres) of the foot's long axis (ankle -> ball of the foot)."""
+@dataclass(frozen=True)
+class SpineParams:
+    """The back profile and the spine joints (section 4.2, torso; :mod:`core.joints.spine`)."""
 
-    tip_cap_depth: float = 0.005
-    """The hand and forefoot tips: the surface points within this depth (metres) of the
-    farthest one along the hand (foot) direction form the cap whose centre, carried
-    to the farthest depth, is the tip (:func:`_cap_tip`).  The farthest vertex alone
-    lies anywhere across the cap within half an edge of the true end: between a 20K
-    and a 1M remake of 14 dev bodies the hand tips moved 0.34 cm on average, 0.20-0.22
-    with the cap (foot tips 0.26 -> 0.19-0.20), and came nearer the ground truth
-    (hand 0.55 -> 0.38-0.44 cm, foot 0.28-0.32 -> 0.26-0.27).  Deeper caps take in the
-    neighbouring fingers and toes (12 mm: foot tips 0.62 cm from the ground truth);
-    0 = the farthest vertex."""
+    spine_band: float = 0.25
+    """Half-width of the back strip searched for the spine, as a fraction of the trunk
+    half-width (section 4.2: the nearest mesh points to the spine's main axis)."""
 
-    skull_cap_fraction: float = 0.4
-    """Top part of the head's height fitted by a sphere (the skull dome) when the crown
-    is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
+    spine_samples: int = 120
+    """Catmull-Rom resampling density of the back profile (section 4.2)."""
 
-    foot_ball_tol: float = 0.002
-    """Foot sections within this (metres) of the widest one share the ball of the foot
-    (their weighted mean place along the foot)."""
+    spine_extremum_tol: float = 0.005
+    """Back-profile samples within this depth (metres) of an extremum share it (see
+    :func:`soft_extremum`)."""
 
-    skullbase_chin_tol: float = 0.002
-    """Front-profile bins within this (metres) of the chin's most anterior one share the
-    chin height (their weighted mean; the single most anterior bin jumped with the
-    triangulation)."""
+    spine_extremum_gap: int = 3
+    """... and that run of samples goes on across notches of at most this many samples
+    (about 2 cm of back) outside the tolerance: a one-sample notch in the flat upper
+    back cut the run, the kyphosis jumping 3.7 cm between a 1M and a 20K version of one
+    body (vt10 shifts on 12 dev bodies 3.2 cm at most -> 1.3; vt10 error 2.63 -> 2.72
+    cm; measured when the profile was the most posterior vertex per height bin -- the
+    exact cuts of :func:`back_profile` are smoother, the gap was kept)."""
 
-    skull_hole_gap: float = 0.005
-    """The crown is taken on the fitted dome, not on the mesh, when the dome rises more
-    than this above the highest head vertex (m): scans often miss the top of the head
-    (bodies README); dev scans with a hole: 1-3 cm."""
+    spine_windows: tuple = ((-0.15, 0.25), 0.6, 0.1)
+    """Anatomical ranges of the back-profile extrema, in fractions of the hips-to-neck
+    span: the basin's range, the lordosis' upper bound, the kyphosis' least height
+    above the lordosis (see :func:`_spine_extrema`)."""
+
+    spine_depth: float = 0.30
+    """Spine joints lie this fraction of the trunk depth in front of the back surface
+    (the control spine runs inside the torso, a few cm in front of the vertebrae;
+    bodies README); used where no level-specific depth below applies."""
+
+    sacroiliac_depth: float = 0.47
+    """Sacroiliac depth as a fraction of the trunk section depth from the back surface:
+    the pelvis centre lies deep behind the flat sacrum (dev bodies, measured at the
+    true height: 0.39-0.54)."""
+
+    lumbar_depth: float = 0.19
+    """vl5 and vl1 depth fraction from the back surface (dev bodies: 0.11-0.27; the
+    belly makes the lumbar section deep in front of the spine)."""
+
+    thoracic_depth: float = 0.25
+    """vt10 depth fraction from the back surface (dev bodies: 0.09-0.39, lower on
+    male chests)."""
+
+    cervical_depth: float = 0.35
+    """vt1 depth fraction from the back surface at the neck base (dev bodies:
+    0.28-0.41)."""
 
     vl5_fraction: float = 0.39
     """vl5 height between the hips' height and the dorsal maximum of the back profile
@@ -529,6 +486,34 @@ class JointParams:
     dorsal maximum (dev bodies: s.d. 0.043, 1.3 cm mean height error; between the
     lumbar minimum and the dorsal maximum 1.5 cm)."""
 
+    vc4_fraction: float = 0.7
+    """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
+    on the 19 dev bodies with vt1 at the base of the neck axis: 0.5 (the middle of the
+    seven cervical vertebrae) 2.2 cm error, 0.6 1.1, 0.7 0.64, 0.8 1.5 (the skull base
+    sits at the chin height, and the cervical column leans forward into the skull)."""
+
+
+@dataclass(frozen=True)
+class HeadParams:
+    """The skull base and the neck base (section 4.2; :mod:`core.joints.head_tips`)."""
+
+    skullbase_depth: float = 0.37
+    """The skull base lies this fraction of the head depth (back of the head to the
+    chin, at the chin height) in front of the back of the head (dev bodies: 0.34-0.39;
+    the atlanto-occipital joint is behind the jaw, in the posterior half of the head)."""
+
+    skullbase_strip: float = 0.015
+    """Half-width (metres) of the mid-sagittal strip whose front profile gives the chin."""
+
+    skullbase_slab: float = 0.01
+    """Half-height (metres) of the slab at the chin height measured for the head depth
+    (wide enough to hold vertices of sparse scans)."""
+
+    skullbase_chin_tol: float = 0.002
+    """Front-profile bins within this (metres) of the chin's most anterior one share the
+    chin height (their weighted mean; the single most anterior bin jumped with the
+    triangulation)."""
+
     sternoclavicular_drop: float = 0.38
     """The sternoclavicular joint lies this far below the base of the neck axis per unit
     of lateral distance from it to the shoulder (the clavicle rises from the sternum to
@@ -543,8 +528,79 @@ class JointParams:
     """...and this far (metres) in front of the neck axis base (dev: 0.6 cm, s.d. 0.55).
     The three together: sternoclavicular error 1.66 -> 1.18 cm on the 19 dev bodies."""
 
-    vc4_fraction: float = 0.7
-    """vc4 (4th cervical vertebra) along the neck from vt1 to the skull base.  Measured
-    on the 19 dev bodies with vt1 at the base of the neck axis: 0.5 (the middle of the
-    seven cervical vertebrae) 2.2 cm error, 0.6 1.1, 0.7 0.64, 0.8 1.5 (the skull base
-    sits at the chin height, and the cervical column leans forward into the skull)."""
+
+@dataclass(frozen=True)
+class TipParams:
+    """The crown, the hand and foot tips, the ball of the foot (section 4.2 sites; :mod:`core.joints.head_tips`)."""
+
+    crown_fit_radius: float = 0.03
+    """The crown is the apex of the paraboloid fitted to the head surface within this
+    distance (metres; across and below) of its highest vertex, when that apex is a
+    maximum within the same distance (0 = the highest vertex itself).  The highest
+    vertex alone is wherever a triangulation happened to put one on the flat top of
+    the head: 1M vs 20K versions of the dev bodies 2.3 cm apart at most -> 0.7; crown
+    error on the dev bodies 0.76 -> 0.73 cm."""
+
+    skull_cap_fraction: float = 0.4
+    """Top part of the head's height fitted by a sphere (the skull dome) when the crown
+    is sought (section 4.2 sites; dev bodies: the cap above the ears, 0.3-0.5)."""
+
+    skull_hole_gap: float = 0.005
+    """The crown is taken on the fitted dome, not on the mesh, when the dome rises more
+    than this above the highest head vertex (m): scans often miss the top of the head
+    (bodies README); dev scans with a hole: 1-3 cm."""
+
+    tip_cap_depth: float = 0.005
+    """The hand and forefoot tips: the surface points within this depth (metres) of the
+    farthest one along the hand (foot) direction form the cap whose centre, carried
+    to the farthest depth, is the tip (:func:`_cap_tip`).  The farthest vertex alone
+    lies anywhere across the cap within half an edge of the true end: between a 20K
+    and a 1M remake of 14 dev bodies the hand tips moved 0.34 cm on average, 0.20-0.22
+    with the cap (foot tips 0.26 -> 0.19-0.20), and came nearer the ground truth
+    (hand 0.55 -> 0.38-0.44 cm, foot 0.28-0.32 -> 0.26-0.27).  Deeper caps take in the
+    neighbouring fingers and toes (12 mm: foot tips 0.62 cm from the ground truth);
+    0 = the farthest vertex."""
+
+    foot_ball_range: tuple = (0.45, 0.9)
+    """Part of the ankle-to-tip length searched for the ball of the foot (the widest
+    section: the metatarsophalangeal joints)."""
+
+    foot_ball_stations: int = 19
+    """Number of cuts across the foot over that range."""
+
+    foot_ball_tol: float = 0.002
+    """Foot sections within this (metres) of the widest one share the ball of the foot
+    (their weighted mean place along the foot)."""
+
+    foot_tip_halfwidth: float = 0.015
+    """The forefoot tip is sought among the foot vertices within this distance
+    (metres) of the foot's long axis (ankle -> ball of the foot)."""
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """Parameters of joint location (paper section 4.2), one group per body region."""
+
+    tailor: TailorParams = field(default_factory=TailorParams)
+    """The paper's Tailor cues on the limbs."""
+
+    limb: LimbParams = field(default_factory=LimbParams)
+    """Limb profiles, end joints and knee/elbow cues."""
+
+    integrity: IntegrityParams = field(default_factory=IntegrityParams)
+    """The integrity check of the knee/elbow choice."""
+
+    hip: HipParams = field(default_factory=HipParams)
+    """Hips and the crotch."""
+
+    shoulder: ShoulderParams = field(default_factory=ShoulderParams)
+    """Shoulders."""
+
+    spine: SpineParams = field(default_factory=SpineParams)
+    """The back profile and the spine joints."""
+
+    head: HeadParams = field(default_factory=HeadParams)
+    """The skull base and the neck base."""
+
+    tips: TipParams = field(default_factory=TipParams)
+    """The crown, the hand and foot tips, the ball of the foot."""

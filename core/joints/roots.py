@@ -236,16 +236,17 @@ def _pool_shoulders(joints, x0, p):
                        J0.corrections) for key, q, J0 in (("l_shoulder", ql, L), ("r_shoulder", qr, R))}
 
 
-def provisional_roots(body, profs, x0, p):
+def provisional_roots(body, profs, x0, hp, p):
     """The hips and provisional shoulders (upper-arm direction from the centre line, so
     that the upper segment of the proportion check starts at the joint, not at the
     loop): limb name -> ``(position (3,), confidence, source)``.  ``profs``: limb name
-    -> its section profile; ``x0``: the mid-plane."""
+    -> its section profile; ``x0``: the mid-plane; ``hp``: HipParams, ``p``:
+    ShoulderParams."""
     V, F, masks = body.V, body.F, body.masks
     roots = {}
-    crotch = _crotch_height(V, F, masks, x0, p)
+    crotch = _crotch_height(V, F, masks, x0, hp)
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], x0, p, masks[f"{s}_leg"], crotch)
+        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], x0, hp, masks[f"{s}_leg"], crotch)
         pa = profs[f"{s}_arm"]
         ok = np.isfinite(pa.c).all(1)
         k0 = int(np.flatnonzero(ok)[0]) if ok.any() else 0

@@ -179,7 +179,7 @@ def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     return out
 
 
-def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
+def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
     """The paper's candidates (section 4.2): K-means with the known number of joints
     (k = 2: elbow + wrist, knee + ankle) on the stable Blend/Dip centroids of the
     limb, the most stable pair of centroids of each cluster re-projected on the limb
@@ -192,7 +192,7 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p):
             stab = float(np.exp(-min(disp, 10 * r_typ) / max(r_typ, 1e-6))
                          * min(1.0, nsc / max(2.0, 0.5 * n_scales)))
             c = _Cand(s=float(t), cue="tailor", strength=stab)
-            if root_s + p.mid_margin * r_typ < t < s_end - p.mid_margin * r_typ:
+            if root_s + mid_margin * r_typ < t < s_end - mid_margin * r_typ:
                 if not any(abs(q.s - t) < 0.5 * r_typ for q in mids):
                     mids.append(c)
             elif abs(t - s_end) < p.end_tolerance * r_typ:
