@@ -427,6 +427,7 @@ def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
     """Section centres on a straight upper arm (with a curved start into the armpit
     beyond the fitted stretch): the fitted line is the arm's line, pointing along +x
     for the left side, with at least three sections, else None."""
+    from core.joints import JointParams
     from core.joints.roots import _upper_arm_line
 
     class Prof:
@@ -440,12 +441,12 @@ def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
     prof.c = prof.P + np.array([0.0, 0.0, 0.01])
     prof.c[:2] = np.nan  # no sections at the junction
     elbow = prof.P[-1]
-    m, e = _upper_arm_line(prof, 2, elbow, 1.0)
+    m, e = _upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder)
     assert np.allclose(e, d) and np.allclose(np.cross(m - prof.c[2], d), 0.0, atol=1e-12)
-    m2, e2 = _upper_arm_line(prof, 2, elbow, -1.0)
+    m2, e2 = _upper_arm_line(prof, 2, elbow, -1.0, JointParams().shoulder)
     assert np.allclose(e2, -d)
     prof.c[4:] = np.nan
-    assert _upper_arm_line(prof, 2, elbow, 1.0) is None
+    assert _upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder) is None
 
 
 def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():

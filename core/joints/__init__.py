@@ -177,7 +177,7 @@ def find_joints(V, F, tailor_result, annotation, params=None, fine=None):
     body = Body(V=V, F=F, N=vertex_normals(V, F), labels=labels, masks=masks,
                 edges=edge_topology(F, len(V))[0], fine=fine)  # (edges: the limbs' geodesic distances)
     limbs = {f"{s}_{kind}": _limb(body, s, kind, p) for s in "lr" for kind in ("arm", "leg")}
-    neck, warnings = _neck_axis(V, masks, annotation)
+    neck, warnings = _neck_axis(V, masks, annotation, p.head)
     spine, w = _spine(body, neck, p.spine)
     warnings += w
     roots = provisional_roots(body, {n: lb.profile for n, lb in limbs.items()}, spine.x0, p.hip, p.shoulder)
@@ -215,7 +215,7 @@ def _limb(body, s, kind, p):
     name, distal = f"{s}_{kind}", f"{s}_{_DISTAL[kind]}"
     prof = _limb_profile(V, F, body.edges, masks, name, distal, p.limb)
     poly = Polyline(prof.P)
-    radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else 0.03
+    radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else p.tailor.limb_radius_fallback
     region = _tailor_region(V, masks, name, distal, poly, p.tailor)
     cand, pos = _limb_candidates(V, F, body.labels, p.tailor.feature_labels, region, poly, radius, p.tailor)
     return _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius, candidates=cand, cand_pos=pos,
@@ -229,12 +229,13 @@ def _limb_side(body, limb, root, p):
     s, kind, name, prof = limb.side, limb.kind, limb.name, limb.profile
     rp, rc, rsrc = root
     root_s = _root_s(prof, rp, p.limb) if p.limb.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
-    s_bound = _boundary_s(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}")
+    s_bound = _boundary_s(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}", p.limb)
     s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p.limb)
-    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor, p.limb.mid_margin)
+    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor,
+                                        p.limb.mid_margin)
     pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p.limb, p.integrity)
     if any(abs(c.s - s_end) < p.tailor.tailor_support * prof.r[i_min] for c in tend):
-        conf_end = min(1.0, conf_end + 0.2)
+        conf_end = min(1.0, conf_end + p.tailor.end_support_bonus)
     jn = _END[kind]
     joints = {f"{s}_{_ROOT[kind]}": Joint(rp, rc, "joint", rsrc),
               f"{s}_{jn}": Joint(prof.at(s_end), conf_end, "joint", src_end,
@@ -264,5 +265,6 @@ def _limb_joints(body, limbs, roots, kind, seen, p):
             # (from the elbow's section centre: the shoulder's rules were measured on it)
             sq, cf, src = _shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s),
                                                  p.shoulder)
-            joints[f"{s}_shoulder"] = Joint(sq, cf * joints[f"{s}_elbow"].confidence ** 0.5, "joint", src)
+            conf = cf * joints[f"{s}_elbow"].confidence ** p.shoulder.elbow_confidence_exponent
+            joints[f"{s}_shoulder"] = Joint(sq, conf, "joint", src)
     return joints, warnings, {sides[s].name: sides[s].s_end for s in "lr"}

@@ -8,7 +8,7 @@ from ..mesh import edge_topology
 from .types import Joint
 
 
-def _neck_axis(V, masks, annotation):
+def _neck_axis(V, masks, annotation, p):
     """The neck's tube axis (Polyline) from the annotation, or derived from the neck
     vertices (slices from the trunk towards the head) when the annotation has none.
     Returns ``(axis, warnings)``."""
@@ -24,22 +24,22 @@ def _neck_axis(V, masks, annotation):
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(start).query(Nk)
-    a = Nk[d <= np.percentile(d, 10)].mean(0)
+    a = Nk[d <= np.percentile(d, p.neck_end_percentile)].mean(0)
     dH, _ = cKDTree(V[masks["head"]]).query(Nk)
-    b = Nk[dH <= np.percentile(dH, 10)].mean(0)
+    b = Nk[dH <= np.percentile(dH, p.neck_end_percentile)].mean(0)
     if np.linalg.norm(b - a) < 1e-4:
-        b = a + np.array([0.0, 0.05, 0.0])
+        b = a + np.array([0.0, p.neck_fallback_length, 0.0])
     return Polyline(np.stack([a, b])), warnings
 
 
-def _boundary_centroid(V, masks, a, b):
+def _boundary_centroid(V, masks, a, b, percentile):
     """Mean of the vertices of part ``a`` adjacent... approximated by the vertices of
     ``a`` closest to part ``b``."""
     from scipy.spatial import cKDTree
 
     A, B = V[masks[a]], V[masks[b]]
     d, _ = cKDTree(B).query(A)
-    thr = np.percentile(d, 10)
+    thr = np.percentile(d, percentile)
     return A[d <= thr].mean(0)
 
 
@@ -61,7 +61,7 @@ def _skullbase(V, F, masks, p, step):
     # boundary, whose centroid a ragged neck label moved 2 cm sideways
     x0 = float(hc[0])
     y_lo = float(V[masks["neck"], 1].min())
-    if hc[1] - y_lo < 0.04:
+    if hc[1] - y_lo < p.skullbase_min_span:
         return None
     # the front profile: the most anterior point of exact sagittal cuts across the strip
     # (:func:`back_profile` of the mirrored depth) at heights of a fixed grid (the most
@@ -70,7 +70,7 @@ def _skullbase(V, F, masks, p, step):
     nbin = int(np.ceil((hc[1] - y0) / step))
     flip = np.array([1.0, 1.0, -1.0])
     ys, zs = back_profile(V * flip, F, nh, x0, p.skullbase_strip, y0, y0 + nbin * step, nbin)
-    if len(ys) < 3:
+    if len(ys) < p.skullbase_min_bins:
         return None
     mids, zf = np.asarray(ys), -np.asarray(zs)
     ic = int(np.argmax(zf))
@@ -78,23 +78,24 @@ def _skullbase(V, F, masks, p, step):
     # skullbase_chin_tol of the most anterior one (a single bin jumped with the mesh)
     yc = soft_extremum(mids, zf, ic, 1, p.skullbase_chin_tol)
     zc = float(np.interp(yc, mids, zf))
-    _, zb = back_profile(V, F, body, x0, 2 * p.skullbase_strip, yc - 0.5 * step, yc + 0.5 * step, 1)
+    _, zb = back_profile(V, F, body, x0, p.skullbase_back_strip * p.skullbase_strip, yc - 0.5 * step,
+                         yc + 0.5 * step, 1)
     if not zb:
         return None
     slab = body & (np.abs(V[:, 1] - yc) < p.skullbase_slab)
     S = V[slab & nh]
-    x = 0.5 * (S[:, 0].min() + S[:, 0].max()) if len(S) >= 3 else x0
+    x = 0.5 * (S[:, 0].min() + S[:, 0].max()) if len(S) >= p.skullbase_min_slab else x0
     return np.array([x, yc, zb[0] + p.skullbase_depth * (zc - zb[0])])
 
 
-def _crown_apex(H, top, radius):
+def _crown_apex(H, top, radius, min_points):
     """Apex ``(3,)`` of the paraboloid ``y = q(x, z)`` fitted (least squares) to the
     points of ``H (m, 3)`` within ``radius`` across and below the highest one ``top
-    (3,)``; ``top`` itself when there are fewer than 12 such points or the fit has no
+    (3,)``; ``top`` itself when there are fewer than ``min_points`` such points or the fit has no
     maximum within ``radius``."""
     dxz = H[:, [0, 2]] - top[[0, 2]]
     nb = (np.linalg.norm(dxz, axis=1) < radius) & (H[:, 1] > top[1] - radius)
-    if nb.sum() < 12:
+    if nb.sum() < min_points:
         return top
     x, z = dxz[nb, 0], dxz[nb, 1]
     c = np.linalg.lstsq(np.c_[np.ones_like(x), x, z, x * x, x * z, z * z], H[nb, 1], rcond=None)[0]
@@ -137,10 +138,10 @@ def _skull_tip(H, p):
     up = np.array([0.0, 1.0, 0.0])
     top = H[np.argmax(H[:, 1])]
     if p.crown_fit_radius > 0:
-        top = _crown_apex(H, top, p.crown_fit_radius)
+        top = _crown_apex(H, top, p.crown_fit_radius, p.crown_fit_min_points)
     y0, y1 = float(H[:, 1].min()), float(top[1])
     cap = H[H[:, 1] > y1 - p.skull_cap_fraction * (y1 - y0)]
-    if len(cap) < 10:
+    if len(cap) < p.skull_cap_min_points:
         return top, "mesh"
     c, R = sphere_fit(cap)
     dome = c + R * up
@@ -179,8 +180,8 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
         np.minimum.at(ylo, ki, yq)
         np.maximum.at(yhi, ki, yq)
         np.add.at(cnt, ki, 1.0)
-    ok = cnt >= 6
-    if ok.sum() < 3:
+    ok = cnt >= p.foot_cut_min_points
+    if ok.sum() < p.foot_min_stations:
         return None
     width = np.where(ok, hi - lo, 0.0)
     i = int(np.argmax(width))
@@ -226,7 +227,7 @@ def _hand_and_foot_tips(body, joints, p):
         # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
         d = unit(unit(wr - joints[f"{s}_elbow"].position) + unit(H.mean(0) - wr))
         tip = _cap_tip(H, wr, d, p.tip_cap_depth)
-        out[f"{s}_hand_tip"] = Joint(tip, 0.8, "site", "hand cap: centre of its end")
+        out[f"{s}_hand_tip"] = Joint(tip, p.tip_confidence, "site", "hand cap: centre of its end")
         an = joints[f"{s}_talocrural"].position
         Ft = body.points(f"{s}_foot")
         d = Ft.mean(0) - an
@@ -248,14 +249,15 @@ def _hand_and_foot_tips(body, joints, p):
                 d = unit(a)
             side = unit(np.cross(np.array([0.0, 1.0, 0.0]), d))
             near = np.abs((Ft - mtp) @ side) < p.foot_tip_halfwidth
-            cand = Ft[near] if near.sum() >= 3 else Ft
+            cand = Ft[near] if near.sum() >= p.foot_tip_min_points else Ft
         else:
             cand = Ft
         tip = _cap_tip(cand, an, d, p.tip_cap_depth)
-        out[f"{s}_forefoot_tip"] = Joint(tip, 0.8, "site", "foot cap: centre of its end along the foot axis")
+        out[f"{s}_forefoot_tip"] = Joint(tip, p.tip_confidence, "site",
+                                         "foot cap: centre of its end along the foot axis")
         if mtp is None:
-            mtp = an + 0.7 * (tip - an)
-        out[f"{s}_metatarsophalangeal"] = Joint(mtp, 0.5, "joint", "widest foot section")
+            mtp = an + p.ball_fallback_fraction * (tip - an)
+        out[f"{s}_metatarsophalangeal"] = Joint(mtp, p.ball_confidence, "joint", "widest foot section")
     return out
 
 
@@ -266,17 +268,18 @@ def _head(body, neck, p, tp, step):
     V, F, masks = body.V, body.F, body.masks
     out, warnings = {}, []
     tip, how = _skull_tip(body.points("head"), tp)
-    out["skull_tip"] = Joint(tip, 0.8 if how == "mesh" else 0.5, "site", f"head cap: crown ({how})")
+    out["skull_tip"] = Joint(tip, tp.skull_tip_confidence[0 if how == "mesh" else 1], "site",
+                             f"head cap: crown ({how})")
     if how == "dome" and _open_top(V, F, masks["head"], tp):
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
-    jb = _boundary_centroid(V, masks, "neck", "head")
+    jb = _boundary_centroid(V, masks, "neck", "head", p.junction_percentile)
     sb = _skullbase(V, F, masks, p, step)
     if sb is None:
         _, q, _ = neck.project(jb[None])
         warnings.append("skullbase: no chin found on the head profile; the neck/head junction was used")
-        out["skullbase"] = Joint(q[0], 0.3, "joint", "neck/head junction on the neck axis")
+        out["skullbase"] = Joint(q[0], p.skullbase_confidence[1], "joint", "neck/head junction on the neck axis")
     else:
-        out["skullbase"] = Joint(sb, 0.7, "joint", "head section at the chin height")
+        out["skullbase"] = Joint(sb, p.skullbase_confidence[0], "joint", "head section at the chin height")
     return out, warnings
 
 
@@ -296,7 +299,7 @@ def _neck_base(neck, joints, x0, p):
     q1 = neck.A[:1].copy()
     q1[0, 0] = x0
     # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)
-    out["vt1"] = Joint(q1[0], 0.7, "joint", "base of the neck axis, in the mid-plane")
+    out["vt1"] = Joint(q1[0], p.vt1_confidence, "joint", "base of the neck axis, in the mid-plane")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":
         sh = joints[f"{s}_shoulder"].position
@@ -304,6 +307,7 @@ def _neck_base(neck, joints, x0, p):
         y = v1[1] - p.sternoclavicular_drop * abs(sh[0] - v1[0])
         x = v1[0] + p.sternoclavicular_across * (sh[0] - v1[0])
         z = v1[2] + p.sternoclavicular_front
-        out[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + 0.03), z]), 0.4, "joint",
+        out[f"{s}_sternoclavicular"] = Joint(np.array([x, min(y, sh[1] + p.sternoclavicular_max_rise), z]),
+                                             p.sternoclavicular_confidence, "joint",
                                              "between the neck base and the shoulder")
     return out

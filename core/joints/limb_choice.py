@@ -118,7 +118,7 @@ def _pool_proportions(placed, lens, p):
         q = placed[s]
         s_new = float(r0 + fm * (e0 - r0))
         corr = q.corrections
-        if abs(s_new - q.s) > 0.01:
+        if abs(s_new - q.s) > p.pool_report_move:
             corr = corr + (f"integrity (symmetry): moved {100 * (s_new - q.s):+.1f} cm along the limb to "
                            f"the segment proportion shared with the other side",)
         out[s] = replace(q, s=s_new, corrections=corr)
@@ -132,7 +132,7 @@ CUE_SOURCES = {"narrowing": "narrowest section between the two bulges", "bend": 
                "mirror": "the other side's segment proportion (symmetry)"}
 
 
-def _by_proportion(side, rejected, jn, ratio):
+def _by_proportion(side, rejected, jn, ratio, p):
     """The knee/elbow of a side without an acceptable candidate: at the control-skeleton
     proportion ``ratio`` (lower/upper), flagged.  Returns ``(Placed, message)``."""
     s_mid = side.root_s + (side.s_end - side.root_s) / (1.0 + ratio)
@@ -142,13 +142,14 @@ def _by_proportion(side, rejected, jn, ratio):
         msg = (f"{jn}: integrity: the best candidate ({rejected.cue}) is "
                f"{rejected.ratio_term:.1f} tolerances off the control-skeleton proportion; "
                f"placed by the proportion")
-    return Placed(s_mid, 0.2, "control-skeleton proportion (no cue)", (msg,), None), msg
+    return Placed(s_mid, p.proportion_confidence, "control-skeleton proportion (no cue)", (msg,), None), msg
 
 
-def _integrity_notes(c, by_sym, pool, jn, other, ratio_now, rt):
+def _integrity_notes(c, by_sym, pool, jn, other, ratio_now, rt, p):
     """The corrections (messages) of a knee/elbow placed from candidate ``c``."""
     out = []
-    if c.cue == "bulge" and not any(q.cue not in ("bulge", "mirror") and q.ratio_term <= 1.0 for q in pool):
+    if c.cue == "bulge" and not any(q.cue not in ("bulge", "mirror") and q.ratio_term <= p.plausible_ratio_term
+                                    for q in pool):
         out.append(f"{jn}: integrity: no narrowing, bend or Tailor cluster with plausible "
                    f"proportions; the bony prominence between the narrowings was used")
     if c.cue == "mirror":
@@ -157,7 +158,7 @@ def _integrity_notes(c, by_sym, pool, jn, other, ratio_now, rt):
     elif by_sym:
         out.append(f"{jn}: integrity (symmetry): the most plausible candidate alone was replaced by "
                    f"the {c.cue} candidate whose segment lengths match the {other} side")
-    if rt > 1.0:
+    if rt > p.plausible_ratio_term:
         out.append(f"{jn}: lower/upper ratio {ratio_now:.2f} outside the control-skeleton range")
     return out
 
@@ -173,7 +174,7 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
         # no knee/elbow (a bulge of the shin 10 cm below the knee on one scan)
         rejected, c = c, None
     if c is None:
-        placed, msg = _by_proportion(side, rejected, jn, ratio)
+        placed, msg = _by_proportion(side, rejected, jn, ratio, p)
         return placed, [msg]
     pool, prof, root_s, s_end = side.pool, side.profile, side.root_s, side.s_end
     if p.pair_temperature > 0:
@@ -189,8 +190,9 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
         src += " + " + ", ".join(sorted(cues - {c.cue}))
     ratio_now = (s_end - s_mid) / max(s_mid - root_s, 1e-6)
     rt = abs(np.log(ratio_now / ratio)) / p.ratio_tolerance
-    conf = float(np.clip(np.exp(-rt) * (0.4 + 0.3 * c.strength + 0.3 * c.agree), 0.05, 1.0))
-    msgs = _integrity_notes(c, by_sym, pool, jn, "right" if s == "l" else "left", ratio_now, rt)
+    w0, w1, w2 = p.mid_confidence_weights
+    conf = float(np.clip(np.exp(-rt) * (w0 + w1 * c.strength + w2 * c.agree), p.mid_confidence_floor, 1.0))
+    msgs = _integrity_notes(c, by_sym, pool, jn, "right" if s == "l" else "left", ratio_now, rt, p)
     return Placed(s_mid, conf, src, tuple(msgs), c), msgs
 
 

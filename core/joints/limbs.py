@@ -23,28 +23,30 @@ def _limb_profile(V, F, edges, masks, limb, distal, p):
     if sources.size == 0:
         # no shared edge with the trunk (gap in the annotation): the chain vertices nearest the trunk
         d, _ = cKDTree(V[masks["trunk"]]).query(V[chain])
-        sources = np.flatnonzero(chain)[d <= np.percentile(d, 2)]
+        sources = np.flatnonzero(chain)[d <= np.percentile(d, p.profile_source_percentile)]
     dist = geodesic_distance(V, edges, chain, sources)
-    if not np.isfinite(dist).sum() > 20:
+    if not np.isfinite(dist).sum() > p.profile_min_reached:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is not a connected surface; "
                           f"its joints cannot be located.")
     step = p.profile_step
     # iso-lines every half step: the centre line through their barycentres is then
     # smoothed and resampled every step
-    C, L = iso_centres(V, F, dist, 0.5 * step)
-    if len(C) < 10:
+    C, L = iso_centres(V, F, dist, p.iso_step_fraction * step)
+    if len(C) < p.profile_min_iso:
         raise SkelexError(f"joints: the {limb.replace('_', ' ')} is too short to be profiled.")
-    C = running_mean(C, 3)
+    C = running_mean(C, p.centre_line_smooth)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))]
     ss = np.arange(0.0, s[-1], step)
     P = np.stack([np.interp(ss, s, C[:, j]) for j in range(3)], 1)
     Lr = np.interp(ss, s, L)
-    T = np.gradient(running_mean(P, 4), axis=0)
+    T = np.gradient(running_mean(P, p.tangent_smooth), axis=0)
     T /= np.maximum(np.linalg.norm(T, axis=1), 1e-12)[:, None]
-    c, per, r = plane_sections(V, F, chain[F].any(1), P, T, 1.6 * Lr / (2 * np.pi) + 0.01)
+    reach = p.section_reach * Lr / (2 * np.pi) + p.section_reach_margin
+    c, per, r = plane_sections(V, F, chain[F].any(1), P, T, reach)
     per = _fill_zero(per)
     r = _fill_zero(r)
-    per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(3) / 3, "valid")
+    k = p.perimeter_smooth
+    per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(k) / k, "valid")
     return _Profile(s=ss, P=P, T=T, c=c, per=per_s, r=r)
 
 
@@ -56,7 +58,7 @@ def _root_s(prof, q, p):
     by 2-3 cm between triangulations)."""
     s0 = float(prof.s[0])
     m = (prof.s >= s0 + p.root_line_skip) & (prof.s <= s0 + p.root_line_skip + p.root_line)
-    if m.sum() < 3:
+    if m.sum() < p.root_line_min_stations:
         m = prof.s <= s0 + p.root_line
     P, S = prof.P[m], prof.s[m]
     c = P.mean(axis=0)
@@ -114,7 +116,7 @@ def _bends(prof, idx, half):
     return np.where(ok, np.degrees(np.arccos(np.clip(c, -1, 1))), 0.0)
 
 
-def _boundary_s(V, masks, prof, limb, distal):
+def _boundary_s(V, masks, prof, limb, distal, p):
     """Arc length of the annotated limb/hand (limb/foot) boundary on the profile."""
     from scipy.spatial import cKDTree
 
@@ -122,7 +124,7 @@ def _boundary_s(V, masks, prof, limb, distal):
     if len(A) == 0 or len(B) == 0:
         return None
     d, _ = cKDTree(B).query(A)
-    q = A[d <= np.percentile(d, 5)].mean(0)
+    q = A[d <= np.percentile(d, p.boundary_percentile)].mean(0)
     return float(prof.s[np.argmin(np.linalg.norm(prof.P - q, axis=1))])
 
 
@@ -142,7 +144,7 @@ def _end_joint(prof, kind, s_bound, p):
         i_turn = int(steep[-1]) if steep.size else n - 1
         # a lifted or pointed foot never becomes horizontal: the turn relative to the
         # shank direction (measured above the annotated foot boundary) counts too
-        if s_bound is not None and 0.3 * S < s_bound < S:
+        if s_bound is not None and p.boundary_min_fraction * S < s_bound < S:
             rb0 = float(r[prof.index(s_bound)])
             i0 = prof.index(s_bound - p.shank_probe * rb0)
             i_rel = _turn_index(prof, i0, p.foot_turn_rel_deg)
@@ -154,12 +156,12 @@ def _end_joint(prof, kind, s_bound, p):
         if s_bound is not None and not (s[lo] <= s_bound <= s[i_turn] + rb):
             notes.append("ankle: the annotated foot boundary is far from the foot turn; the turn was used")
     else:
-        if s_bound is not None and 0.3 * S < s_bound < S:
+        if s_bound is not None and p.boundary_min_fraction * S < s_bound < S:
             ib = prof.index(s_bound)
             rb = float(r[ib])
             lo, hi = prof.index(s_bound - p.end_window * rb), prof.index(s_bound + p.end_after * rb) + 1
         else:
-            lo, hi = prof.index(0.5 * S), prof.index(0.9 * S)
+            lo, hi = prof.index(p.wrist_fallback_window[0] * S), prof.index(p.wrist_fallback_window[1] * S)
             notes.append("wrist: no usable hand boundary; searched the distal half of the arm")
     lo = max(lo, 1)
     hi = max(hi, lo + 2)
@@ -171,16 +173,17 @@ def _end_joint(prof, kind, s_bound, p):
         k = _first_widened(per, i_min, p.ankle_widening)
         i_end = i_min if k is None else k
         i_end = min(i_end, max(i_turn, i_min))
-        return float(s[i_end]), 0.7, "narrowest shank section, then where it widens into the foot", i_min, notes
+        src = "narrowest shank section, then where it widens into the foot"
+        return float(s[i_end]), p.ankle_confidence, src, i_min, notes
     if p.wrist_widening > 0:
         s_w = _widening(s, per, i_min, p.wrist_widening)
         if s_w is not None:
-            return s_w - p.wrist_before * r_min, 0.8, \
+            return s_w - p.wrist_before * r_min, p.wrist_confidence, \
                 "narrowest forearm section, then where it widens into the hand", i_min, notes
     s_min = float(s[i_min])
     if p.wrist_min_tol > 0:
         s_min = soft_extremum(s, per / per[i_min], i_min, -1, p.wrist_min_tol)
-    return s_min + p.wrist_offset * r_min, 0.8, "narrowest forearm section before the hand", \
+    return s_min + p.wrist_offset * r_min, p.wrist_confidence, "narrowest forearm section before the hand", \
         i_min, notes
 
 
@@ -213,12 +216,12 @@ def _narrowings(per, lo, hi, half, p, prominence=None):
     elbow) is not the minimum of its whole window, but it is prominent."""
     x = np.asarray(per, dtype=np.float64)
     ok = x > 0
-    if ok.sum() < 3:
+    if ok.sum() < p.narrowing_min_stations:
         return []
     med = float(np.median(x[ok]))
     y = np.where(ok, x, x[ok].max())
     prom = p.narrowing_prominence if prominence is None else prominence
-    pk = _prominent_peaks(-y, prom * med, 6 * half + 1, 2)
+    pk = _prominent_peaks(-y, prom * med, 2 * p.rim_window * half + 1, p.narrowing_min_separation)
     return [int(i) for i in pk if lo <= i < hi]
 
 
@@ -300,31 +303,31 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     n = len(s)
     step = p.profile_step
     r_typ = float(np.median(r[prof.index(root_s):i_min + 1])) if i_min > prof.index(root_s) else float(r[i_min])
-    half = max(int(round(p.min_half_width * r_typ / step)), 2)
+    half = max(int(round(p.min_half_width * r_typ / step)), p.min_window_stations)
     lo_m = prof.index(root_s + p.mid_margin * r_typ)
     hi_m = prof.index(s_end - p.mid_margin * r_typ)
     out = []
     for i in _narrowings(per, lo_m, hi_m, half, p, prominence):
-        a, b = max(0, i - 3 * half), min(n, i + 3 * half + 1)
+        a, b = max(0, i - p.rim_window * half), min(n, i + p.rim_window * half + 1)
         rim = min(per[a:i + 1].max(), per[i:b].max())
         prom = rim / per[i] - 1.0
         sc = _extremum_centre(s, per, i, a, b, per[i] + p.narrowing_level * (rim - per[i]))
-        out.append((i, sc, "narrowing", float(min(prom, 0.5) / 0.5)))
+        out.append((i, sc, "narrowing", float(min(prom, p.narrowing_full_depth) / p.narrowing_full_depth)))
     # weak local maxima of the section (the bony elbow / knee prominence between the
     # two narrowings of a thin limb, where the muscles leave no narrowing)
-    hb = max(int(round(p.bulge_half_width * r_typ / step)), 2)
+    hb = max(int(round(p.bulge_half_width * r_typ / step)), p.min_window_stations)
     for i in _local_minima(-per + per.max() + 1.0, lo_m, hi_m, hb):
-        a, b = max(0, i - 3 * hb), min(n, i + 3 * hb + 1)
+        a, b = max(0, i - p.bulge_rim_window * hb), min(n, i + p.bulge_rim_window * hb + 1)
         rise = per[i] / max(min(per[a:i + 1].min(), per[i:b].min()), 1e-9) - 1.0
         base = max(per[a:i + 1].min(), per[i:b].min())  # the higher side bounds the peak
-        if rise > 0.005:
+        if rise > p.bulge_min_rise:
             sc = _extremum_centre(s, -per, i, a, b, -per[i] + p.bulge_level * (per[i] - base))
-            out.append((i, sc, "bulge", float(min(rise, 0.1) / 0.1)))
-    bh = max(int(round(p.bend_half_width * r_typ / step)), 2)
+            out.append((i, sc, "bulge", float(min(rise, p.bulge_full_rise) / p.bulge_full_rise)))
+    bh = max(int(round(p.bend_half_width * r_typ / step)), p.min_window_stations)
     # the bend is measured only where its whole window lies on the limb tube (the
     # centre line is noisy inside the armpit / crotch junction), and must be a peak
-    lo_b = prof.index(root_s + (p.bend_half_width + 0.3) * r_typ)
-    hi_b = prof.index(s_end - (p.bend_half_width + 1.0) * r_typ)
+    lo_b = prof.index(root_s + (p.bend_half_width + p.bend_root_margin) * r_typ)
+    hi_b = prof.index(s_end - (p.bend_half_width + p.bend_end_margin) * r_typ)
     if hi_b > lo_b + 2:
         bends = _bends(prof, np.arange(lo_b, hi_b), bh)
         j = int(np.argmax(bends))

@@ -24,9 +24,9 @@ def _crotch_height(V, F, masks, x0, p):
     """
     T = V[masks["trunk"]]
     y0 = None
-    for w in (p.crotch_band, 2 * p.crotch_band, 4 * p.crotch_band):
+    for w in tuple(g * p.crotch_band for g in p.crotch_band_growth):
         m = np.abs(T[:, 0] - x0) < w
-        if m.sum() >= 3:
+        if m.sum() >= p.crotch_min_vertices:
             y0 = float(T[m, 1].min())
             break
     if y0 is None:
@@ -40,7 +40,7 @@ def _crotch_height(V, F, masks, x0, p):
     Q = (X + u[..., None] * (np.roll(X, -1, axis=1) - X))[cross]   # mid-plane cut points
     lo, hi = y0 - p.crotch_window[0], y0 + p.crotch_window[1]
     y = Q[(Q[:, 1] > lo) & (Q[:, 1] < hi), 1]
-    if y.size < 3 or y.min() < lo + 0.1 * p.crotch_window[0]:
+    if y.size < p.crotch_min_cuts or y.min() < lo + p.crotch_floor_fraction * p.crotch_window[0]:
         return y0, "fold"
     return float(y.min()), "midplane"
 
@@ -67,7 +67,7 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     ok = np.isfinite(prof.c).all(1)
     idx = np.flatnonzero(ok)
     if idx.size == 0:
-        return prof.P[0].copy(), 0.2, "start of the leg centre line"
+        return prof.P[0].copy(), p.hip_confidence_fallback, "start of the leg centre line"
     i = idx[np.argmin(np.abs(prof.c[idx, 1] - (cy - p.hip_probe_m)))]
     c, r = prof.c[i].copy(), float(prof.r[i])
     # across: the centre of the area the horizontal plane cuts from this thigh at the
@@ -79,7 +79,7 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     # The median over a few cuts 1 cm apart (one cut so close to the junction may
     # catch a sliver of the other side or of the perineum).
     hcs = _horizontal_centres(V, F, masks["trunk"] | leg_mask, prof.P[i],
-                              cy - p.hip_probe_m + np.asarray(p.hip_cut_offsets), x0, 1.6 * r)
+                              cy - p.hip_probe_m + np.asarray(p.hip_cut_offsets), x0, p.hip_cut_reach * r)
     if len(hcs):
         c[0], c[2] = np.median(hcs[:, 0]), np.median(hcs[:, 2])
     rise = p.hip_rise if how == "midplane" else p.hip_rise_fold
@@ -88,15 +88,16 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     # "the centre of each area that is cut at this height"), robust to a flexed or
     # walking thigh whose section centre leans forward
     side = masks["trunk"] | leg_mask
-    for grow in (1.0, 1.5, 2.0):  # a coarse mesh has few vertices in the slab: widen it
+    for grow in p.hip_slab_growth:  # a coarse mesh has few vertices in the slab: widen it
         S = V[side & (np.abs(V[:, 1] - q[1]) < grow * p.hip_slab[1])
               & (np.abs(V[:, 0] - q[0]) < grow * p.hip_slab[0])]
-        if len(S) >= 10:
+        if len(S) >= p.hip_slab_min_vertices:
             break
-    if len(S) >= 10:
+    if len(S) >= p.hip_slab_min_vertices:
         zb, zf = float(S[:, 2].min()), float(S[:, 2].max())
         q[2] = zb + p.hip_depth_fraction * (zf - zb)
-    conf = 0.7 if abs(prof.c[i, 1] - (cy - p.hip_probe_m)) < 0.02 else 0.35
+    at_probe = abs(prof.c[i, 1] - (cy - p.hip_probe_m)) < p.hip_probe_match
+    conf = p.hip_confidence[0] if at_probe else p.hip_confidence[1]
     return q, conf, "thigh section below the crotch, raised into the pelvis"
 
 
@@ -125,19 +126,20 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     u = j0 - elbow
     L = np.linalg.norm(u)
     if L < 1e-6:
-        return j0, 0.2, "arm junction"
+        return j0, p.shoulder_confidence_fallback, "arm junction"
     u /= L
-    r = float(np.median(prof.r[k:prof.index(prof.s[k] + 0.1)]))
+    r = float(np.median(prof.r[k:prof.index(prof.s[k] + p.upper_arm_radius_length)]))
     # the upper-arm centre line, fitted once: the loop point's depth and the chest rule
-    line = _upper_arm_line(prof, k, elbow, 1.0 if arm.startswith("l") else -1.0)
+    line = _upper_arm_line(prof, k, elbow, 1.0 if arm.startswith("l") else -1.0, p)
     E = face_edges(F)
     A = masks[arm]
     loop = np.unique(E[A[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
     up = np.array([0.0, 1.0, 0.0])
     up = up - (up @ u) * u
-    if loop.size < 3:
-        return j0 + p.shoulder_inset * r * u, 0.4, "upper-arm line extended into the armpit junction"
-    if np.linalg.norm(up) >= 0.2:
+    if loop.size < p.armpit_loop_min_vertices:
+        return j0 + p.shoulder_inset * r * u, p.shoulder_confidence_inset, \
+            "upper-arm line extended into the armpit junction"
+    if np.linalg.norm(up) >= p.arm_min_tilt:
         up /= np.linalg.norm(up)
         # the loop's top (its highest vertex above the upper-arm line) gives the
         # height only; along the arm the joint is placed from the whole loop (its
@@ -169,24 +171,25 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     # than the arm: then the arm's own chord (the centre line's start -> ``elbow``) is used.
     # (The provisional shoulder of dev22's raised arm jumped 12 cm to the loop rule under
     # 1 um of vertex noise, its elbow 4.4 cm with it: now 0.4; no dev body changes.)
-    steep = line is not None and abs(line[1][0]) < 0.2 and abs(u[0]) >= 0.2
+    lat = p.chest_line_min_lateral
+    steep = line is not None and abs(line[1][0]) < lat and abs(u[0]) >= lat
     q_chest = _shoulder_from_chest(V, masks, arm, (j0, -u) if steep else line, loop, p) if w > 0 else None
     if q_chest is None:
-        return q_loop, 0.6, "under the top of the armpit junction loop"
+        return q_loop, p.shoulder_confidence, "under the top of the armpit junction loop"
     q = (1.0 - w) * q_loop + w * q_chest
     src = "upper-arm line lateral of the chest wall" if w > 0.5 else "under the top of the armpit junction loop"
-    return q, 0.6, src + (f" (blend {w:.2f}, arm elevation {elev:.0f} deg)" if 0 < w < 1 else "")
+    return q, p.shoulder_confidence, src + (f" (blend {w:.2f}, arm elevation {elev:.0f} deg)" if 0 < w < 1 else "")
 
 
-def _upper_arm_line(prof, k, elbow, sg):
+def _upper_arm_line(prof, k, elbow, sg, p):
     """Straight line ``(point (3,), unit direction (3,))`` fitted to the upper arm's
     section centres (from the first measured station ``k`` over 60 % of the way to the
     ``elbow``), the direction's x of sign ``sg``; None with under three sections."""
     s_el = prof.s[int(np.argmin(np.linalg.norm(prof.P - elbow, axis=1)))]
     ok = np.isfinite(prof.c).all(1) & (prof.s >= prof.s[k]) & (prof.s <= s_el)
     C = prof.c[ok]
-    C = C[: max(3, int(0.6 * len(C)))]
-    if len(C) < 3:
+    C = C[: max(p.upper_arm_fit_min, int(p.upper_arm_fit_fraction * len(C)))]
+    if len(C) < p.upper_arm_fit_min:
         return None
     m = C.mean(0)
     d = np.linalg.svd(C - m)[2][0]
@@ -203,13 +206,13 @@ def _shoulder_from_chest(V, masks, arm, line, loop, p):
     if line is None:
         return None
     m, d = line
-    if abs(d[0]) < 0.2:
+    if abs(d[0]) < p.chest_line_min_lateral:
         return None
     yb = float(V[loop, 1].min())
     a, b = p.shoulder_chest_band
     T = V[masks["trunk"]]
     band = T[(T[:, 1] < yb - a) & (T[:, 1] > yb - b) & (sg * T[:, 0] > 0)]
-    if len(band) < 5:
+    if len(band) < p.chest_band_min_vertices:
         return None
     x = sg * (float((sg * band[:, 0]).max()) + p.shoulder_chest_offset)
     return m + ((x - m[0]) / d[0]) * d

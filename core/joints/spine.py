@@ -19,21 +19,21 @@ def _spine(body, neck_axis, p):
     # vertical range of the back: from the crotch (lowest trunk point) to the neck junction
     neck_base = neck_axis.A[0]
     y_top = float(neck_base[1])
-    y_bot = float(np.percentile(T[:, 1], 0.5))
+    y_bot = float(np.percentile(T[:, 1], p.back_bottom_percentile))
     # spine main direction: the Dip features on the back
-    back = trunk & (N[:, 2] < -0.3)
+    back = trunk & (N[:, 2] < p.back_normal_z)
     dip = back & (labels == _DIP).any(axis=1)
-    pts = V[dip] if dip.sum() >= 10 else V[back]
+    pts = V[dip] if dip.sum() >= p.spine_min_dips else V[back]
     x0 = float(np.median(pts[:, 0]))
-    half_w = float(np.percentile(np.abs(T[:, 0] - x0), 95))
+    half_w = float(np.percentile(np.abs(T[:, 0] - x0), p.trunk_halfwidth_percentile))
     band = p.spine_band * half_w
     body = trunk | legs | neck
     # back surface along the axis: the most posterior point of the strip near the midline
-    nb = max(int((y_top - y_bot) / 0.01), 12)
+    nb = max(int((y_top - y_bot) / p.back_bin), p.back_min_bins)
     # (exact sagittal cuts: the most posterior vertex of each 1 cm slab jumped with the
     # triangulation; sacroiliac 1M-vs-20K shift 0.53 -> 0.26 cm on average)
-    ys, zs = back_profile(V, F, body & (N[:, 2] < 0.2), x0, band, y_bot, y_top, nb)
-    if len(ys) < 8:
+    ys, zs = back_profile(V, F, body & (N[:, 2] < p.back_profile_normal_z), x0, band, y_bot, y_top, nb)
+    if len(ys) < p.back_min_points:
         raise SkelexError("joints: the back of the trunk could not be traced (too few points).")
     prof = np.stack([ys, zs], 1)
     prof = prof[np.argsort(prof[:, 0])]
@@ -49,22 +49,24 @@ def _spine(body, neck_axis, p):
     # basin: most posterior point in the lower part; lumbar: most anterior above it;
     # dorsal: most posterior above the lumbar minimum
     n = len(y)
-    lower = np.arange(n) < n // 2
+    lower = np.arange(n) < n // p.basin_search_split
     i_basin = int(np.argmin(np.where(lower, dev, np.inf)))
     above = np.arange(n) > i_basin
-    i_lumbar = int(np.argmax(np.where(above & (y < y[i_basin] + 0.6 * (y_top - y[i_basin])), dev, -np.inf)))
+    lumbar_top = y[i_basin] + p.lumbar_fallback_top * (y_top - y[i_basin])
+    i_lumbar = int(np.argmax(np.where(above & (y < lumbar_top), dev, -np.inf)))
     above2 = np.arange(n) > i_lumbar
     i_dorsal = int(np.argmin(np.where(above2, dev, np.inf)))
     # shoulder height: the curvature extremum where the dorsal curve turns into the neck
     top = np.arange(n) > i_dorsal
     i_sh = int(np.argmax(np.where(top, -kappa * np.sign(np.median(kappa[top]) if top.any() else 1), -np.inf))) \
         if top.any() else n - 1
-    if dev[i_lumbar] - dev[i_basin] < 0.5 * sd:
+    if dev[i_lumbar] - dev[i_basin] < p.weak_lumbar_sd * sd:
         warnings.append("spine: the lumbar curve is weak; spine heights are less certain.")
     return SpineProfile(y=y, z=z, kappa=kappa, x0=x0, half_w=half_w, basin_y=float(y[i_basin]),
                         lumbar_y=float(y[i_lumbar]), dorsal_y=float(y[i_dorsal]), shoulder_y=float(y[i_sh]),
                         top_y=y_top, bottom_y=y_bot,
-                        confidence=float(np.clip((dev[i_lumbar] - dev[i_basin]) / (2 * sd), 0.2, 1.0))), warnings
+                        confidence=float(np.clip((dev[i_lumbar] - dev[i_basin]) / (p.spine_confidence_sd * sd),
+                                                p.spine_confidence_floor, 1.0))), warnings
 
 
 def _back_z(spine, yq):
@@ -80,14 +82,14 @@ def _spine_point(V, masks, spine, y, p, depth=None):
     """A spine joint at height ``y``: in front of the back surface by ``depth`` (default
     ``spine_depth``) of the trunk depth at that height (section 4.2; bodies README)."""
     body = masks["trunk"] | masks["neck"] | masks["l_leg"] | masks["r_leg"]
-    S = _slice(V, body, y, 0.012)
+    S = _slice(V, body, y, p.spine_slab)
     x0 = spine.x0
     zb = _back_z(spine, y)
     if len(S):
-        mid = S[np.abs(S[:, 0] - x0) < 0.05]
+        mid = S[np.abs(S[:, 0] - x0) < p.spine_front_strip]
         zf = float(mid[:, 2].max()) if len(mid) else float(S[:, 2].max())
     else:
-        zf = zb + 0.2
+        zf = zb + p.trunk_depth_fallback
     f = p.spine_depth if depth is None else depth
     return np.array([x0, y, zb + f * (zf - zb)])
 
@@ -107,7 +109,7 @@ def _spine_extrema(spine, yh, yt, p):
     L = yt - yh
     (b0, b1), l1, gap = p.spine_windows
     span = (y >= yh + b0 * L) & (y <= yt)
-    if L <= 0.05 or span.sum() < 10:
+    if L <= p.spine_min_span or span.sum() < p.spine_min_span_samples:
         return spine.basin_y, spine.lumbar_y, spine.dorsal_y
     dev = z - np.polyval(np.polyfit(y[span], z[span], 1), y)
     idx = np.arange(len(y))
@@ -145,7 +147,7 @@ def _spine_joints(body, spine, joints, p):
     # vl5, vl1 and vt10 between the hips' height and the dorsal maximum (section 4.2:
     # the spine's curvature extrema; the lumbar minimum, the deepest point of the
     # lordosis, lies high on some bodies and low on others, see vl5_fraction)
-    yd = min(max(yd, yl + 0.04), vt1[1] - 0.02)
+    yd = min(max(yd, yl + p.dorsal_min_above_lumbar), vt1[1] - p.dorsal_min_below_vt1)
     yh = float(hip_mid[1])
     y5 = yh + p.vl5_fraction * (yd - yh)
     out["vl5"] = Joint(_spine_point(V, masks, spine, y5, p, p.lumbar_depth), c, "joint",
@@ -163,6 +165,6 @@ def _spine_joints(body, spine, joints, p):
     q1 = _spine_point(V, masks, spine, float(j1.position[1]), p, p.cervical_depth)
     out["vt1"] = Joint(q1, j1.confidence, j1.kind, j1.source + ", at the spine depth", j1.corrections)
     sb = joints["skullbase"].position
-    out["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), 0.6, "joint",
+    out["vc4"] = Joint(q1 + p.vc4_fraction * (sb - q1), p.vc4_confidence, "joint",
                        "cervical middle between vt1 and the skull base")
     return out

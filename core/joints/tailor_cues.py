@@ -189,11 +189,11 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
     r_typ = float(np.median(prof.r))
     for k in range(2, p.tailor_kmax + 1):
         for t, disp, nsc, idx in _cluster_limb(limb, p, k):
-            stab = float(np.exp(-min(disp, 10 * r_typ) / max(r_typ, 1e-6))
-                         * min(1.0, nsc / max(2.0, 0.5 * n_scales)))
+            stab = float(np.exp(-min(disp, p.tailor_disp_cap * r_typ) / max(r_typ, 1e-6))
+                         * min(1.0, nsc / max(p.tailor_full_scales[0], p.tailor_full_scales[1] * n_scales)))
             c = _Cand(s=float(t), cue="tailor", strength=stab)
             if root_s + mid_margin * r_typ < t < s_end - mid_margin * r_typ:
-                if not any(abs(q.s - t) < 0.5 * r_typ for q in mids):
+                if not any(abs(q.s - t) < p.tailor_dedupe_radius * r_typ for q in mids):
                     mids.append(c)
             elif abs(t - s_end) < p.end_tolerance * r_typ:
                 ends.append(c)
