@@ -18,7 +18,7 @@ How the limbs follow section 4.2
    and re-projected onto the limb centre line (:func:`_cluster_limb`).  The clusters of k = 3 are kept as the
    "other clusters" the integrity step may choose from.
 2. **Added geometric cues (why: on smooth or thin limbs the Tailor zones are often
-   missing or merged with the junction, see the dev-body study in the report).**  The
+   missing or merged with the junction; docs/tuning/joints.md).**  The
    centre line of the limb chain is the barycentre of iso-lines of the geodesic
    distance from the trunk junction; planar sections perpendicular to it give the
    section profile (:func:`_limb_profile`).  Candidates for the knee / elbow are the
@@ -157,8 +157,7 @@ def find_joints(V, F, tailor_result, annotation, params=None, fine=None):
         vertex of ``V`` (the decimated proxy's).  When given, the tips (crown, hand and
         toe tips) are the ends of the full-resolution surface's caps and the ball
         of the foot its widest section: an extremal vertex or a section of a proxy is
-        wherever the decimation happened to leave its few vertices (1M vs 20K versions
-        of a body: tips up to 2 cm apart on the flat crown).
+        wherever the decimation happened to leave its few vertices.
 
     Returns
     -------

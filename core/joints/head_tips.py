@@ -47,10 +47,10 @@ def _skullbase(V, F, masks, p, step):
     """Skull base (atlanto-occipital joint) from the head/neck midline profile.
 
     The joint sits where the neck meets the skull, behind the underside of the jaw:
-    on the dev bodies at the height of the chin (the most anterior point of the
-    midline front profile between the neck base and the head centre; -1.2..+1.7 cm)
-    and ``skullbase_depth`` of the head depth in front of the back of the head at
-    that height (0.34-0.39).  Laterally: the middle of the head section there.
+    at the height of the chin (the most anterior point of the midline front profile
+    between the neck base and the head centre) and ``skullbase_depth`` of the head
+    depth in front of the back of the head at that height.  Laterally: the middle of
+    the head section there.
     Returns ``(3,)`` or None when no profile could be traced.
     """
     nh = masks["neck"] | masks["head"]
@@ -58,7 +58,7 @@ def _skullbase(V, F, masks, p, step):
     H = V[masks["head"]]
     hc = H.mean(0)
     # the midline strip is centred on the head (its centroid), not on the neck/head
-    # boundary, whose centroid a ragged neck label moved 2 cm sideways
+    # boundary, whose centroid a ragged neck label moves sideways
     x0 = float(hc[0])
     y_lo = float(V[masks["neck"], 1].min())
     if hc[1] - y_lo < p.skullbase_min_span:
@@ -122,17 +122,16 @@ def _open_top(V, F, head, p):
 
 def _skull_tip(H, p):
     """The crown: the highest point of the head cap (the body stands upright in the
-    canonical frame, so the scalp vertex farthest along the head bone is the top one;
-    dev bodies: the head bone leans 0-8 degrees from the vertical), refined to the apex
+    canonical frame, so the scalp vertex farthest along the head bone is the top one:
+    the head bone leans only a few degrees from the vertical), refined to the apex
     of the local paraboloid (``crown_fit_radius``).
 
     When the top of the head is missing (scans), the crown is the top of a sphere
     fitted to the upper ``skull_cap_fraction`` of the head, if that dome rises more
     than ``skull_hole_gap`` above the highest vertex (the rim of the hole).  A closed
-    head whose top is flatter than that sphere takes the dome too (three dev bodies: the
-    ground-truth crown, the scalp point farthest along the MakeHuman head bone, lies at
-    one end of the flat top, and the dome is nearer it than the highest vertex: 0.7-1.0
-    cm, against 0.2-3.4); only a real hole (:func:`_open_top`) is warned about.
+    head whose top is flatter than that sphere takes the dome too (the crown, the scalp
+    point farthest along the head bone, may lie at one end of a flat top, nearer the
+    dome than the highest vertex); only a real hole (:func:`_open_top`) is warned about.
     ``H`` (m, 3) head vertices. Returns ``(tip (3,), "mesh" | "dome")``.
     """
     up = np.array([0.0, 1.0, 0.0])
@@ -186,8 +185,8 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     width = np.where(ok, hi - lo, 0.0)
     i = int(np.argmax(width))
     # the widest place is a broad, flat maximum: the weighted mean station of the run
-    # within foot_ball_tol of the peak (its single widest station jumped 1 cm along
-    # the foot between triangulations)
+    # within foot_ball_tol of the peak (its single widest station jumps along the foot
+    # between triangulations)
     j = soft_extremum(np.arange(len(st), dtype=np.float64), width, i, 1, p.foot_ball_tol)
     k = np.flatnonzero(ok)
     # the section's centre: the middle of its extent across and in height (a mean of
@@ -224,7 +223,7 @@ def _hand_and_foot_tips(body, joints, p):
         H = body.points(f"{s}_hand")
         # the hand's direction: the bisector of the forearm (elbow -> wrist) and of the
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
-        # label; on a coarse hand the farthest finger along it changed, 1M vs 20K 3.8 cm)
+        # label; on a coarse hand the farthest finger along it changed with the mesh)
         d = unit(unit(wr - joints[f"{s}_elbow"].position) + unit(H.mean(0) - wr))
         tip = _cap_tip(H, wr, d, p.tip_cap_depth)
         out[f"{s}_hand_tip"] = Joint(tip, p.tip_confidence, "site", "hand cap: centre of its end")
@@ -289,13 +288,11 @@ def _neck_base(neck, joints, x0, p):
     -> Joint."""
     out = {}
     # vt1 at the base of the neck axis: the centre of the section where the neck's
-    # sections widen into the shoulders (the annotation's neck/trunk cut).  (The centroid
-    # of the neck/trunk label boundary was used: it moves by a proxy edge between
-    # triangulations; the section centre does not: vt1 1.44 -> 1.11 cm on the dev
-    # bodies, its 1M-vs-20K shift 0.76 -> 0.58 cm on average.)  The spine lies in the
-    # body's mid-plane: across, vt1 is at the mid-plane of the back (a neck label
-    # spilling over one shoulder moved the neck axis 4-10 cm sideways on the raised-arm
-    # body).
+    # sections widen into the shoulders (the annotation's neck/trunk cut; the centroid
+    # of the neck/trunk label boundary moves by a proxy edge between triangulations,
+    # the section centre does not).  The spine lies in the body's mid-plane: across,
+    # vt1 is at the mid-plane of the back (a neck label spilling over one shoulder
+    # moves the neck axis sideways).
     q1 = neck.A[:1].copy()
     q1[0, 0] = x0
     # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)

@@ -171,7 +171,7 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
     rejected = None
     if c is not None and c.ratio_term > p.max_ratio_term:
         # integrity: a candidate this far off the control-skeleton proportion is
-        # no knee/elbow (a bulge of the shin 10 cm below the knee on one scan)
+        # no knee/elbow (e.g. a bulge of the shin well below the knee)
         rejected, c = c, None
     if c is None:
         placed, msg = _by_proportion(side, rejected, jn, ratio, p)
@@ -179,7 +179,7 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
     pool, prof, root_s, s_end = side.pool, side.profile, side.root_s, side.s_end
     if p.pair_temperature > 0:
         # near-ties between pairs (the narrowing above the elbow against the
-        # bony prominence at it, 4 cm apart) share the joint
+        # bony prominence at it, centimetres apart) share the joint
         s_mid = _pair_mean(pairs, 0 if s == "l" else 1, lambda q: _cue_merged(q, pool, p), p.pair_temperature)
     else:
         s_mid = _cue_merged(c, pool, p)

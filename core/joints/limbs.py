@@ -54,8 +54,8 @@ def _root_s(prof, q, p):
     """Arc length ``(float)`` of the limb's root joint ``q (3,)`` (hip, shoulder), which
     lies off the limb, before the start of its centre line: its projection on the
     straight line fitted to the centre line ``root_line`` metres from its start (the
-    start itself curves into the armpit / crotch junction and moved the projection
-    by 2-3 cm between triangulations)."""
+    start itself curves into the armpit / crotch junction and moves the projection
+    between triangulations)."""
     s0 = float(prof.s[0])
     m = (prof.s >= s0 + p.root_line_skip) & (prof.s <= s0 + p.root_line_skip + p.root_line)
     if m.sum() < p.root_line_min_stations:
@@ -397,9 +397,8 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
             continue
         c.ratio_term = abs(np.log((low / up) / ratio)) / ip.ratio_tolerance
         c.cost = c.ratio_term - weight[c.cue] * c.strength - p.agree_weight * c.agree
-    # the bony prominences compete like the other cues, with their lower weight (they
-    # used to enter only when no other cue had plausible proportions: that gate flipped
-    # the choice by 2-6 cm when a weak narrowing crossed it on another triangulation)
+    # the bony prominences compete like the other cues, with their lower weight (a gate
+    # letting them in only without other plausible cues flips with the triangulation)
     return [c for c in pool if np.isfinite(c.cost)]
 
 

@@ -30,8 +30,6 @@ def implausible(joints, stature, p=None):
         out.append("the head is not above the shoulders")
     elif not (p.crown_above_shoulder[0] * stature <= y["skull_tip"] - sho <= p.crown_above_shoulder[1] * stature
               and y["skullbase"] - sho >= p.skullbase_above_shoulder * stature):
-        # (dev bodies and their variants: crown 0.16-0.22, skull base 0.08-0.14 statures
-        # above the higher shoulder)
         out.append(f"the head and the shoulders are not where a person has them (crown "
                    f"{(y['skull_tip'] - sho) / stature:.2f}, skull base {(y['skullbase'] - sho) / stature:.2f} "
                    f"statures above the shoulders)")

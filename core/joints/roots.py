@@ -73,7 +73,7 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     # across: the centre of the area the horizontal plane cuts from this thigh at the
     # probe height (section 4.2: "the centre of each area that is cut at this height").
     # A cut normal to the local centre-line tangent tilts with the tangent, which is
-    # noisy this close to the crotch junction (the centre moved 1.5 cm between two
+    # noisy this close to the crotch junction (the centre moves between
     # triangulations of one body); the centre of an oblique cut of a tube still lies
     # on its axis, so a flexed or walking thigh is handled too.
     # The median over a few cuts 1 cm apart (one cut so close to the junction may
@@ -144,7 +144,7 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
         # the loop's top (its highest vertex above the upper-arm line) gives the
         # height only; along the arm the joint is placed from the whole loop (its
         # centroid, shoulder_along_arm radii up the arm): the top of a loop that runs
-        # flat over the shoulder slid 1-3 cm along the arm and front to back between
+        # flat over the shoulder slides along the arm and front to back between
         # triangulations
         h = (V[loop] - j0) @ up
         lc = V[loop].mean(0)
@@ -168,9 +168,8 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     w = t * t * (3.0 - 2.0 * t)
     # the chest rule needs a line that runs out sideways (_shoulder_from_chest: |x| >= 0.2);
     # a line fitted to sections still cut through the armpit junction can stand up steeper
-    # than the arm: then the arm's own chord (the centre line's start -> ``elbow``) is used.
-    # (The provisional shoulder of dev22's raised arm jumped 12 cm to the loop rule under
-    # 1 um of vertex noise, its elbow 4.4 cm with it: now 0.4; no dev body changes.)
+    # than the arm: then the arm's own chord (the centre line's start -> ``elbow``) is used
+    # (else a raised arm's provisional shoulder can jump to the loop rule under noise).
     lat = p.chest_line_min_lateral
     steep = line is not None and abs(line[1][0]) < lat and abs(u[0]) >= lat
     q_chest = _shoulder_from_chest(V, masks, arm, (j0, -u) if steep else line, loop, p) if w > 0 else None

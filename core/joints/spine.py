@@ -30,8 +30,8 @@ def _spine(body, neck_axis, p):
     body = trunk | legs | neck
     # back surface along the axis: the most posterior point of the strip near the midline
     nb = max(int((y_top - y_bot) / p.back_bin), p.back_min_bins)
-    # (exact sagittal cuts: the most posterior vertex of each 1 cm slab jumped with the
-    # triangulation; sacroiliac 1M-vs-20K shift 0.53 -> 0.26 cm on average)
+    # (exact sagittal cuts: the most posterior vertex of each slab jumps with the
+    # triangulation)
     ys, zs = back_profile(V, F, body & (N[:, 2] < p.back_profile_normal_z), x0, band, y_bot, y_top, nb)
     if len(ys) < p.back_min_points:
         raise SkelexError("joints: the back of the trunk could not be traced (too few points).")

@@ -101,9 +101,8 @@ def kmeans_1d(x, k):
 
     In one dimension the clusters of an optimal partition are intervals of the sorted
     values, so dynamic programming over the split points finds the global optimum
-    (``O(k n^2)``; the limbs have 8-65 candidates).  Lloyd's iterations
-    (scikit-learn's ``KMeans``, 4 seeded starts) stopped at a local optimum in 7 of the
-    152 fits of the 19 dev bodies and cost 8-15 ms per fit, against well under 1 ms.
+    (``O(k n^2)``; a limb has a few dozen candidates).  Lloyd's iterations
+    (scikit-learn's ``KMeans``) can stop at a local optimum, and cost far more.
 
     Parameters
     ----------
