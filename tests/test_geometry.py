@@ -1,5 +1,6 @@
 """Tests of core.geometry and the mesh region kernel on analytic shapes: splines,
-polylines, planar sections of cylinders, iso-lines, shortest paths, sphere fits."""
+polylines, planar sections of cylinders, iso-lines, shortest paths, sphere fits, the
+back profile of sagittal cuts and soft extrema."""
 import numpy as np
 
 
@@ -196,3 +197,44 @@ def test_unit_keeps_zero_vectors():
 
     np.testing.assert_allclose(unit(np.array([3.0, 4.0, 0.0])), [0.6, 0.8, 0.0])
     assert np.all(unit(np.zeros(3)) == 0)
+
+
+def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
+    """The back profile of exact sagittal cuts: on a sphere of radius 0.2 m (two
+    triangulations: an icosphere and the same rotated about the vertical) the most
+    posterior point at each height is the meridian ``z = -sqrt(r^2 - y^2)`` to within
+    the facets' sagitta, and the two profiles agree to within 1 mm (the most posterior
+    vertex of 1 cm slabs was up to a slab off in height)."""
+    from shapes import icosphere
+
+    from core.geometry import back_profile
+
+    r = 0.2
+    V, F = icosphere(4, r)
+    a = np.radians(17.0)
+    Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    out = []
+    for W in (V, V @ Ry.T):
+        ys, zs = back_profile(W, F, W[:, 2] < 0.05, 0.0, 0.03, -0.15, 0.15, 30)
+        ys, zs = np.asarray(ys), np.asarray(zs)
+        assert len(ys) == 30 and np.allclose(np.diff(ys), 0.01)
+        assert np.abs(zs + np.sqrt(r ** 2 - ys ** 2)).max() < 1.5e-3
+        out.append(zs)
+    assert np.abs(out[0] - out[1]).max() < 1e-3
+
+
+def test_soft_extremum_spans_a_notched_plateau():
+    """A flat extremum with a one-sample notch: without a gap allowance the run stops at
+    the notch and the place is the mean of one side; with it, the middle of the whole
+    plateau."""
+    from core.geometry import soft_extremum
+
+    y = np.arange(40) * 0.0075
+    dev = np.where((y > 0.06) & (y < 0.21), -0.018, 0.0)
+    dev[17] = -0.011                       # the notch, 7 mm above the plateau
+    i = 19                                 # an extreme sample right of the notch
+    dev[i] = -0.0185
+    whole = soft_extremum(y, dev, i, -1, 0.005, gap=3)
+    cut = soft_extremum(y, dev, i, -1, 0.005, gap=0)
+    assert abs(whole - 0.135) < 0.01, whole
+    assert cut > whole + 0.02, (cut, whole)

@@ -144,14 +144,14 @@ def test_exact_1d_kmeans_column_by_column_for_many_values(monkeypatch):
 
     x = np.random.default_rng(8).normal(size=120)
     want = J.kmeans_1d(x, 3)
-    monkeypatch.setattr(J, "_KMEANS_MATRIX_MAX", 10)  # the path of more than 1500 values
+    monkeypatch.setattr(J, "KMEANS_MATRIX_MAX", 10)  # the path of more than 1500 values
     got = J.kmeans_1d(x, 3)
     assert got[0].tolist() == want[0].tolist()
     assert got[1] == pytest.approx(want[1], rel=1e-12)
 
 
 def test_cap_tip_is_the_end_of_a_fingertip_whatever_vertex_lies_nearest_it():
-    from core.joints.head_tips import _cap_tip
+    from core.joints.head_tips import cap_tip
 
     # a fingertip (8 mm hemisphere pointing along d) sampled as a coarse scan would,
     # by a 3 mm grid of points across it, shifted at random: the farthest point lies up
@@ -165,8 +165,8 @@ def test_cap_tip_is_the_end_of_a_fingertip_whatever_vertex_lies_nearest_it():
         x, y = (a.ravel() + o for a, o in zip(np.meshgrid(g, g), rng.uniform(-h / 2, h / 2, 2)))
         keep = x ** 2 + y ** 2 < R ** 2
         P = np.stack([x[keep], y[keep], 0.1 + np.sqrt(R ** 2 - x[keep] ** 2 - y[keep] ** 2)], 1)
-        far = _cap_tip(P, np.zeros(3), d, 0.0)
-        tip = _cap_tip(P, np.zeros(3), d, 0.005)
+        far = cap_tip(P, np.zeros(3), d, 0.0)
+        tip = cap_tip(P, np.zeros(3), d, 0.005)
         assert any(np.array_equal(far, q) for q in P)          # depth 0: the farthest point
         assert tip[2] == pytest.approx(far[2])                 # at the farthest depth
         worst_vertex = max(worst_vertex, float(np.hypot(*far[:2])))
@@ -180,19 +180,19 @@ def test_symmetry_picks_the_candidate_whose_segments_match_the_other_side():
     narrowing at a wrong place) is replaced by the candidate whose segment lengths
     match the right arm; the right arm keeps its own choice."""
     from core.joints import JointParams
-    from core.joints.limb_choice import _choose_mids
-    from core.joints.types import _Cand
+    from core.joints.limb_choice import choose_mids
+    from core.joints.types import Cand
 
     p = JointParams().integrity
-    left = [_Cand(s=0.14, cue="narrowing", strength=1.0, cost=-0.2),
-            _Cand(s=0.25, cue="tailor", strength=0.5, cost=0.1)]
-    right = [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.0)]
+    left = [Cand(s=0.14, cue="narrowing", strength=1.0, cost=-0.2),
+            Cand(s=0.25, cue="tailor", strength=0.5, cost=0.1)]
+    right = [Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.0)]
     lens = {"l": (0.0, 0.48), "r": (0.0, 0.48)}
-    ch = _choose_mids({"l": left, "r": right}, lens, p)
+    ch = choose_mids({"l": left, "r": right}, lens, p)
     assert ch["l"][0] is left[1] and ch["l"][1]        # re-chosen by symmetry (reported)
     assert ch["r"][0] is right[0] and not ch["r"][1]
     # symmetric pools: each side keeps its best candidate, no correction
-    ch = _choose_mids({"l": right, "r": right}, lens, p)
+    ch = choose_mids({"l": right, "r": right}, lens, p)
     assert not ch["l"][1] and not ch["r"][1]
 
 
@@ -205,21 +205,21 @@ def test_near_tie_pairs_share_the_joint_instead_of_jumping():
     from dataclasses import replace
 
     from core.joints import JointParams
-    from core.joints.limb_choice import _choose_mids, _mid_pairs, _pair_mean
-    from core.joints.types import _Cand
+    from core.joints.limb_choice import choose_mids, mid_pairs, pair_mean
+    from core.joints.types import Cand
 
     lens = {"l": (0.0, 0.5), "r": (0.0, 0.5)}
 
     def place(delta, T):
         def pool():
-            return [_Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.3, ratio_term=0.5),
-                    _Cand(s=0.29, cue="bulge", strength=1.0, cost=0.3 + delta, ratio_term=0.5)]
+            return [Cand(s=0.25, cue="narrowing", strength=0.5, cost=0.3, ratio_term=0.5),
+                    Cand(s=0.29, cue="bulge", strength=1.0, cost=0.3 + delta, ratio_term=0.5)]
         pools = {"l": pool(), "r": pool()}
         p = replace(JointParams().integrity, pair_temperature=T)
-        pairs = _mid_pairs(pools, lens, p)
+        pairs = mid_pairs(pools, lens, p)
         if T == 0:
-            return _choose_mids(pools, lens, p, pairs)["l"][0].s
-        return _pair_mean(pairs, 0, lambda c: c.s, T)
+            return choose_mids(pools, lens, p, pairs)["l"][0].s
+        return pair_mean(pairs, 0, lambda c: c.s, T)
 
     T = JointParams().integrity.pair_temperature
     assert T > 0
@@ -343,8 +343,8 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     the right one is plausible; the left takes the right's segment proportion (scaled to
     its own length) and is flagged; with a plausible left cue nothing is mirrored."""
     from core.joints import JointParams
-    from core.joints.limb_choice import _choose_mids
-    from core.joints.types import _Cand
+    from core.joints.limb_choice import choose_mids
+    from core.joints.types import Cand
 
     p = JointParams().integrity
     lens = {"l": (0.0, 0.50), "r": (0.0, 0.55)}
@@ -352,15 +352,15 @@ def test_a_limb_without_plausible_candidates_takes_the_other_side_by_proportion(
     def cand(s, side, cue="narrowing"):
         r0, e0 = lens[side]
         rt = abs(np.log(((e0 - s) / (s - r0)) / p.arm_ratio)) / p.ratio_tolerance
-        return _Cand(s=s, cue=cue, strength=0.5, cost=rt - 0.25, ratio_term=rt)
+        return Cand(s=s, cue=cue, strength=0.5, cost=rt - 0.25, ratio_term=rt)
 
     right = cand(0.29, "r")
-    chosen = _choose_mids({"l": [cand(0.08, "l")], "r": [right]}, lens, p)
+    chosen = choose_mids({"l": [cand(0.08, "l")], "r": [right]}, lens, p)
     (cl, flag_l), (cr, flag_r) = chosen["l"], chosen["r"]
     assert cr is right and not flag_r
     assert cl.cue == "mirror" and flag_l
     assert cl.s == pytest.approx(0.29 / 0.55 * 0.50)
-    chosen = _choose_mids({"l": [cand(0.08, "l"), cand(0.26, "l")], "r": [right]}, lens, p)
+    chosen = choose_mids({"l": [cand(0.08, "l"), cand(0.26, "l")], "r": [right]}, lens, p)
     assert chosen["l"][0].cue == "narrowing" and chosen["l"][0].s == 0.26
 
 
@@ -372,26 +372,26 @@ def test_both_knees_are_placed_at_one_proportion_led_by_the_stronger_cue():
     from dataclasses import replace
 
     from core.joints import JointParams
-    from core.joints.limb_choice import _pool_proportions
-    from core.joints.types import Placed, _Cand
+    from core.joints.limb_choice import pool_proportions
+    from core.joints.types import Cand, Placed
 
     p = JointParams().integrity
     lens = {"l": (0.0, 0.90), "r": (0.02, 0.94)}
-    strong = _Cand(s=0.02 + 0.50 * 0.92, cue="tailor", strength=0.8, cost=-0.2)
-    weak = _Cand(s=0.45 * 0.90, cue="narrowing", strength=0.2, cost=0.8)
+    strong = Cand(s=0.02 + 0.50 * 0.92, cue="tailor", strength=0.8, cost=-0.2)
+    weak = Cand(s=0.45 * 0.90, cue="narrowing", strength=0.2, cost=0.8)
 
     def placed():
         return {"l": Placed(weak.s, 0.5, "", (), weak), "r": Placed(strong.s, 0.7, "", (), strong)}
 
-    got = _pool_proportions(placed(), lens, p)
+    got = pool_proportions(placed(), lens, p)
     f = {s: (got[s].s - lens[s][0]) / (lens[s][1] - lens[s][0]) for s in "lr"}
     assert f["l"] == pytest.approx(f["r"])
     w = np.exp(-1.0 / p.symmetric_pool_temperature)  # the weak side's weight (cost 1 higher)
     assert f["l"] == pytest.approx((0.50 + w * 0.45) / (1 + w))
     assert f["l"] > 0.475  # nearer the strong side's 0.50 than the weak side's 0.45
-    assert _pool_proportions(placed(), lens, replace(p, symmetric_pool_temperature=0.0)) == placed()
+    assert pool_proportions(placed(), lens, replace(p, symmetric_pool_temperature=0.0)) == placed()
     mirrored = dict(placed(), l=Placed(0.4, 0.5, "", (), replace(weak, cue="mirror")))
-    got = _pool_proportions(mirrored, lens, p)
+    got = pool_proportions(mirrored, lens, p)
     assert got["l"].s == 0.4 and got["r"].s == strong.s
 
 
@@ -402,25 +402,25 @@ def test_a_tailor_cluster_vouches_for_the_knee_but_the_narrowing_places_it():
     (0.4 cm) and the same move of the narrowing by 1.6 cm; a mirrored candidate keeps
     its own place."""
     from core.joints import JointParams
-    from core.joints.limb_choice import _cue_merged
-    from core.joints.types import _Cand
+    from core.joints.limb_choice import cue_merged
+    from core.joints.types import Cand
 
     p = JointParams().integrity
     w = p.tailor_place_weight
     assert 0 < w < 1
 
     def place(s_n, s_t):
-        n = _Cand(s=s_n, cue="narrowing", strength=0.5, cost=0.2, ratio_term=0.3)
-        t = _Cand(s=s_t, cue="tailor", strength=0.5, cost=0.2, ratio_term=0.3)
-        return _cue_merged(n, [n, t], p), _cue_merged(t, [n, t], p)
+        n = Cand(s=s_n, cue="narrowing", strength=0.5, cost=0.2, ratio_term=0.3)
+        t = Cand(s=s_t, cue="tailor", strength=0.5, cost=0.2, ratio_term=0.3)
+        return cue_merged(n, [n, t], p), cue_merged(t, [n, t], p)
 
     a, b = place(0.400, 0.415)
     assert abs(a - (0.400 + 0.015 * w / (1 + w))) < 1e-12 and abs(a - b) < 1e-12
     moved_t = place(0.400, 0.425)[0] - place(0.400, 0.405)[0]
     moved_n = place(0.420, 0.405)[0] - place(0.400, 0.405)[0]
     assert abs(moved_t - 0.02 * w / (1 + w)) < 1e-12 and abs(moved_n - 0.02 / (1 + w)) < 1e-12
-    m = _Cand(s=0.43, cue="mirror", strength=0.0, cost=0.0, ratio_term=0.3)
-    assert _cue_merged(m, [m, _Cand(s=0.41, cue="narrowing", strength=1.0, cost=-1.0)], p) == 0.43
+    m = Cand(s=0.43, cue="mirror", strength=0.0, cost=0.0, ratio_term=0.3)
+    assert cue_merged(m, [m, Cand(s=0.41, cue="narrowing", strength=1.0, cost=-1.0)], p) == 0.43
 
 
 def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
@@ -428,7 +428,7 @@ def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
     beyond the fitted stretch): the fitted line is the arm's line, pointing along +x
     for the left side, with at least three sections, else None."""
     from core.joints import JointParams
-    from core.joints.roots import _upper_arm_line
+    from core.joints.roots import upper_arm_line
 
     class Prof:
         pass
@@ -441,12 +441,12 @@ def test_upper_arm_line_is_fitted_to_the_first_sections_towards_the_elbow():
     prof.c = prof.P + np.array([0.0, 0.0, 0.01])
     prof.c[:2] = np.nan  # no sections at the junction
     elbow = prof.P[-1]
-    m, e = _upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder)
+    m, e = upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder)
     assert np.allclose(e, d) and np.allclose(np.cross(m - prof.c[2], d), 0.0, atol=1e-12)
-    m2, e2 = _upper_arm_line(prof, 2, elbow, -1.0, JointParams().shoulder)
+    m2, e2 = upper_arm_line(prof, 2, elbow, -1.0, JointParams().shoulder)
     assert np.allclose(e2, -d)
     prof.c[4:] = np.nan
-    assert _upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder) is None
+    assert upper_arm_line(prof, 2, elbow, 1.0, JointParams().shoulder) is None
 
 
 def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
@@ -454,7 +454,7 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
     shoulders become mirror images across the mid-plane x = x0, each the mean of itself
     and the other mirrored; with one arm raised 30 degrees they stay where they were."""
     from core.joints import Joint, JointParams
-    from core.joints.roots import _pool_shoulders
+    from core.joints.roots import pool_shoulders
 
     x0 = 0.01
 
@@ -468,54 +468,30 @@ def test_shoulders_of_arms_held_alike_are_mirror_images_and_others_stay():
         return J
 
     J = body(3.0)
-    moved = _pool_shoulders(J, x0, JointParams().shoulder)
+    moved = pool_shoulders(J, x0, JointParams().shoulder)
     assert sorted(moved) == ["l_shoulder", "r_shoulder"]
     J.update(moved)
     L, R = J["l_shoulder"].position, J["r_shoulder"].position
     assert np.allclose(L, [x0 + 0.175, 1.505, -0.025])
     assert np.allclose(R, [2 * x0 - L[0], L[1], L[2]])
     J0, J = body(30.0), body(30.0)
-    assert _pool_shoulders(J, x0, JointParams().shoulder) == {}
+    assert pool_shoulders(J, x0, JointParams().shoulder) == {}
     for k in ("l_shoulder", "r_shoulder"):
         assert np.array_equal(J[k].position, J0[k].position)
-
-
-def test_back_profile_of_a_sphere_is_its_meridian_on_any_triangulation():
-    """The back profile of exact sagittal cuts: on a sphere of radius 0.2 m (two
-    triangulations: an icosphere and the same rotated about the vertical) the most
-    posterior point at each height is the meridian ``z = -sqrt(r^2 - y^2)`` to within
-    the facets' sagitta, and the two profiles agree to within 1 mm (the most posterior
-    vertex of 1 cm slabs was up to a slab off in height)."""
-    from shapes import icosphere
-
-    from core.geometry import back_profile
-
-    r = 0.2
-    V, F = icosphere(4, r)
-    a = np.radians(17.0)
-    Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    out = []
-    for W in (V, V @ Ry.T):
-        ys, zs = back_profile(W, F, W[:, 2] < 0.05, 0.0, 0.03, -0.15, 0.15, 30)
-        ys, zs = np.asarray(ys), np.asarray(zs)
-        assert len(ys) == 30 and np.allclose(np.diff(ys), 0.01)
-        assert np.abs(zs + np.sqrt(r ** 2 - ys ** 2)).max() < 1.5e-3
-        out.append(zs)
-    assert np.abs(out[0] - out[1]).max() < 1e-3
 
 
 def test_narrowings_found_on_a_tapering_profile_and_not_on_a_plain_taper():
     """A perimeter profile falling linearly with a 4% dip: the dip is a narrowing even
     though the profile goes lower further on; the plain taper has none."""
     from core.joints import JointParams
-    from core.joints.limbs import _narrowings
+    from core.joints.limbs import narrowings
 
     s = np.linspace(0.0, 0.4, 81)
     taper = 0.30 - 0.2 * s
     dip = taper - 0.012 * np.exp(-((s - 0.2) / 0.02) ** 2)
-    found = _narrowings(dip, 5, 76, 6, JointParams().limb)
+    found = narrowings(dip, 5, 76, 6, JointParams().limb)
     assert len(found) == 1 and abs(s[found[0]] - 0.2) <= 0.01
-    assert _narrowings(taper, 5, 76, 6, JointParams().limb) == []
+    assert narrowings(taper, 5, 76, 6, JointParams().limb) == []
 
 
 def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid():
@@ -523,14 +499,14 @@ def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid()
     through the lowest station and its neighbours), not on a station; a flat-topped
     bulge with 0.1 mm perimeter noise is located at its centre to 3 mm in every noise
     draw, where its highest station wanders over the plateau."""
-    from core.joints.limbs import _extremum_centre
+    from core.joints.limbs import extremum_centre
 
     s = np.arange(0.0, 0.4, 0.005)
     c = 0.2025  # half-way between two stations
     dip = 0.30 - 0.012 * np.exp(-((s - c) / 0.02) ** 2)
     i = int(np.argmin(dip))
     assert abs(s[i] - c) > 0.002
-    assert abs(_extremum_centre(s, dip, i, i - 12, i + 13, dip[i]) - c) < 5e-4
+    assert abs(extremum_centre(s, dip, i, i - 12, i + 13, dip[i]) - c) < 5e-4
     rng = np.random.default_rng(3)
     bump = 0.30 + 0.01 * np.clip(1.0 - np.abs((s - c) / 0.03) ** 4, 0.0, None)  # 5 cm plateau
     found, tops = [], []
@@ -540,7 +516,7 @@ def test_extrema_are_located_between_stations_and_a_flat_bulge_by_its_centroid()
         a, b = i - 12, i + 13
         base = max(x[a:i + 1].min(), x[i:b].min())
         tops.append(s[i])
-        found.append(_extremum_centre(s, -x, i, a, b, -x[i] + 0.7 * (x[i] - base)))
+        found.append(extremum_centre(s, -x, i, a, b, -x[i] + 0.7 * (x[i] - base)))
     assert np.abs(np.array(found) - c).max() < 0.003
     assert np.ptp(tops) > 0.01  # (what the highest station alone would give)
 
@@ -550,8 +526,8 @@ def test_root_joint_is_projected_on_the_straight_limb_line_not_its_curved_start(
     junction: a hip/shoulder point 5 cm before the line and 3 cm above it gets the arc
     length of its projection on the straight limb (-5 cm), whatever the curl."""
     from core.joints import JointParams
-    from core.joints.limbs import _root_s
-    from core.joints.types import _Profile
+    from core.joints.limbs import root_arc_length
+    from core.joints.types import Profile
 
     s = np.arange(0.0, 0.30, 0.005)
     P = np.stack([s, np.zeros_like(s), np.zeros_like(s)], 1)
@@ -561,9 +537,9 @@ def test_root_joint_is_projected_on_the_straight_limb_line_not_its_curved_start(
         Pc = P.copy()
         first = s < 0.02
         Pc[first, 1] = curl * (1.0 - s[first] / 0.02) ** 2
-        prof = _Profile(s=s, P=Pc, T=np.tile([1.0, 0.0, 0.0], (len(s), 1)), c=Pc.copy(),
+        prof = Profile(s=s, P=Pc, T=np.tile([1.0, 0.0, 0.0], (len(s), 1)), c=Pc.copy(),
                         per=2 * np.pi * r, r=r)
-        assert abs(_root_s(prof, q, JointParams().limb) - (-0.05)) < 2e-3
+        assert abs(root_arc_length(prof, q, JointParams().limb) - (-0.05)) < 2e-3
 
 
 def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
@@ -573,7 +549,7 @@ def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     from shapes import capsule_sdf, sdf_mesh
 
     from core.joints import JointParams
-    from core.joints.roots import _crotch_height
+    from core.joints.roots import crotch_height
 
     sdf = _union(capsule_sdf((0, 0.95, 0), (0, 1.4, 0), 0.16),
                  capsule_sdf((0.09, 0.95, 0), (0.09, 0.3, 0), 0.07),
@@ -583,7 +559,7 @@ def test_crotch_height_is_the_lowest_point_between_the_legs_on_the_mid_plane():
     fork = V[(np.abs(V[:, 0]) < 0.01) & (np.abs(V[:, 2]) < 0.02)]
     fork_y = fork[:, 1][fork[:, 1] < 1.0].min() if len(fork) else None
     masks = {"trunk": V[:, 1] > (fork_y if fork_y is not None else 0.9) + 0.03}
-    y, how = _crotch_height(V, F, masks, 0.0, JointParams().hip)
+    y, how = crotch_height(V, F, masks, 0.0, JointParams().hip)
     assert how == "midplane"
     assert fork_y is not None and abs(y - fork_y) < 0.006
 
@@ -594,7 +570,7 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
     forward above it.  The extrema come out where they are built; the plateau's
     height is its middle."""
     from core.joints import JointParams
-    from core.joints.spine import _spine_extrema
+    from core.joints.spine import spine_extrema
     from core.joints.types import SpineProfile
 
     y = np.linspace(0.85, 1.6, 301)
@@ -605,7 +581,7 @@ def test_spine_extrema_are_found_in_their_anatomical_ranges():
          + 0.3 * np.clip(y - 1.45, 0, None))                # neck leaning forward
     spine = SpineProfile(y=y, z=z, kappa=np.zeros_like(y), x0=0.0, half_w=0.15, basin_y=0.0, lumbar_y=0.0,
                          dorsal_y=0.0, shoulder_y=1.5, top_y=1.5, bottom_y=0.85, confidence=1.0)
-    yb, yl, yd = _spine_extrema(spine, 1.0, 1.5, JointParams().spine)
+    yb, yl, yd = spine_extrema(spine, 1.0, 1.5, JointParams().spine)
     assert abs(yb - 0.95) < 0.01
     assert abs(yl - 1.12) < 0.01
     assert abs(yd - 1.35) < 0.015
@@ -617,7 +593,7 @@ def test_horizontal_cut_of_a_tilted_tube_is_centred_on_its_axis():
     faces on the other side of the mid-plane are left out."""
     from shapes import cylinder
 
-    from core.joints.roots import _horizontal_centres
+    from core.joints.roots import horizontal_centres
 
     V, F = cylinder(rho=0.08, length=0.6, n_around=48)
     V = V - V.mean(0)
@@ -629,7 +605,7 @@ def test_horizontal_cut_of_a_tilted_tube_is_centred_on_its_axis():
     VV = np.vstack([V, mirror])
     FF = np.vstack([F, F[:, ::-1] + len(V)])
     ys = np.array([0.55, 0.6, 0.65])
-    C = _horizontal_centres(VV, FF, np.ones(len(VV), bool), np.array([0.12, 0.6, 0.0]), ys, 0.0, 0.2)
+    C = horizontal_centres(VV, FF, np.ones(len(VV), bool), np.array([0.12, 0.6, 0.0]), ys, 0.0, 0.2)
     assert len(C) == 3
     for c, y in zip(C, ys):
         s = (y - 0.6) / axis_dir[1]
@@ -645,7 +621,7 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
     from shapes import icosphere, sdf_mesh
 
     from core.joints import JointParams
-    from core.joints.head_tips import _ball_of_foot
+    from core.joints.head_tips import ball_of_foot
 
     axes, centre = np.array([0.045, 0.025, 0.09]), np.array([0.0, 0.03, 0.13])
     Vi, Fi = icosphere(4)
@@ -655,7 +631,7 @@ def test_ball_of_foot_is_the_widest_place_of_an_ellipsoid_foot_on_any_triangulat
     an, d, L = np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.22
     got = []
     for V, F in meshes:
-        q = _ball_of_foot(V, F, np.ones(len(V), bool), an, d, L, JointParams().tips)
+        q = ball_of_foot(V, F, np.ones(len(V), bool), an, d, L, JointParams().tips)
         assert q is not None
         assert abs(q[2] - centre[2]) < 0.004, q
         assert np.abs(q[:2] - centre[:2]).max() < 0.0015, q
@@ -671,7 +647,7 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     from shapes import icosphere, sdf_mesh
 
     from core.joints import JointParams
-    from core.joints.head_tips import _skull_tip
+    from core.joints.head_tips import skull_tip
 
     axes, centre = np.array([0.09, 0.11, 0.10]), np.array([0.012, 1.60, -0.004])
     top = centre + np.array([0.0, axes[1], 0.0])
@@ -682,7 +658,7 @@ def test_crown_is_the_top_of_a_flat_dome_on_any_triangulation():
     for V in (Vi * axes + centre, Vs):
         H = V[V[:, 1] > centre[1] - 0.05]
         raw.append(H[np.argmax(H[:, 1])])
-        q, how = _skull_tip(H, JointParams().tips)
+        q, how = skull_tip(H, JointParams().tips)
         assert how == "mesh"
         assert np.linalg.norm(q - top) < 0.002, (q, top)
         got.append(q)
@@ -697,16 +673,16 @@ def test_open_top_of_the_head_is_a_hole_in_its_cap_only():
     from shapes import icosphere
 
     from core.joints import JointParams
-    from core.joints.head_tips import _open_top
+    from core.joints.head_tips import open_top
 
     p = JointParams().tips
     V, F = icosphere(3, 0.1)
     V = V[:, [0, 2, 1]] + [0.0, 1.6, 0.0]           # the icosphere's pole up (+Y)
     head = np.ones(len(V), bool)
     cy = V[F].mean(1)[:, 1]
-    assert not _open_top(V, F, head, p)
-    assert _open_top(V, F[cy < 1.69], head, p)
-    assert not _open_top(V, F[cy > 1.52], head, p)
+    assert not open_top(V, F, head, p)
+    assert open_top(V, F[cy < 1.69], head, p)
+    assert not open_top(V, F[cy > 1.52], head, p)
 
 
 def test_wrist_follows_the_widening_into_the_hand_continuously():
@@ -716,8 +692,8 @@ def test_wrist_follows_the_widening_into_the_hand_continuously():
     station), at ``wrist_before`` radii before the place where the section has widened
     by ``wrist_widening`` (to 2 mm)."""
     from core.joints import JointParams
-    from core.joints.limbs import _end_joint
-    from core.joints.types import _Profile
+    from core.joints.limbs import end_joint
+    from core.joints.types import Profile
 
     p = JointParams().limb
     s = np.arange(0.0, 0.6, p.profile_step)
@@ -727,8 +703,8 @@ def test_wrist_follows_the_widening_into_the_hand_continuously():
     got = []
     for m in np.arange(0.450, 0.4561, 0.001):
         per = 0.13 + np.where(s < m, 1.5, 30.0) * (s - m) ** 2
-        prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
-        s_end, _, _, _, _ = _end_joint(prof, "arm", 0.5, p)
+        prof = Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+        s_end, _, _, _, _ = end_joint(prof, "arm", 0.5, p)
         cross = m + np.sqrt((p.wrist_widening - 1.0) * 0.13 / 30.0)
         assert abs(s_end - (cross - p.wrist_before * 0.025)) < 0.002, (m, s_end)
         got.append(s_end)
@@ -743,8 +719,8 @@ def test_wrist_on_a_long_flat_forearm_minimum_stays_at_the_hand():
     from dataclasses import replace
 
     from core.joints import JointParams
-    from core.joints.limbs import _end_joint
-    from core.joints.types import _Profile
+    from core.joints.limbs import end_joint
+    from core.joints.types import Profile
 
     p = JointParams().limb
     s = np.arange(0.0, 0.6, p.profile_step)
@@ -759,27 +735,10 @@ def test_wrist_on_a_long_flat_forearm_minimum_stays_at_the_hand():
             a = hand - length
             per = np.where(s < a, 0.15 + 0.2 * (a - s), 0.15 + 0.0004 * np.sin(40 * s))
             per = np.where(s > hand, 0.15 + 1.5 * (s - hand), per)
-            prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
-            got.append(_end_joint(prof, "arm", hand, q)[0])
+            prof = Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+            got.append(end_joint(prof, "arm", hand, q)[0])
         out[q.wrist_widening] = np.ptp(got)
     assert out[p.wrist_widening] < 0.002 and out[0.0] > 0.01, out
-
-
-def test_soft_extremum_spans_a_notched_plateau():
-    """A flat extremum with a one-sample notch: without a gap allowance the run stops at
-    the notch and the place is the mean of one side; with it, the middle of the whole
-    plateau."""
-    from core.geometry import soft_extremum
-
-    y = np.arange(40) * 0.0075
-    dev = np.where((y > 0.06) & (y < 0.21), -0.018, 0.0)
-    dev[17] = -0.011                       # the notch, 7 mm above the plateau
-    i = 19                                 # an extreme sample right of the notch
-    dev[i] = -0.0185
-    whole = soft_extremum(y, dev, i, -1, 0.005, gap=3)
-    cut = soft_extremum(y, dev, i, -1, 0.005, gap=0)
-    assert abs(whole - 0.135) < 0.01, whole
-    assert cut > whole + 0.02, (cut, whole)
 
 
 def test_the_plausibility_check_passes_ground_truth_and_catches_broken_skeletons():
@@ -844,9 +803,9 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     shallow dip stays a candidate (elbow narrowings can be that shallow)."""
     from core.geometry import Polyline
     from core.joints import JointParams
-    from core.joints.limbs import _mid_pool
-    from core.joints.tailor_cues import _tailor_mid_candidates
-    from core.joints.types import _Limb, _Profile
+    from core.joints.limbs import mid_pool
+    from core.joints.tailor_cues import tailor_mid_candidates
+    from core.joints.types import Limb, Profile
 
     p = JointParams()
     s = np.arange(0.0, 0.8, p.limb.profile_step)
@@ -854,14 +813,14 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
     P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
     T = np.tile([0.0, -1.0, 0.0], (len(s), 1))
     per = 0.32 - 0.05 * s - 0.032 * np.exp(-((s - 0.33) / 0.03) ** 2) - 0.0016 * np.exp(-((s - 0.41) / 0.01) ** 2)
-    prof = _Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
-    limb = _Limb(name="l_leg", side="l", kind="leg", axis=Polyline(P), radius=0.05,
+    prof = Profile(s=s, P=P, T=T, c=P.copy(), per=per, r=r)
+    limb = Limb(name="l_leg", side="l", kind="leg", axis=Polyline(P), radius=0.05,
                  candidates=np.zeros((0, 4)), cand_pos=np.zeros((0, 3)))
     i_end = len(s) - 4
     narrow = {}
     for kind in ("leg", "arm"):
-        tmid, _ = _tailor_mid_candidates(limb, prof, 0.0, float(s[i_end]), 8, p.tailor, p.limb.mid_margin)
-        pool = _mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, tmid, p.limb, p.integrity)
+        tmid, _ = tailor_mid_candidates(limb, prof, 0.0, float(s[i_end]), 8, p.tailor, p.limb.mid_margin)
+        pool = mid_pool(prof, kind, 0.0, float(s[i_end]), i_end, tmid, p.limb, p.integrity)
         narrow[kind] = sorted(c.s for c in pool if c.cue == "narrowing")
     off = p.limb.knee_offset * 0.05
     assert len(narrow["leg"]) == 1 and abs(narrow["leg"][0] - (0.33 - off)) < 0.011, narrow
@@ -871,24 +830,24 @@ def test_a_noise_level_dip_is_no_knee_candidate_but_still_an_elbow_candidate():
 def test_front_offset_is_perpendicular_to_the_limb_and_fades_when_it_points_forwards():
     """The knee/elbow hinge offset: k section radii towards +z, perpendicular to the limb
     tangent; none for k = 0; a limb pointing straight forwards has no front side."""
-    from core.joints.limbs import _front_offset
-    from core.joints.types import _Profile
+    from core.joints.limbs import front_offset
+    from core.joints.types import Profile
 
     s = np.linspace(0.0, 0.4, 41)
     r = np.full(len(s), 0.05)
     P = np.c_[np.zeros(len(s)), -s, np.zeros(len(s))]
-    down = _Profile(s=s, P=P, T=np.tile([0.0, -1.0, 0.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
-    assert np.allclose(_front_offset(down, 0.2, 0.1), [0.0, 0.0, 0.005])
-    assert np.allclose(_front_offset(down, 0.2, -0.2), [0.0, 0.0, -0.01])
-    assert np.allclose(_front_offset(down, 0.2, 0.0), 0.0)
+    down = Profile(s=s, P=P, T=np.tile([0.0, -1.0, 0.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    assert np.allclose(front_offset(down, 0.2, 0.1), [0.0, 0.0, 0.005])
+    assert np.allclose(front_offset(down, 0.2, -0.2), [0.0, 0.0, -0.01])
+    assert np.allclose(front_offset(down, 0.2, 0.0), 0.0)
     d = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)       # 45 deg forwards
-    tilted = _Profile(s=s, P=P, T=np.tile(d, (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
-    off = _front_offset(tilted, 0.2, 0.1)
+    tilted = Profile(s=s, P=P, T=np.tile(d, (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    off = front_offset(tilted, 0.2, 0.1)
     assert abs(off @ d) < 1e-12 and np.linalg.norm(off) == pytest.approx(0.005 / np.sqrt(2.0))
-    fwd = _Profile(s=s, P=P, T=np.tile([0.0, 0.0, 1.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
-    assert np.allclose(_front_offset(fwd, 0.2, 0.1), 0.0)
+    fwd = Profile(s=s, P=P, T=np.tile([0.0, 0.0, 1.0], (len(s), 1)), c=P.copy(), per=2 * np.pi * r, r=r)
+    assert np.allclose(front_offset(fwd, 0.2, 0.1), 0.0)
     # the ankle's medial offset: towards the mid-plane (-x for the left leg)
-    assert np.allclose(_front_offset(down, 0.2, 0.1, (-1.0, 0.0, 0.0)), [-0.005, 0.0, 0.0])
+    assert np.allclose(front_offset(down, 0.2, 0.1, (-1.0, 0.0, 0.0)), [-0.005, 0.0, 0.0])
 
 
 def test_prominent_peaks_match_scipy_find_peaks():
@@ -898,7 +857,7 @@ def test_prominent_peaks_match_scipy_find_peaks():
 
     from scipy.signal import find_peaks
 
-    from core.joints.limbs import _prominent_peaks
+    from core.joints.limbs import prominent_peaks
 
     rng = np.random.default_rng(7)
     n_peaks = 0
@@ -914,7 +873,7 @@ def test_prominent_peaks_match_scipy_find_peaks():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # (scipy warns of peaks of prominence 0)
             want = find_peaks(x, prominence=prom, wlen=wlen, distance=2)[0].tolist()
-        got = _prominent_peaks(x, prom, wlen, 2)
+        got = prominent_peaks(x, prom, wlen, 2)
         assert got == want, (t, x.tolist(), wlen, prom)
         n_peaks += len(got)
     assert n_peaks > 3000  # (the cases hold peaks)

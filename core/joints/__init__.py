@@ -10,7 +10,7 @@ How the limbs follow section 4.2
    and leg (plus the first part of the hand / foot, so that the wrist / ankle zone is
    included) the regions of uniform Blend and Dip labels are taken at every scale;
    their centroids are the means of the triangle barycentres
-   (:func:`_limb_candidates`).  Centroids are filtered across scales by the standard
+   (:func:`limb_candidates`).  Centroids are filtered across scales by the standard
    deviation of their positions (the track of nearest centroids at the other scales;
    position invariance).  K-means with the known number of joints (k = 2: elbow +
    wrist, knee + ankle; solved exactly in one dimension, :func:`kmeans_1d`) splits
@@ -21,12 +21,12 @@ How the limbs follow section 4.2
    missing or merged with the junction; docs/tuning/joints.md).**  The
    centre line of the limb chain is the barycentre of iso-lines of the geodesic
    distance from the trunk junction; planar sections perpendicular to it give the
-   section profile (:func:`_limb_profile`).  Candidates for the knee / elbow are the
+   section profile (:func:`limb_profile`).  Candidates for the knee / elbow are the
    perimeter narrowings between two bulges, the bend of the centre line (bent poses)
    and, with a lower weight, the weak bony prominence of a thin limb, each located
-   between the profile stations (:func:`_extremum_centre`).  The upper segment
+   between the profile stations (:func:`extremum_centre`).  The upper segment
    starts at the root joint's projection on the straight line of the limb's first
-   10 cm (:func:`_root_s`).  The wrist lies a little before the place where the
+   10 cm (:func:`root_arc_length`).  The wrist lies a little before the place where the
    section, past the narrowest forearm section at the hand boundary, widens into the
    hand; the ankle starts from the narrowest shank section above the foot turn (the
    leg axis turning horizontal, or turning from the shank direction for a lifted
@@ -37,10 +37,10 @@ How the limbs follow section 4.2
    ground truth, measured the same way: 1.03 and 1.0), by its own stability (Tailor: pair
    displacement across scales and number of scales; narrowing: depth) and by the
    agreement of independent cues at the same place (a Tailor cluster on a narrowing
-   is strong evidence).  Both sides are chosen together (:func:`_mid_pairs`,
-   :func:`_choose_mids`): the left / right mismatch of the *segment lengths* is added
+   is strong evidence).  Both sides are chosen together (:func:`mid_pairs`,
+   :func:`choose_mids`): the left / right mismatch of the *segment lengths* is added
    (lengths match even when an asymmetric pose bends one side only).  Pairs of nearly
-   equal cost share the joint (:func:`_pair_mean`, softmin weights): a near tie
+   equal cost share the joint (:func:`pair_mean`, softmin weights): a near tie
    between two places a few centimetres apart gives a place between them, not a
    choice that jumps with the triangulation.  Implausible detections are corrected by
    the most plausible candidates, and every correction (symmetry re-choice,
@@ -48,7 +48,7 @@ How the limbs follow section 4.2
    A confidence per joint comes from the ratio term, the cue strength and agreement.
    The bones of both sides have the same lengths, so both knees (elbows) are then
    placed at one segment proportion, the cost-weighted mean of the two sides' own
-   (:func:`_pool_proportions`): a side whose cue is weak follows the side whose cue
+   (:func:`pool_proportions`): a side whose cue is weak follows the side whose cue
    is strong.
 
 Roots, spine and head
@@ -59,7 +59,7 @@ Roots, spine and head
   provisional shoulder (upper-arm direction from the centre line) starts the upper
   segment of the arm's proportion check.  When both upper arms
   are held alike the two shoulders are mirror-averaged across the mid-plane
-  (:func:`_pool_shoulders`).  **Hips**: across, the
+  (:func:`pool_shoulders`).  **Hips**: across, the
   centre of the thigh section just below the crotch; height, raised into the pelvis
   in thigh radii; depth, within the body section cut at that height on that side
   (paper: "the centre of each area that is cut at this height").
@@ -86,15 +86,16 @@ from ..errors import SkelexError
 from ..geometry import Polyline
 from ..mesh import edge_topology, vertex_normals
 from ..parts import PART_NAMES
-from .head_tips import _hand_and_foot_tips, _head, _neck_axis, _neck_base
+from .head_tips import hand_and_foot_tips, head_joints, neck_axis, neck_base_joints
 from .limb_choice import place_mids
-from .limbs import _ankle_offset, _boundary_s, _end_joint, _front_offset, _limb_profile, _mid_pool, _root_s
+from .limbs import (ankle_offset, boundary_arc_length, end_joint, front_offset, limb_profile, mid_pool,
+                    root_arc_length)
 from .params import JointParams
 from .plausibility import implausible
-from .roots import _pool_shoulders, _shoulder_from_profile, provisional_roots
-from .spine import _spine, _spine_joints
-from .tailor_cues import _limb_candidates, _tailor_mid_candidates, _tailor_region, kmeans_1d
-from .types import Body, Joint, JointSet, LimbSide, _Limb, _part_mask
+from .roots import pool_shoulders, provisional_roots, shoulder_from_profile
+from .spine import spine_joints, spine_profile
+from .tailor_cues import kmeans_1d, limb_candidates, tailor_mid_candidates, tailor_region
+from .types import Body, Joint, JointSet, Limb, LimbSide, part_mask
 
 __all__ = ["find_joints", "JointParams", "JointSet", "Joint", "implausible", "kmeans_1d"]
 
@@ -172,12 +173,12 @@ def find_joints(V, F, tailor_result, annotation, params=None, fine=None):
     p = params or JointParams()
     fine = _validate_fine(fine, len(np.asarray(V)))
     V, F, labels = _validate(V, F, tailor_result, annotation)
-    masks = {n: _part_mask(annotation, n) for n in PART_NAMES}
+    masks = {n: part_mask(annotation, n) for n in PART_NAMES}
     body = Body(V=V, F=F, N=vertex_normals(V, F), labels=labels, masks=masks,
                 edges=edge_topology(F, len(V))[0], fine=fine)  # (edges: the limbs' geodesic distances)
     limbs = {f"{s}_{kind}": _limb(body, s, kind, p) for s in "lr" for kind in ("arm", "leg")}
-    neck, warnings = _neck_axis(V, masks, annotation, p.head)
-    spine, w = _spine(body, neck, p.spine)
+    neck, warnings = neck_axis(V, masks, annotation, p.head)
+    spine, w = spine_profile(body, neck, p.spine)
     warnings += w
     roots = provisional_roots(body, {n: lb.profile for n, lb in limbs.items()}, spine.x0, p.hip, p.shoulder)
     joints, s_end = {}, {}
@@ -186,19 +187,19 @@ def find_joints(V, F, tailor_result, annotation, params=None, fine=None):
         joints.update(new)
         warnings += w
         s_end.update(ends)
-    joints.update(_pool_shoulders(joints, spine.x0, p.shoulder))
-    joints.update(_hand_and_foot_tips(body, joints, p.tips))
-    new, w = _head(body, neck, p.head, p.tips, p.limb.profile_step)
+    joints.update(pool_shoulders(joints, spine.x0, p.shoulder))
+    joints.update(hand_and_foot_tips(body, joints, p.tips))
+    new, w = head_joints(body, neck, p.head, p.tips, p.limb.profile_step)
     joints.update(new)
     warnings += w
-    joints.update(_neck_base(neck, joints, spine.x0, p.head))
+    joints.update(neck_base_joints(neck, joints, spine.x0, p.head))
     # the ankle between the malleoli, behind and medial of the shank section's centre
     # (after the feet: their axis and tips were measured from the section centre)
     for s in "lr":
         J0 = joints[f"{s}_talocrural"]
-        off = _ankle_offset(limbs[f"{s}_leg"].profile, s_end[f"{s}_leg"], s, p.limb)
+        off = ankle_offset(limbs[f"{s}_leg"].profile, s_end[f"{s}_leg"], s, p.limb)
         joints[f"{s}_talocrural"] = Joint(J0.position + off, J0.confidence, J0.kind, J0.source, J0.corrections)
-    joints.update(_spine_joints(body, spine, joints, p.spine))
+    joints.update(spine_joints(body, spine, joints, p.spine))
     return JointSet(joints=joints, warnings=tuple(warnings))
 
 
@@ -209,15 +210,15 @@ _MID, _END, _ROOT = {"arm": "elbow", "leg": "knee"}, {"arm": "radiocarpal", "leg
 
 def _limb(body, s, kind, p):
     """One limb (side ``s``, ``kind`` 'arm' / 'leg'): its section profile, centre line,
-    typical radius and Tailor candidates (:class:`_Limb`)."""
+    typical radius and Tailor candidates (:class:`Limb`)."""
     V, F, masks = body.V, body.F, body.masks
     name, distal = f"{s}_{kind}", f"{s}_{_DISTAL[kind]}"
-    prof = _limb_profile(V, F, body.edges, masks, name, distal, p.limb)
+    prof = limb_profile(V, F, body.edges, masks, name, distal, p.limb)
     poly = Polyline(prof.P)
     radius = float(np.median(prof.r[prof.r > 0])) if np.any(prof.r > 0) else p.tailor.limb_radius_fallback
-    region = _tailor_region(V, masks, name, distal, poly, p.tailor)
-    cand, pos = _limb_candidates(V, F, body.labels, p.tailor.feature_labels, region, poly, radius, p.tailor)
-    return _Limb(name=name, side=s, kind=kind, axis=poly, radius=radius, candidates=cand, cand_pos=pos,
+    region = tailor_region(V, masks, name, distal, poly, p.tailor)
+    cand, pos = limb_candidates(V, F, body.labels, p.tailor.feature_labels, region, poly, radius, p.tailor)
+    return Limb(name=name, side=s, kind=kind, axis=poly, radius=radius, candidates=cand, cand_pos=pos,
                  profile=prof)
 
 
@@ -227,12 +228,12 @@ def _limb_side(body, limb, root, p):
     source)``."""
     s, kind, name, prof = limb.side, limb.kind, limb.name, limb.profile
     rp, rc, rsrc = root
-    root_s = _root_s(prof, rp, p.limb) if p.limb.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
-    s_bound = _boundary_s(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}", p.limb)
-    s_end, conf_end, src_end, i_min, notes = _end_joint(prof, kind, s_bound, p.limb)
-    tmid, tend = _tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor,
+    root_s = root_arc_length(prof, rp, p.limb) if p.limb.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
+    s_bound = boundary_arc_length(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}", p.limb)
+    s_end, conf_end, src_end, i_min, notes = end_joint(prof, kind, s_bound, p.limb)
+    tmid, tend = tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor,
                                         p.limb.mid_margin)
-    pool = _mid_pool(prof, kind, root_s, s_end, i_min, tmid, p.limb, p.integrity)
+    pool = mid_pool(prof, kind, root_s, s_end, i_min, tmid, p.limb, p.integrity)
     if any(abs(c.s - s_end) < p.tailor.tailor_support * prof.r[i_min] for c in tend):
         conf_end = min(1.0, conf_end + p.tailor.end_support_bonus)
     jn = _END[kind]
@@ -258,11 +259,11 @@ def _limb_joints(body, limbs, roots, kind, seen, p):
     warnings += w
     for s in "lr":
         prof, q = sides[s].profile, placed[s]
-        pos = prof.at(q.s) + _front_offset(prof, q.s, p.limb.knee_front if kind == "leg" else p.limb.elbow_front)
+        pos = prof.at(q.s) + front_offset(prof, q.s, p.limb.knee_front if kind == "leg" else p.limb.elbow_front)
         joints[f"{s}_{jn}"] = Joint(pos, q.confidence, "joint", q.source, tuple(q.corrections))
         if kind == "arm":
             # (from the elbow's section centre: the shoulder's rules were measured on it)
-            sq, cf, src = _shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s),
+            sq, cf, src = shoulder_from_profile(body.V, body.F, body.masks, sides[s].name, prof, prof.at(q.s),
                                                  p.shoulder)
             conf = cf * joints[f"{s}_elbow"].confidence ** p.shoulder.elbow_confidence_exponent
             joints[f"{s}_shoulder"] = Joint(sq, conf, "joint", src)

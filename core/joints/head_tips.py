@@ -8,7 +8,7 @@ from ..mesh import edge_topology
 from .types import Joint
 
 
-def _neck_axis(V, masks, annotation, p):
+def neck_axis(V, masks, annotation, p):
     """The neck's tube axis (Polyline) from the annotation, or derived from the neck
     vertices (slices from the trunk towards the head) when the annotation has none.
     Returns ``(axis, warnings)``."""
@@ -109,7 +109,7 @@ def _crown_apex(H, top, radius, min_points):
     return np.array([top[0] + u[0], y, top[2] + u[1]])
 
 
-def _open_top(V, F, head, p):
+def open_top(V, F, head, p):
     """True when the head part (``head (n,) bool`` on ``V (n, 3), F (m, 3)``) has a hole in
     its top ``skull_cap_fraction``: a boundary edge (used by one face) with both ends there."""
     if not head.any():
@@ -120,7 +120,7 @@ def _open_top(V, F, head, p):
     return bool(np.any((count == 1) & cap[E[:, 0]] & cap[E[:, 1]]))
 
 
-def _skull_tip(H, p):
+def skull_tip(H, p):
     """The crown: the highest point of the head cap (the body stands upright in the
     canonical frame, so the scalp vertex farthest along the head bone is the top one:
     the head bone leans only a few degrees from the vertical), refined to the apex
@@ -131,7 +131,7 @@ def _skull_tip(H, p):
     than ``skull_hole_gap`` above the highest vertex (the rim of the hole).  A closed
     head whose top is flatter than that sphere takes the dome too (the crown, the scalp
     point farthest along the head bone, may lie at one end of a flat top, nearer the
-    dome than the highest vertex); only a real hole (:func:`_open_top`) is warned about.
+    dome than the highest vertex); only a real hole (:func:`open_top`) is warned about.
     ``H`` (m, 3) head vertices. Returns ``(tip (3,), "mesh" | "dome")``.
     """
     up = np.array([0.0, 1.0, 0.0])
@@ -149,7 +149,7 @@ def _skull_tip(H, p):
     return top, "mesh"
 
 
-def _ball_of_foot(V, F, foot, an, d, L, p):
+def ball_of_foot(V, F, foot, an, d, L, p):
     """Centre ``(3,)`` of the widest section of the foot across its length, between
     ``foot_ball_range`` of the ankle-to-tip length ``L`` along the horizontal foot
     direction ``d (3,)``: vertical cuts normal to ``d`` (exact, not vertex slabs, so the
@@ -198,7 +198,7 @@ def _ball_of_foot(V, F, foot, an, d, L, p):
     return an + cen
 
 
-def _cap_tip(P, origin, d, depth):
+def cap_tip(P, origin, d, depth):
     """The end ``(3,)`` of the points ``P (k, 3)`` along the unit direction ``d (3,)``
     from ``origin (3,)``: the centroid of the points within ``depth`` of the farthest
     one, moved along ``d`` to the farthest one's depth (``depth <= 0``: the farthest
@@ -212,7 +212,7 @@ def _cap_tip(P, origin, d, depth):
     return c + (top - float((c - origin) @ d)) * d
 
 
-def _hand_and_foot_tips(body, joints, p):
+def hand_and_foot_tips(body, joints, p):
     """Hand and foot tips (the ends of the caps along the limb direction) and the ball
     of the foot, from the wrists, elbows and ankles in ``joints``.  Returns name -> Joint
     (per side: hand tip, forefoot tip, metatarsophalangeal)."""
@@ -225,7 +225,7 @@ def _hand_and_foot_tips(body, joints, p):
         # wrist -> hand centroid line (the centroid alone follows the extent of the hand
         # label; on a coarse hand the farthest finger along it changed with the mesh)
         d = unit(unit(wr - joints[f"{s}_elbow"].position) + unit(H.mean(0) - wr))
-        tip = _cap_tip(H, wr, d, p.tip_cap_depth)
+        tip = cap_tip(H, wr, d, p.tip_cap_depth)
         out[f"{s}_hand_tip"] = Joint(tip, p.tip_confidence, "site", "hand cap: centre of its end")
         an = joints[f"{s}_talocrural"].position
         Ft = body.points(f"{s}_foot")
@@ -234,9 +234,9 @@ def _hand_and_foot_tips(body, joints, p):
         d = unit(d)
         # ball of the foot: the widest foot section between the ankle and the tip
         if fine is None:
-            mtp = _ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
+            mtp = ball_of_foot(V, F, masks[f"{s}_foot"], an, d, float(((Ft - an) @ d).max()), p)
         else:
-            mtp = _ball_of_foot(fine[0], fine[1], masks[f"{s}_foot"][fine[2]], an, d,
+            mtp = ball_of_foot(fine[0], fine[1], masks[f"{s}_foot"][fine[2]], an, d,
                                 float(((Ft - an) @ d).max()), p)
         if mtp is not None:
             # the foot's long axis runs from the ankle through the ball of the foot
@@ -251,7 +251,7 @@ def _hand_and_foot_tips(body, joints, p):
             cand = Ft[near] if near.sum() >= p.foot_tip_min_points else Ft
         else:
             cand = Ft
-        tip = _cap_tip(cand, an, d, p.tip_cap_depth)
+        tip = cap_tip(cand, an, d, p.tip_cap_depth)
         out[f"{s}_forefoot_tip"] = Joint(tip, p.tip_confidence, "site",
                                          "foot cap: centre of its end along the foot axis")
         if mtp is None:
@@ -260,16 +260,16 @@ def _hand_and_foot_tips(body, joints, p):
     return out
 
 
-def _head(body, neck, p, tp, step):
+def head_joints(body, neck, p, tp, step):
     """The crown (skull_tip) and the skull base, ``neck`` the neck axis (Polyline);
     ``p``: HeadParams, ``tp``: TipParams, ``step``: the profile spacing (metres).
     Returns ``(name -> Joint, warnings)``."""
     V, F, masks = body.V, body.F, body.masks
     out, warnings = {}, []
-    tip, how = _skull_tip(body.points("head"), tp)
+    tip, how = skull_tip(body.points("head"), tp)
     out["skull_tip"] = Joint(tip, tp.skull_tip_confidence[0 if how == "mesh" else 1], "site",
                              f"head cap: crown ({how})")
-    if how == "dome" and _open_top(V, F, masks["head"], tp):
+    if how == "dome" and open_top(V, F, masks["head"], tp):
         warnings.append("skull_tip: the top of the head is open; the crown was placed on the fitted skull dome")
     jb = _boundary_centroid(V, masks, "neck", "head", p.junction_percentile)
     sb = _skullbase(V, F, masks, p, step)
@@ -282,7 +282,7 @@ def _head(body, neck, p, tp, step):
     return out, warnings
 
 
-def _neck_base(neck, joints, x0, p):
+def neck_base_joints(neck, joints, x0, p):
     """vt1 at the base of the ``neck`` axis in the mid-plane ``x = x0`` and the
     sternoclavicular joints between it and the shoulders of ``joints``.  Returns name
     -> Joint."""
@@ -295,7 +295,7 @@ def _neck_base(neck, joints, x0, p):
     # moves the neck axis sideways).
     q1 = neck.A[:1].copy()
     q1[0, 0] = x0
-    # (its depth and vc4 are set with the other vertebrae, :func:`_spine_joints`)
+    # (its depth and vc4 are set with the other vertebrae, :func:`spine_joints`)
     out["vt1"] = Joint(q1[0], p.vt1_confidence, "joint", "base of the neck axis, in the mid-plane")
     # sternoclavicular: top front of the trunk, between the neck and the shoulder
     for s in "lr":

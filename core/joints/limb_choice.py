@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .types import Placed, _Cand
+from .types import Cand, Placed
 
 
 def _mirror(c, own, other):
@@ -15,11 +15,11 @@ def _mirror(c, own, other):
     ``own`` and ``other`` are the (root_s, end_s) of this and the other limb."""
     (r0, e0), (r1, e1) = own, other
     f = (c.s - r1) / max(e1 - r1, 1e-6)
-    return _Cand(s=float(r0 + f * (e0 - r0)), cue="mirror", strength=0.0, agree=0.0,
+    return Cand(s=float(r0 + f * (e0 - r0)), cue="mirror", strength=0.0, agree=0.0,
                  cost=float(c.ratio_term), ratio_term=float(c.ratio_term))
 
 
-def _mid_pairs(pools, lens, p):
+def mid_pairs(pools, lens, p):
     """Every left/right knee (elbow) pair the integrity check weighs (section 4.2):
     ``[(cost, left candidate, right candidate)]``.  The cost is each side's own cost
     plus the left/right mismatch of the segment lengths (upper and lower; lengths match
@@ -52,13 +52,13 @@ def _mid_pairs(pools, lens, p):
     return pairs
 
 
-def _choose_mids(pools, lens, p, pairs=None):
+def choose_mids(pools, lens, p, pairs=None):
     """Integrity check of the knee/elbow choice (section 4.2) over both sides at once:
-    the pair of :func:`_mid_pairs` (given as ``pairs``, or built) of least cost.
+    the pair of :func:`mid_pairs` (given as ``pairs``, or built) of least cost.
     Returns side -> (candidate, chosen-by-symmetry flag)."""
     L, R = pools["l"], pools["r"]
     if pairs is None:
-        pairs = _mid_pairs(pools, lens, p)
+        pairs = mid_pairs(pools, lens, p)
     if not pairs:
         return {"l": (None, False), "r": (None, False)}
     _, a, b = min(pairs, key=lambda x: x[0])
@@ -67,7 +67,7 @@ def _choose_mids(pools, lens, p, pairs=None):
     return {"l": (a, a is not la), "r": (b, b is not lb)}
 
 
-def _cue_merged(c, pool, p):
+def cue_merged(c, pool, p):
     """Arc length of the knee/elbow candidate ``c`` merged with the candidates of its
     ``pool`` within ``cue_merge_radius``: cues that agree that closely are one
     observation of the joint, placed at their cost-weighted mean (a choice between two
@@ -83,7 +83,7 @@ def _cue_merged(c, pool, p):
     return float(np.sum(wq * np.array([q.s for q in near])) / np.sum(wq))
 
 
-def _pair_mean(pairs, side, position, temperature):
+def pair_mean(pairs, side, position, temperature):
     """Softmin-weighted mean, over the candidate pairs ``[(cost, left, right)]``, of the
     ``position(candidate)`` of one side (0 left, 1 right): pairs within a few
     ``temperature`` of the least cost share the joint, so that two pairs of nearly
@@ -95,7 +95,7 @@ def _pair_mean(pairs, side, position, temperature):
     return float(np.sum(w * x) / np.sum(w))
 
 
-def _pool_proportions(placed, lens, p):
+def pool_proportions(placed, lens, p):
     """Both knees (elbows) at one segment proportion (``symmetric_pool_temperature``):
     ``placed``: side -> :class:`Placed`, each side weighed by its chosen candidate's
     cost; ``lens``: side -> (root_s, s_end).  Returns the new side -> :class:`Placed`
@@ -180,9 +180,9 @@ def _place_mid(s, side, c, by_sym, pairs, jn, p, agree_radius):
     if p.pair_temperature > 0:
         # near-ties between pairs (the narrowing above the elbow against the
         # bony prominence at it, centimetres apart) share the joint
-        s_mid = _pair_mean(pairs, 0 if s == "l" else 1, lambda q: _cue_merged(q, pool, p), p.pair_temperature)
+        s_mid = pair_mean(pairs, 0 if s == "l" else 1, lambda q: cue_merged(q, pool, p), p.pair_temperature)
     else:
-        s_mid = _cue_merged(c, pool, p)
+        s_mid = cue_merged(c, pool, p)
     cues = {c.cue} | {q.cue for q in pool if q.cue != c.cue
                       and abs(q.s - c.s) < agree_radius * prof.r[prof.index(c.s)]}
     src = CUE_SOURCES[c.cue]
@@ -205,14 +205,14 @@ def place_mids(sides, jn, seen, p, agree_radius):
     ``(side -> Placed, warnings)``."""
     pools = {s: sides[s].pool for s in "lr"}
     lens = {s: sides[s].lens for s in "lr"}
-    pairs = _mid_pairs(pools, lens, p)
-    chosen = _choose_mids(pools, lens, p, pairs)
+    pairs = mid_pairs(pools, lens, p)
+    chosen = choose_mids(pools, lens, p, pairs)
     placed, warnings = {}, []
     for s in "lr":
         c, by_sym = chosen[s]
         placed[s], msgs = _place_mid(s, sides[s], c, by_sym, pairs, jn, p, agree_radius)
         warnings += [f"{sides[s].name}: {m}" for m in msgs]
-    placed = _pool_proportions(placed, lens, p)
+    placed = pool_proportions(placed, lens, p)
     for s in "lr":
         for msg in placed[s].corrections:  # (the shared proportion's move is reported here)
             if not any(msg in w for w in tuple(seen) + tuple(warnings)):

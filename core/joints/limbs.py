@@ -8,10 +8,10 @@ import numpy as np
 
 from ..errors import SkelexError
 from ..geometry import face_edges, geodesic_distance, iso_centres, plane_sections, running_mean, soft_extremum
-from .types import _Cand, _Profile
+from .types import Cand, Profile
 
 
-def _limb_profile(V, F, edges, masks, limb, distal, p):
+def limb_profile(V, F, edges, masks, limb, distal, p):
     """Centre line (iso-line barycentres of the geodesic distance from the trunk
     junction) and planar cross-sections of a limb chain (limb + hand/foot); ``edges
     (e, 2)``: the unique edges of ``F`` (:func:`core.mesh.edge_topology`)."""
@@ -47,10 +47,10 @@ def _limb_profile(V, F, edges, masks, limb, distal, p):
     r = _fill_zero(r)
     k = p.perimeter_smooth
     per_s = np.convolve(np.r_[per[:1], per, per[-1:]], np.ones(k) / k, "valid")
-    return _Profile(s=ss, P=P, T=T, c=c, per=per_s, r=r)
+    return Profile(s=ss, P=P, T=T, c=c, per=per_s, r=r)
 
 
-def _root_s(prof, q, p):
+def root_arc_length(prof, q, p):
     """Arc length ``(float)`` of the limb's root joint ``q (3,)`` (hip, shoulder), which
     lies off the limb, before the start of its centre line: its projection on the
     straight line fitted to the centre line ``root_line`` metres from its start (the
@@ -116,7 +116,7 @@ def _bends(prof, idx, half):
     return np.where(ok, np.degrees(np.arccos(np.clip(c, -1, 1))), 0.0)
 
 
-def _boundary_s(V, masks, prof, limb, distal, p):
+def boundary_arc_length(V, masks, prof, limb, distal, p):
     """Arc length of the annotated limb/hand (limb/foot) boundary on the profile."""
     from scipy.spatial import cKDTree
 
@@ -128,7 +128,7 @@ def _boundary_s(V, masks, prof, limb, distal, p):
     return float(prof.s[np.argmin(np.linalg.norm(prof.P - q, axis=1))])
 
 
-def _end_joint(prof, kind, s_bound, p):
+def end_joint(prof, kind, s_bound, p):
     """End joint (wrist/ankle) of one limb from its section profile (section 4.2 cues:
     the narrowing before the hand; the leg axis turning into the foot).
 
@@ -207,11 +207,11 @@ def _widening(s, per, i_min, factor):
     return float(s[k - 1] + np.clip(f, 0.0, 1.0) * (s[k] - s[k - 1]))
 
 
-def _narrowings(per, lo, hi, half, p, prominence=None):
+def narrowings(per, lo, hi, half, p, prominence=None):
     """Indices in ``[lo, hi)`` of the narrowings of the perimeter profile ``per (k,)``:
     its minima whose prominence within ``3 * half`` stations on each side is at least
     ``prominence`` (default ``narrowing_prominence``) of the median perimeter
-    (as ``scipy.signal.find_peaks``: :func:`_prominent_peaks`).  A
+    (as ``scipy.signal.find_peaks``: :func:`prominent_peaks`).  A
     narrowing on a tapering limb (the forearm below the elbow is thinner than the
     elbow) is not the minimum of its whole window, but it is prominent."""
     x = np.asarray(per, dtype=np.float64)
@@ -221,11 +221,11 @@ def _narrowings(per, lo, hi, half, p, prominence=None):
     med = float(np.median(x[ok]))
     y = np.where(ok, x, x[ok].max())
     prom = p.narrowing_prominence if prominence is None else prominence
-    pk = _prominent_peaks(-y, prom * med, 2 * p.rim_window * half + 1, p.narrowing_min_separation)
+    pk = prominent_peaks(-y, prom * med, 2 * p.rim_window * half + 1, p.narrowing_min_separation)
     return [int(i) for i in pk if lo <= i < hi]
 
 
-def _prominent_peaks(x, min_prominence, wlen, distance):
+def prominent_peaks(x, min_prominence, wlen, distance):
     """Indices of the peaks of ``x (k,)`` whose prominence within a window of ``wlen``
     stations is at least ``min_prominence``, none closer than ``distance`` stations to a
     higher one: ``scipy.signal.find_peaks(x, prominence=min_prominence, wlen=wlen,
@@ -298,7 +298,7 @@ def _prominent_peaks(x, min_prominence, wlen, distance):
 def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     """Knee/elbow candidates from the section profile: perimeter narrowings between
     the two bulges (joint centre shifted by a rule in section radii; ``prominence``:
-    see :func:`_narrowings`) and the bend of the limb centre line (bent poses)."""
+    see :func:`narrowings`) and the bend of the limb centre line (bent poses)."""
     s, per, r = prof.s, prof.per, prof.r
     n = len(s)
     step = p.profile_step
@@ -307,11 +307,11 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     lo_m = prof.index(root_s + p.mid_margin * r_typ)
     hi_m = prof.index(s_end - p.mid_margin * r_typ)
     out = []
-    for i in _narrowings(per, lo_m, hi_m, half, p, prominence):
+    for i in narrowings(per, lo_m, hi_m, half, p, prominence):
         a, b = max(0, i - p.rim_window * half), min(n, i + p.rim_window * half + 1)
         rim = min(per[a:i + 1].max(), per[i:b].max())
         prom = rim / per[i] - 1.0
-        sc = _extremum_centre(s, per, i, a, b, per[i] + p.narrowing_level * (rim - per[i]))
+        sc = extremum_centre(s, per, i, a, b, per[i] + p.narrowing_level * (rim - per[i]))
         out.append((i, sc, "narrowing", float(min(prom, p.narrowing_full_depth) / p.narrowing_full_depth)))
     # weak local maxima of the section (the bony elbow / knee prominence between the
     # two narrowings of a thin limb, where the muscles leave no narrowing)
@@ -321,7 +321,7 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
         rise = per[i] / max(min(per[a:i + 1].min(), per[i:b].min()), 1e-9) - 1.0
         base = max(per[a:i + 1].min(), per[i:b].min())  # the higher side bounds the peak
         if rise > p.bulge_min_rise:
-            sc = _extremum_centre(s, -per, i, a, b, -per[i] + p.bulge_level * (per[i] - base))
+            sc = extremum_centre(s, -per, i, a, b, -per[i] + p.bulge_level * (per[i] - base))
             out.append((i, sc, "bulge", float(min(rise, p.bulge_full_rise) / p.bulge_full_rise)))
     bh = max(int(round(p.bend_half_width * r_typ / step)), p.min_window_stations)
     # the bend is measured only where its whole window lies on the limb tube (the
@@ -336,7 +336,7 @@ def _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prominence=None):
     return out, r_typ
 
 
-def _extremum_centre(s, x, i, a, b, level):
+def extremum_centre(s, x, i, a, b, level):
     """Arc length ``(float)`` of the local minimum at station ``i`` of the profile
     ``x (k,)`` (stations at arc lengths ``s (k,)``), between the stations.
 
@@ -363,13 +363,13 @@ def _extremum_centre(s, x, i, a, b, level):
     return float(np.dot(w, s[lo:hi + 1]) / w.sum())
 
 
-def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
+def mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     """All knee/elbow candidates of one limb (geometric cues and the Tailor clusters),
     each with its plausibility cost: the lower/upper ratio (``leg_ratio``,
     ``arm_ratio``), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence).
     ``tailor_mids``: the limb's Tailor knee/elbow candidates
-    (:func:`core.joints.tailor_cues._tailor_mid_candidates`), costed here in place.
+    (:func:`core.joints.tailor_cues.tailor_mid_candidates`), costed here in place.
     ``p``: LimbParams, ``ip``: IntegrityParams (the control-skeleton ratios)."""
     prom = p.knee_narrowing_prominence if kind == "leg" else p.narrowing_prominence
     geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prom)
@@ -377,7 +377,7 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     pool = []
     for i, sc, cue, strength in geo:
         sq = sc if cue in ("bend", "bulge") else float(sc - off * prof.r[i])
-        pool.append(_Cand(s=sq, cue=cue, strength=strength))
+        pool.append(Cand(s=sq, cue=cue, strength=strength))
     pool += tailor_mids
     ratio = ip.leg_ratio if kind == "leg" else ip.arm_ratio
     R = p.agree_radius * r_typ
@@ -402,7 +402,7 @@ def _mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     return [c for c in pool if np.isfinite(c.cost)]
 
 
-def _front_offset(prof, sq, k, direction=(0.0, 0.0, 1.0)):
+def front_offset(prof, sq, k, direction=(0.0, 0.0, 1.0)):
     """Offset ``(3,)`` of ``k`` section radii towards ``direction`` (unit, canonical
     frame; default the body's front, +z), perpendicular to the limb at arc length
     ``sq``: the hinge of the knee and the elbow, the ankle between the malleoli, is not
@@ -418,9 +418,9 @@ def _front_offset(prof, sq, k, direction=(0.0, 0.0, 1.0)):
     return k * r * f
 
 
-def _ankle_offset(prof, s_end, side, p):
+def ankle_offset(prof, s_end, side, p):
     """Offset ``(3,)`` of the ankle (talocrural) centre from the shank section centre at
     arc length ``s_end``: behind it (``ankle_front``) and medial of it (``ankle_medial``,
     towards the mid-plane; ``side`` 'l' or 'r')."""
-    return _front_offset(prof, s_end, p.ankle_front) + _front_offset(
+    return front_offset(prof, s_end, p.ankle_front) + front_offset(
         prof, s_end, p.ankle_medial, (-1.0 if side == "l" else 1.0, 0.0, 0.0))

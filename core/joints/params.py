@@ -1,14 +1,14 @@
 """Parameters of joint location (paper section 4.2)."""
 from dataclasses import dataclass, field
 
-from .types import _BLEND, _DIP
+from .types import BLEND, DIP
 
 
 @dataclass(frozen=True)
 class TailorParams:
     """The paper's Tailor cues on the limbs (section 4.2; :mod:`core.joints.tailor_cues`)."""
 
-    feature_labels: tuple = (_BLEND, _DIP)
+    feature_labels: tuple = (BLEND, DIP)
     """Tailor label codes (Blend, Dip) whose uniform regions give joint candidates; paper 4.2."""
 
     distal_margin: float = 0.35
@@ -263,7 +263,7 @@ class IntegrityParams:
     """cost units per symmetry_tolerance of L/R length mismatch in the knee/elbow pair cost; paper 4.2."""
 
     pair_temperature: float = 0.4
-    """cost units: softmin temperature sharing near-tie L/R pairs (_pair_mean); 0 = least-cost pair."""
+    """cost units: softmin temperature sharing near-tie L/R pairs (pair_mean); 0 = least-cost pair."""
 
     mirror_cost: float = 1.0
     """cost units added for placing a knee/elbow by the other side's mirrored proportion; paper 4.2."""

@@ -5,7 +5,7 @@ from ..geometry import face_edges, plane_sections, unit
 from .types import Joint
 
 
-def _crotch_height(V, F, masks, x0, p):
+def crotch_height(V, F, masks, x0, p):
     """Height of the crotch and how it was found.
 
     The crotch is the lowest point of the body surface between the legs on the
@@ -45,7 +45,7 @@ def _crotch_height(V, F, masks, x0, p):
     return float(y.min()), "midplane"
 
 
-def _horizontal_centres(V, F, vmask, P, ys, x0, rmax):
+def horizontal_centres(V, F, vmask, P, ys, x0, rmax):
     """Centres ``(k, 3)`` of the loops that the horizontal planes at heights ``ys (k,)``
     cut from the faces of ``vmask`` on the side of the mid-plane ``x = x0`` where ``P``
     lies, within ``rmax`` of ``P`` (moved to each height); planes that cut no loop
@@ -59,10 +59,10 @@ def _horizontal_centres(V, F, vmask, P, ys, x0, rmax):
     return cen[(per > 0) & np.isfinite(cen).all(1)]
 
 
-def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
+def hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     """Hip centre from the thigh section just below the crotch (section 4.2, the
     crotch junction loop; rules in the local thigh radius, see JointParams).
-    ``crotch``: ``(height, how)`` from :func:`_crotch_height`."""
+    ``crotch``: ``(height, how)`` from :func:`crotch_height`."""
     cy, how = crotch
     ok = np.isfinite(prof.c).all(1)
     idx = np.flatnonzero(ok)
@@ -78,7 +78,7 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     # on its axis, so a flexed or walking thigh is handled too.
     # The median over a few cuts 1 cm apart (one cut so close to the junction may
     # catch a sliver of the other side or of the perineum).
-    hcs = _horizontal_centres(V, F, masks["trunk"] | leg_mask, prof.P[i],
+    hcs = horizontal_centres(V, F, masks["trunk"] | leg_mask, prof.P[i],
                               cy - p.hip_probe_m + np.asarray(p.hip_cut_offsets), x0, p.hip_cut_reach * r)
     if len(hcs):
         c[0], c[2] = np.median(hcs[:, 0]), np.median(hcs[:, 2])
@@ -101,7 +101,7 @@ def _hip_from_profile(V, F, masks, prof, x0, p, leg_mask, crotch):
     return q, conf, "thigh section below the crotch, raised into the pelvis"
 
 
-def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
+def shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     """Shoulder centre from the armpit junction of the arm with the trunk (section 4.2).
 
     Two geometric rules, blended by the arm elevation (``shoulder_elevation``):
@@ -130,7 +130,7 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     u /= L
     r = float(np.median(prof.r[k:prof.index(prof.s[k] + p.upper_arm_radius_length)]))
     # the upper-arm centre line, fitted once: the loop point's depth and the chest rule
-    line = _upper_arm_line(prof, k, elbow, 1.0 if arm.startswith("l") else -1.0, p)
+    line = upper_arm_line(prof, k, elbow, 1.0 if arm.startswith("l") else -1.0, p)
     E = face_edges(F)
     A = masks[arm]
     loop = np.unique(E[A[E[:, 0]] & masks["trunk"][E[:, 1]], 0])
@@ -180,7 +180,7 @@ def _shoulder_from_profile(V, F, masks, arm, prof, elbow, p):
     return q, p.shoulder_confidence, src + (f" (blend {w:.2f}, arm elevation {elev:.0f} deg)" if 0 < w < 1 else "")
 
 
-def _upper_arm_line(prof, k, elbow, sg, p):
+def upper_arm_line(prof, k, elbow, sg, p):
     """Straight line ``(point (3,), unit direction (3,))`` fitted to the upper arm's
     section centres (from the first measured station ``k`` over 60 % of the way to the
     ``elbow``), the direction's x of sign ``sg``; None with under three sections."""
@@ -198,7 +198,7 @@ def _upper_arm_line(prof, k, elbow, sg, p):
 
 
 def _shoulder_from_chest(V, masks, arm, line, loop, p):
-    """Point of the upper-arm centre ``line`` (:func:`_upper_arm_line`)
+    """Point of the upper-arm centre ``line`` (:func:`upper_arm_line`)
     ``shoulder_chest_offset`` lateral of the chest wall below the armpit, or None where
     the line or the wall is not measurable."""
     sg = 1.0 if arm.startswith("l") else -1.0
@@ -217,7 +217,7 @@ def _shoulder_from_chest(V, masks, arm, line, loop, p):
     return m + ((x - m[0]) / d[0]) * d
 
 
-def _pool_shoulders(joints, x0, p):
+def pool_shoulders(joints, x0, p):
     """Shoulders of a body whose upper arms are held alike (their directions, one
     mirrored, within ``shoulder_pool_deg``) are mirror images across the mid-plane
     ``x = x0``: each is moved to the mean of itself and the other mirrored (each side's
@@ -246,12 +246,12 @@ def provisional_roots(body, profs, x0, hp, p):
     ShoulderParams."""
     V, F, masks = body.V, body.F, body.masks
     roots = {}
-    crotch = _crotch_height(V, F, masks, x0, hp)
+    crotch = crotch_height(V, F, masks, x0, hp)
     for s in "lr":
-        roots[f"{s}_leg"] = _hip_from_profile(V, F, masks, profs[f"{s}_leg"], x0, hp, masks[f"{s}_leg"], crotch)
+        roots[f"{s}_leg"] = hip_from_profile(V, F, masks, profs[f"{s}_leg"], x0, hp, masks[f"{s}_leg"], crotch)
         pa = profs[f"{s}_arm"]
         ok = np.isfinite(pa.c).all(1)
         k0 = int(np.flatnonzero(ok)[0]) if ok.any() else 0
         below = pa.at(pa.s[k0] + p.upper_arm_probe)
-        roots[f"{s}_arm"] = _shoulder_from_profile(V, F, masks, f"{s}_arm", pa, below, p)
+        roots[f"{s}_arm"] = shoulder_from_profile(V, F, masks, f"{s}_arm", pa, below, p)
     return roots

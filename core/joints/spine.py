@@ -3,10 +3,10 @@ import numpy as np
 
 from ..errors import SkelexError
 from ..geometry import back_profile, catmull_rom, soft_extremum
-from .types import _DIP, Joint, SpineProfile
+from .types import DIP, Joint, SpineProfile
 
 
-def _spine(body, neck_axis, p):
+def spine_profile(body, neck_axis, p):
     """The back profile and its three characteristic heights (section 4.2, torso),
     from the trunk up to the base of the ``neck_axis`` (Polyline).  Returns
     ``(SpineProfile, warnings)``."""
@@ -22,7 +22,7 @@ def _spine(body, neck_axis, p):
     y_bot = float(np.percentile(T[:, 1], p.back_bottom_percentile))
     # spine main direction: the Dip features on the back
     back = trunk & (N[:, 2] < p.back_normal_z)
-    dip = back & (labels == _DIP).any(axis=1)
+    dip = back & (labels == DIP).any(axis=1)
     pts = V[dip] if dip.sum() >= p.spine_min_dips else V[back]
     x0 = float(np.median(pts[:, 0]))
     half_w = float(np.percentile(np.abs(T[:, 0] - x0), p.trunk_halfwidth_percentile))
@@ -94,7 +94,7 @@ def _spine_point(V, masks, spine, y, p, depth=None):
     return np.array([x0, y, zb + f * (zf - zb)])
 
 
-def _spine_extrema(spine, yh, yt, p):
+def spine_extrema(spine, yh, yt, p):
     """Basin, lumbar and dorsal heights of the back profile between the hips (height
     ``yh``) and the neck junction (``yt``; section 4.2's three ranges), each searched
     in its anatomical range of that span ``L = yt - yh`` (``spine_windows``): the
@@ -104,7 +104,7 @@ def _spine_extrema(spine, yh, yt, p):
     line fitted over that span only: the neck leaning forward, or the buttocks of a
     bent pose, tilted a fit over the whole back and the extrema with it (a bent body
     had its basin at 44% of the span).  Falls back to the unconstrained extrema of
-    :func:`_spine` when the span is not measurable."""
+    :func:`spine_profile` when the span is not measurable."""
     y, z = spine.y, spine.z
     L = yt - yh
     (b0, b1), l1, gap = p.spine_windows
@@ -129,7 +129,7 @@ def _spine_extrema(spine, yh, yt, p):
             soft_extremum(y, dev, idr, -1, tol, g))
 
 
-def _spine_joints(body, spine, joints, p):
+def spine_joints(body, spine, joints, p):
     """The spine joints (section 4.2) from the back profile ``spine`` and the joints
     found so far (read: the hips, vt1 at the neck base, the skull base).  Returns name
     -> Joint: humanoid_root, sacroiliac, vl5, vl1, vt10, vt1 (moved to the spine's
@@ -141,7 +141,7 @@ def _spine_joints(body, spine, joints, p):
     out["humanoid_root"] = Joint(hip_mid, min(joints["l_hip"].confidence, joints["r_hip"].confidence),
                                  "joint", "midpoint of the hips")
     vt1 = joints["vt1"].position
-    yb, yl, yd = _spine_extrema(spine, float(hip_mid[1]), float(vt1[1]), p)
+    yb, yl, yd = spine_extrema(spine, float(hip_mid[1]), float(vt1[1]), p)
     sac = _spine_point(V, masks, spine, max(hip_mid[1], yb), p, p.sacroiliac_depth)
     out["sacroiliac"] = Joint(sac, c, "joint", "spine: basin height")
     # vl5, vl1 and vt10 between the hips' height and the dorsal maximum (section 4.2:

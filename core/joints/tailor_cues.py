@@ -7,10 +7,10 @@ import numpy as np
 
 from ..errors import SkelexError
 from ..mesh import face_regions
-from .types import _Cand
+from .types import Cand
 
 
-def _limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius, p):
+def limb_candidates(V, F, tr_labels, feature_labels, region_mask, poly, radius, p):
     """Centroids of uniform Blend/Dip regions on a limb, at every scale (section 4.2).
 
     Returns ``cand (c, 4)`` rows ``(t, scale, faces, track_std)`` and positions ``(c, 3)``.
@@ -92,7 +92,7 @@ def _stable_pair(cand, pos, idx):
 
 
 #: Largest number of values whose K-means costs are tabulated at once (memory ``n^2``).
-_KMEANS_MATRIX_MAX = 1500
+KMEANS_MATRIX_MAX = 1500
 
 
 def kmeans_1d(x, k):
@@ -133,7 +133,7 @@ def kmeans_1d(x, k):
         return np.where(j > i, np.maximum(sse, 0.0), np.inf)
 
     # (n+1, n+1) costs at once for the usual few dozen values; a column at a time beyond
-    C = cost(idx[:, None], idx[None, :]) if n <= _KMEANS_MATRIX_MAX else None
+    C = cost(idx[:, None], idx[None, :]) if n <= KMEANS_MATRIX_MAX else None
     D = cost(0, idx)             # D[j]: best cost of the first j values in q clusters
     back = np.zeros((k, n + 1), dtype=np.int64)
     for q in range(1, k):
@@ -178,7 +178,7 @@ def _cluster_limb(limb, p, n_joints=2):  # noqa: C901
     return out
 
 
-def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
+def tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
     """The paper's candidates (section 4.2): K-means with the known number of joints
     (k = 2: elbow + wrist, knee + ankle) on the stable Blend/Dip centroids of the
     limb, the most stable pair of centroids of each cluster re-projected on the limb
@@ -190,7 +190,7 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
         for t, disp, nsc, idx in _cluster_limb(limb, p, k):
             stab = float(np.exp(-min(disp, p.tailor_disp_cap * r_typ) / max(r_typ, 1e-6))
                          * min(1.0, nsc / max(p.tailor_full_scales[0], p.tailor_full_scales[1] * n_scales)))
-            c = _Cand(s=float(t), cue="tailor", strength=stab)
+            c = Cand(s=float(t), cue="tailor", strength=stab)
             if root_s + mid_margin * r_typ < t < s_end - mid_margin * r_typ:
                 if not any(abs(q.s - t) < p.tailor_dedupe_radius * r_typ for q in mids):
                     mids.append(c)
@@ -199,7 +199,7 @@ def _tailor_mid_candidates(limb, prof, root_s, s_end, n_scales, p, mid_margin):
     return mids, ends
 
 
-def _tailor_region(V, masks, name, distal, poly, p):
+def tailor_region(V, masks, name, distal, poly, p):
     """Vertex mask ``(n,)`` of the limb ``name`` plus the first ``distal_margin`` of its
     ``distal`` part (hand, foot) along the limb's centre line ``poly``: the region whose
     uniform Tailor labels give the limb's candidates (the wrist / ankle zone included)."""

@@ -11,7 +11,7 @@ from ..geometry import Polyline
 
 # Tailor label codes (core/tailor.py; paper Table 1), repeated here so that the joints
 # only depend on the TailorResult arrays.
-_DIP, _BLEND = 3, 4
+DIP, BLEND = 3, 4
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,10 @@ class JointSet:
 
 
 @dataclass
-class _Limb:
+class Limb:
+    """One limb (arm or leg) as the Tailor cues see it: its centre line, typical tube
+    radius and the stable Blend/Dip centroids on it (:mod:`core.joints.tailor_cues`)."""
+
     name: str            # 'l_arm', ...
     side: str            # 'l' / 'r'
     kind: str            # 'arm' / 'leg'
@@ -68,11 +71,11 @@ class _Limb:
     radius: float        # typical tube radius, metres
     candidates: np.ndarray   # (c, 4): t, scale index, region size, stability (track std)
     cand_pos: np.ndarray     # (c, 3) centroid positions
-    profile: object = None   # its section profile (_Profile)
+    profile: object = None   # its section profile (Profile)
 
 
 @dataclass
-class _Profile:
+class Profile:
     """Cross-section profile of a limb chain (limb + hand/foot), root to tip.
 
     ``s (k,)`` arc length from the trunk junction, ``P (k, 3)`` centre-line points,
@@ -97,11 +100,12 @@ class _Profile:
         return (1 - w) * q[0] + w * q[1]
 
     def index(self, sq):
+        """Station ``(int)`` at arc length ``sq`` (the first at or beyond it, clipped)."""
         return int(np.clip(np.searchsorted(self.s, sq), 0, len(self.s) - 1))
 
 
 @dataclass
-class _Cand:
+class Cand:
     """A knee/elbow candidate: arc length ``s`` on the limb centre line, the cue that
     produced it, and its evidence (narrowing depth; Tailor stability)."""
 
@@ -166,7 +170,7 @@ class LimbSide:
 
     ``root_s``, ``s_end``: arc lengths of the root (hip, shoulder) and the end joint
     (ankle, wrist) on the limb centre line; ``pool``: its costed knee/elbow candidates
-    (:class:`_Cand`); ``joints``: the root and end joints found; ``warnings``."""
+    (:class:`Cand`); ``joints``: the root and end joints found; ``warnings``."""
 
     name: str
     kind: str
@@ -195,7 +199,9 @@ class Placed:
     cand: object
 
 
-def _part_mask(ann, name):
+def part_mask(ann, name):
+    """Vertex mask ``(n,) bool`` of the part ``name`` of the annotation ``ann``, None
+    when the annotation has no such part."""
     try:
         i = list(ann.part_names).index(name)
     except ValueError:
