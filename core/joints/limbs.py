@@ -4,6 +4,8 @@ The centre line of a limb chain (iso-line barycentres of the geodesic distance f
 the trunk junction), its planar sections, the wrist/ankle from the profile, and the
 geometric knee/elbow cues (narrowings, bony prominences, bends) with their costs.
 """
+from dataclasses import replace
+
 import numpy as np
 
 from ..errors import SkelexError
@@ -369,7 +371,7 @@ def mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     ``arm_ratio``), the strength of its own cue, and the agreement of an independent cue
     at the same place (a Tailor cluster on a narrowing is strong evidence).
     ``tailor_mids``: the limb's Tailor knee/elbow candidates
-    (:func:`core.joints.tailor_cues.tailor_mid_candidates`), costed here in place.
+    (:func:`core.joints.tailor_cues.tailor_mid_candidates`), costed as copies.
     ``p``: LimbParams, ``ip``: IntegrityParams (the control-skeleton ratios)."""
     prom = p.knee_narrowing_prominence if kind == "leg" else p.narrowing_prominence
     geo, r_typ = _geometric_mid_candidates(prof, root_s, s_end, i_min, p, prom)
@@ -378,7 +380,7 @@ def mid_pool(prof, kind, root_s, s_end, i_min, tailor_mids, p, ip):
     for i, sc, cue, strength in geo:
         sq = sc if cue in ("bend", "bulge") else float(sc - off * prof.r[i])
         pool.append(Cand(s=sq, cue=cue, strength=strength))
-    pool += tailor_mids
+    pool += [replace(c) for c in tailor_mids]  # (copies: costed here, the caller's left alone)
     ratio = ip.leg_ratio if kind == "leg" else ip.arm_ratio
     R = p.agree_radius * r_typ
     weight = {"narrowing": p.prominence_weight, "bend": p.prominence_weight, "tailor": p.tailor_weight,
