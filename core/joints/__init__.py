@@ -228,7 +228,10 @@ def _limb_side(body, limb, root, p):
     source)``."""
     s, kind, name, prof = limb.side, limb.kind, limb.name, limb.profile
     rp, rc, rsrc = root
-    root_s = root_arc_length(prof, rp, p.limb) if p.limb.root_line > 0 else float(limb.axis.project(rp[None])[0][0])
+    if p.limb.root_line > 0:
+        root_s = root_arc_length(prof, rp, p.limb)
+    else:
+        root_s = float(limb.axis.project(rp[None])[0][0])
     s_bound = boundary_arc_length(body.V, body.masks, prof, name, f"{s}_{_DISTAL[kind]}", p.limb)
     s_end, conf_end, src_end, i_min, notes = end_joint(prof, kind, s_bound, p.limb)
     tmid, tend = tailor_mid_candidates(limb, prof, root_s, s_end, body.labels.shape[1], p.tailor,
