@@ -41,7 +41,7 @@ from .errors import SkelexError
 __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
 
 #: The core modules with numba kernels.
-STAGE_MODULES = ("mesh", "tailor", "plumber", "annotate", "joints", "weights")
+STAGE_MODULES = ("mesh", "tailor", "plumber", "sphere_cut", "volumes", "annotate", "joints", "weights")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -57,12 +57,12 @@ KERNELS = {
         "float64[1] float64[2] float64[1] float64 int64 int64 int64 int16[2] float32[3] "
         "float32[4] float32[2] bool[2] int32[2]"],
     "plumber._topology": ["int64[2] int64"],
-    "plumber._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
-    "plumber._sorted_marked": ["int64[1] bool[1]"],
-    "plumber._cut_kernel": [
+    "volumes._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
+    "sphere_cut._sorted_marked": ["int64[1] bool[1]"],
+    "sphere_cut._cut_kernel": [
         "float64[2] int64[2] int64[2] int64[1] int64[1] int64[1] int64[1] int64[1] float64[1] "
         "float64 int64[1] float64 int64[1] int64[1] int64[1] bool[1]"],
-    "plumber._label_components": ["int64[1] int64[1] bool[1]"],
+    "sphere_cut.label_components": ["int64[1] int64[1] bool[1]"],
     "annotate._dijkstra": ["int64[1] int64[1] float64[1] int64[1]"],
     "joints._project_on_segments": ["float64[2] int64[2] float64[2] float64[2] float64[1] float64[1] bool"],
     "joints._uniform_regions": ["int64[2] bool[2] int64"],

@@ -95,8 +95,10 @@ class ExtractionResult:
         return out
 
 
-#: The stages that run numba kernels (those of their module, and the ones it imports).
-_KERNEL_STAGES = ("tailor", "plumber", "annotate", "joints")
+#: The stages that run numba kernels, and the modules holding them (each module's own
+#: kernels and the ones it imports count).
+_KERNEL_STAGES = {"tailor": ("tailor",), "plumber": ("plumber", "sphere_cut", "volumes"),
+                  "annotate": ("annotate",), "joints": ("joints",)}
 
 
 def uncompiled_kernels(module):
@@ -126,9 +128,10 @@ def _stage_note(name):
     import importlib
 
     try:
-        return first_use_note(importlib.import_module(f"{__package__}.{name}"))
+        modules = [importlib.import_module(f"{__package__}.{m}") for m in _KERNEL_STAGES[name]]
     except ImportError:
         return ""
+    return FIRST_USE_NOTE if any(uncompiled_kernels(m) for m in modules) else ""
 
 
 def _stage(result, name, fn, progress, frac):

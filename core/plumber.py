@@ -33,13 +33,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse import csgraph
 from numba import njit
 
 from .errors import SkelexError
+from .sphere_cut import Cut, label_components
+from .sphere_cut import cut as _cut
+from .volumes import closed_volume, segment_volumes
 
-__all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume"]
+__all__ = ["PlumberParams", "Segment", "Segmentation", "segment", "sphere_cut", "closed_volume", "Cut", "CutMesh"]
 
 _LIMB = 5  # core.tailor.LIMB (literal: no import of the Tailor module needed)
 
@@ -205,12 +206,12 @@ class Segmentation:
 # sphere / mesh intersection at an arbitrary centre
 # --------------------------------------------------------------------------- #
 
-class _Mesh:
+class CutMesh:
     """Topology shared by all sphere cuts (built once per mesh).
 
     Vertex -> (neighbour, edge) and vertex -> face incidences are CSR arrays, so
     that a cut is a bounded search from its anchor vertices over the piece of
-    surface inside the sphere (:func:`_cut_kernel`).
+    surface inside the sphere (:func:`core.sphere_cut.cut`).
     """
 
     def __init__(self, V, F):
@@ -222,7 +223,6 @@ class _Mesh:
         (self.E, self.FE, self.efc, self.adj_ptr, self.adj_nbr, self.adj_eid, self.vf_ptr, self.vf_idx,
          self.ef_ptr, self.ef_idx) = _topology(F, n)
         m = F.shape[0]
-        ne = self.E.shape[0]
         # scratch buffers of the kernel (left reset after every use)
         self._comp = np.full(n, -1, np.int64)
         self._queue = np.zeros(n, np.int64)
@@ -337,343 +337,6 @@ def _topology(F, n):
     return E, FE, efc, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, ef_ptr, ef_idx
 
 
-@njit(cache=True, nogil=True)
-def _boundary_sides(F, FE, fseg, ef_ptr, ef_idx):
-    """Face sides ``a -> b`` (index ``j * m + f``) whose twin ``b -> a`` is not a side of
-    a face of the same segment: the boundary half-edges of every segment."""
-    m = F.shape[0]
-    bnd = np.empty(3 * m, np.bool_)
-    for j in range(3):
-        for f in range(m):
-            a, b = F[f, j], F[f, (j + 1) % 3]
-            e = FE[f, j]
-            s = fseg[f]
-            found = False
-            for t in range(ef_ptr[e], ef_ptr[e + 1]):
-                g = ef_idx[t]
-                if fseg[g] != s:
-                    continue
-                for jj in range(3):
-                    if F[g, jj] == b and F[g, (jj + 1) % 3] == a:
-                        found = True
-            bnd[j * m + f] = not found
-    return bnd
-
-
-@njit(cache=True, nogil=True)
-def _sorted_marked(items, mark):
-    """``np.sort(items)`` for distinct items flagged in ``mark`` (flags cleared).
-
-    A scan of the flags over the items' range replaces the sort when that range
-    is short (local pieces of a spatially ordered mesh).
-    """
-    k = items.size
-    if k == 0:
-        return items.copy()
-    lo, hi = items.min(), items.max()
-    if hi - lo + 1 <= 16 * k:
-        out = np.empty(k, np.int64)
-        q = 0
-        for x in range(lo, hi + 1):
-            if mark[x]:
-                out[q] = x
-                q += 1
-                mark[x] = False
-        return out
-    for x in items:
-        mark[x] = False
-    return np.sort(items)
-
-
-@njit(cache=True, nogil=True)
-def _cut_kernel(V, E, FE, adj_ptr, adj_nbr, adj_eid, vf_ptr, vf_idx, c, r, anchors, min_len, comp, queue, cbuf, fmark):
-    """Piece of surface inside the sphere S(c, r) holding most anchors, and its boundary loops.
-
-    Components of the inside vertices reachable from the inside anchors are
-    labelled by breadth-first search restricted to the ball (``comp``, ``queue``,
-    ``cbuf`` and ``fmark`` are scratch buffers, reset before returning); the
-    search records the edges it finds leaving the ball, which are the crossing
-    edges of the component.  The piece is the
-    component holding most anchors (ties: the one with the smallest vertex id).
-    Its crossing edges (one end in the piece, the other outside the sphere) are
-    the nodes of the loop graph; faces with two crossing sides link them.
-
-    Returns
-    -------
-    status : int
-        0 = no anchor inside the sphere, 1 = ok.
-    piece : (k,) int64, in search order
-    lengths : (l,) float64
-        Lengths of the loops not shorter than ``min_len``, descending (stable).
-    centroids : (l, 3) float64
-        Their length-weighted barycentres.
-    lv : (s,) int64
-        Loop vertices, loop after loop: for each loop the inside ends of its
-        crossing edges, then the outside ends (crossing edges in edge order).
-    lv_ptr : (l + 1,) int64
-        Offsets of each loop in ``lv``.
-    """
-    r2 = r * r
-    c0, c1, c2 = c[0], c[1], c[2]
-    nq = 0
-    ncomp = 0
-    nc = 0
-    starts = np.zeros(anchors.size + 1, np.int64)
-    cstarts = np.zeros(anchors.size + 1, np.int64)
-    minv = np.zeros(anchors.size, np.int64)
-    for ia in range(anchors.size):
-        a = anchors[ia]
-        if comp[a] >= 0:
-            continue
-        dx, dy, dz = V[a, 0] - c0, V[a, 1] - c1, V[a, 2] - c2
-        if dx * dx + dy * dy + dz * dz > r2:
-            continue
-        starts[ncomp] = nq
-        cstarts[ncomp] = nc
-        comp[a] = ncomp
-        queue[nq] = a
-        nq += 1
-        head = starts[ncomp]
-        mv = a
-        while head < nq:
-            u = queue[head]
-            head += 1
-            if u < mv:
-                mv = u
-            for j in range(adj_ptr[u], adj_ptr[u + 1]):
-                w = adj_nbr[j]
-                if comp[w] >= 0:
-                    continue
-                dx, dy, dz = V[w, 0] - c0, V[w, 1] - c1, V[w, 2] - c2
-                if dx * dx + dy * dy + dz * dz <= r2:
-                    comp[w] = ncomp
-                    queue[nq] = w
-                    nq += 1
-                else:
-                    cbuf[nc] = adj_eid[j]
-                    nc += 1
-        minv[ncomp] = mv
-        ncomp += 1
-    starts[ncomp] = nq
-    cstarts[ncomp] = nc
-    empty_i = np.zeros(0, np.int64)
-    if ncomp == 0:
-        return 0, empty_i, np.zeros(0), np.zeros((0, 3)), empty_i, np.zeros(1, np.int64)
-    cnt = np.zeros(ncomp, np.int64)
-    for ia in range(anchors.size):
-        k = comp[anchors[ia]]
-        if k >= 0:
-            cnt[k] += 1
-    best = 0
-    for k in range(1, ncomp):
-        if cnt[k] > cnt[best] or (cnt[k] == cnt[best] and minv[k] < minv[best]):
-            best = k
-    piece = queue[starts[best]:starts[best + 1]].copy()
-    # crossing edges (found by the search) and the faces around them
-    ce = np.sort(cbuf[cstarts[best]:cstarts[best + 1]])
-    q = ce.size
-    nf = 0
-    for e in ce:
-        for v in (E[e, 0], E[e, 1]):
-            nf += vf_ptr[v + 1] - vf_ptr[v]
-    faces = np.empty(nf, np.int64)
-    nf = 0
-    for e in ce:
-        u = E[e, 0] if comp[E[e, 0]] == best else E[e, 1]
-        for j in range(vf_ptr[u], vf_ptr[u + 1]):
-            f = vf_idx[j]
-            if not fmark[f]:
-                fmark[f] = True
-                faces[nf] = f
-                nf += 1
-    faces = _sorted_marked(faces[:nf], fmark)
-    pin = np.empty(q, np.int64)
-    pout = np.empty(q, np.int64)
-    X = np.empty((q, 3))
-    for i in range(q):
-        a, b = E[ce[i], 0], E[ce[i], 1]
-        if comp[a] == best:
-            pin[i], pout[i] = a, b
-        else:
-            pin[i], pout[i] = b, a
-        # exact sphere/segment intersection: |p + t d - c| = r, t in [0, 1]
-        vi, vo = pin[i], pout[i]
-        p00, p01, p02 = V[vi, 0] - c0, V[vi, 1] - c1, V[vi, 2] - c2
-        d0, d1, d2 = V[vo, 0] - V[vi, 0], V[vo, 1] - V[vi, 1], V[vo, 2] - V[vi, 2]
-        A = d0 * d0 + d1 * d1 + d2 * d2
-        B = 2.0 * (p00 * d0 + p01 * d1 + p02 * d2)
-        C = (p00 * p00 + p01 * p01 + p02 * p02) - r2
-        t = (-B + np.sqrt(max(B * B - 4 * A * C, 0.0))) / (2 * A)
-        t = min(max(t, 0.0), 1.0)
-        X[i, 0] = V[vi, 0] + t * d0
-        X[i, 1] = V[vi, 1] + t * d1
-        X[i, 2] = V[vi, 2] + t * d2
-    # links: faces with two crossing sides (in face order), as local crossing-edge indices
-    l0 = np.empty(nf, np.int64)
-    l1 = np.empty(nf, np.int64)
-    nl_ = 0
-    for f in faces:
-        k = 0
-        e0 = -1
-        e1 = -1
-        for s in range(3):
-            e = FE[f, s]
-            if (comp[E[e, 0]] == best) != (comp[E[e, 1]] == best):
-                if k == 0:
-                    e0 = e
-                else:
-                    e1 = e
-                k += 1
-        if k == 2:
-            l0[nl_] = np.searchsorted(ce, e0)
-            l1[nl_] = np.searchsorted(ce, e1)
-            nl_ += 1
-    # reset the component marks
-    for i in range(nq):
-        comp[queue[i]] = -1
-    # loops = connected components of the link graph, labelled in crossing-edge order
-    deg = np.zeros(q + 1, np.int64)
-    for i in range(nl_):
-        deg[l0[i] + 1] += 1
-        deg[l1[i] + 1] += 1
-    for i in range(q):
-        deg[i + 1] += deg[i]
-    nb = np.empty(2 * nl_, np.int64)
-    fill = deg[:q].copy()
-    for i in range(nl_):
-        nb[fill[l0[i]]] = l1[i]
-        fill[l0[i]] += 1
-        nb[fill[l1[i]]] = l0[i]
-        fill[l1[i]] += 1
-    lab = np.full(q, -1, np.int64)
-    nloops = 0
-    stack = np.empty(q, np.int64)
-    for s0 in range(q):
-        if lab[s0] >= 0:
-            continue
-        lab[s0] = nloops
-        top = 1
-        stack[0] = s0
-        while top > 0:
-            top -= 1
-            u = stack[top]
-            for j in range(deg[u], deg[u + 1]):
-                w = nb[j]
-                if lab[w] < 0:
-                    lab[w] = nloops
-                    stack[top] = w
-                    top += 1
-        nloops += 1
-    L = np.zeros(nloops)
-    W = np.zeros((nloops, 3))
-    for i in range(nl_):
-        i0, i1 = l0[i], l1[i]
-        dx, dy, dz = X[i0, 0] - X[i1, 0], X[i0, 1] - X[i1, 1], X[i0, 2] - X[i1, 2]
-        sl = np.sqrt(dx * dx + dy * dy + dz * dz)
-        k = lab[i0]
-        L[k] += sl
-        for j in range(3):
-            W[k, j] += sl * (0.5 * (X[i0, j] + X[i1, j]))
-    # kept loops, longest first (stable), their barycentres and vertices
-    keep = np.empty(nloops, np.int64)
-    nk = 0
-    for k in range(nloops):
-        if L[k] >= min_len:
-            j = nk
-            while j > 0 and L[keep[j - 1]] < L[k]:
-                keep[j] = keep[j - 1]
-                j -= 1
-            keep[j] = k
-            nk += 1
-    lengths = np.empty(nk)
-    cen = np.zeros((nk, 3))
-    size = np.zeros(nloops, np.int64)
-    for i in range(q):
-        size[lab[i]] += 2
-    lv_ptr = np.zeros(nk + 1, np.int64)
-    for i in range(nk):
-        k = keep[i]
-        lengths[i] = L[k]
-        if L[k] > 0:
-            for j in range(3):
-                cen[i, j] = W[k, j] / L[k]
-        lv_ptr[i + 1] = lv_ptr[i] + size[k]
-    lv = np.empty(lv_ptr[nk], np.int64)
-    pos = np.full(nloops, -1, np.int64)
-    for i in range(nk):
-        pos[keep[i]] = lv_ptr[i]
-    half = size // 2
-    for i in range(q):
-        k = lab[i]
-        if pos[k] >= 0:
-            lv[pos[k]] = pin[i]
-            lv[pos[k] + half[k]] = pout[i]
-            pos[k] += 1
-    return 1, piece, lengths, cen, lv, lv_ptr
-
-
-@njit(cache=True, nogil=True)
-def _label_components(adj_ptr, adj_nbr, mask):
-    """Connected components of the vertices in ``mask`` (edges with both ends in it).
-
-    Returns ``(n,)`` labels, -1 outside the mask; components are numbered in the
-    order of their smallest vertex (as ``scipy.sparse.csgraph`` numbers them).
-    """
-    n = mask.size
-    lab = np.full(n, -1, np.int64)
-    stack = np.empty(n, np.int64)
-    k = 0
-    for s0 in range(n):
-        if not mask[s0] or lab[s0] >= 0:
-            continue
-        lab[s0] = k
-        top = 1
-        stack[0] = s0
-        while top > 0:
-            top -= 1
-            u = stack[top]
-            for j in range(adj_ptr[u], adj_ptr[u + 1]):
-                w = adj_nbr[j]
-                if mask[w] and lab[w] < 0:
-                    lab[w] = k
-                    stack[top] = w
-                    top += 1
-        k += 1
-    return lab
-
-
-@dataclass(frozen=True)
-class Cut:
-    """The piece of surface inside a sphere that contains given anchor vertices.
-
-    Attributes
-    ----------
-    piece : (k,) int64
-        Vertices of the piece (inside the sphere, connected through inside edges).
-    lengths : (l,) float
-        Boundary loop lengths, descending (loops shorter than the noise bound dropped).
-    centroids : (l, 3) float
-        Length-weighted barycentres of those loops.
-    loop_vertices : tuple of (q,) int64
-        For each loop, the vertices of its crossing edges (both ends).
-    """
-
-    piece: np.ndarray
-    lengths: np.ndarray
-    centroids: np.ndarray
-    loop_vertices: tuple
-
-
-def _cut(M, c, r, anchors, min_len):
-    anchors = np.asarray(anchors, dtype=np.int64)
-    status, piece, lengths, cen, lv, ptr = _cut_kernel(
-        M.V, M.E, M.FE, M.adj_ptr, M.adj_nbr, M.adj_eid, M.vf_ptr, M.vf_idx,
-        np.asarray(c, np.float64), float(r), anchors, float(min_len), M._comp, M._queue, M._cbuf, M._fmark)
-    if status == 0:
-        return None
-    return Cut(piece, lengths, cen, tuple(lv[ptr[i]:ptr[i + 1]] for i in range(lengths.size)))
-
-
 def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
     """Intersect the mesh with a sphere at an arbitrary centre (Plumber's primitive).
 
@@ -696,95 +359,7 @@ def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
     """
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
-    return _cut(_Mesh(V, F), np.asarray(centre, np.float64), float(radius), anchors, min_loop_length)
-
-
-# --------------------------------------------------------------------------- #
-# volumes
-# --------------------------------------------------------------------------- #
-
-def closed_volume(V, F, face_mask):
-    """Volume of a set of faces with every boundary loop closed by a fan to its centroid.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-        Consistently oriented triangles.
-    face_mask : (m,) bool
-        The faces of the part.
-
-    Returns
-    -------
-    float
-        Absolute divergence-theorem volume of the closed-up part.
-    """
-    Fs = F[face_mask]
-    if Fs.shape[0] == 0:
-        return 0.0
-    vol = np.einsum("ij,ij->i", V[Fs[:, 0]], np.cross(V[Fs[:, 1]], V[Fs[:, 2]])).sum()
-    # directed half-edges; boundary = half-edges whose twin is not in the set
-    h = np.concatenate([Fs[:, [0, 1]], Fs[:, [1, 2]], Fs[:, [2, 0]]])
-    n = V.shape[0]
-    key = h[:, 0] * n + h[:, 1]
-    twin = h[:, 1] * n + h[:, 0]
-    bnd = ~np.isin(twin, key)
-    hb = h[bnd]
-    if hb.size:
-        G = sp.coo_matrix((np.ones(len(hb)), (hb[:, 0], hb[:, 1])), shape=(n, n))
-        _, lab = csgraph.connected_components(G, directed=False)
-        el = lab[hb[:, 0]]
-        _, el = np.unique(el, return_inverse=True)
-        w = np.linalg.norm(V[hb[:, 0]] - V[hb[:, 1]], axis=1) + 1e-30
-        mid = 0.5 * (V[hb[:, 0]] + V[hb[:, 1]])
-        cnt = np.bincount(el, weights=w)
-        cen = np.stack([np.bincount(el, weights=w * mid[:, d]) for d in range(3)], 1) / cnt[:, None]
-        # closing fan: triangle (b, a, centroid) for each boundary half-edge a->b
-        P = cen[el]
-        vol += np.einsum("ij,ij->i", V[hb[:, 1]], np.cross(V[hb[:, 0]], P)).sum()
-    return abs(float(vol) / 6.0)
-
-
-def _segment_volumes(M, fseg, nseg):
-    """:func:`closed_volume` of every segment at once.
-
-    Parameters
-    ----------
-    M : _Mesh
-    fseg : (m,) int
-        Segment of every face.
-    nseg : int
-
-    Returns
-    -------
-    (nseg,) float
-        Volume of each segment's faces with its boundary loops closed by fans.
-    """
-    V, F = M.V, M.F
-    n = np.int64(V.shape[0])
-    tri = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]]))
-    vol = np.bincount(fseg, weights=tri, minlength=nseg)
-    h = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    hs = np.tile(fseg, 3).astype(np.int64)
-    # boundary of a segment = its half-edges whose twin is not in the same segment
-    bnd = _boundary_sides(F, M.FE, np.ascontiguousarray(fseg, dtype=np.int64), M.ef_ptr, M.ef_idx)
-    hb, sb = h[bnd], hs[bnd]
-    if hb.size:
-        # loops = components of the boundary vertices of one segment
-        nodes, inv = np.unique(np.concatenate([sb * n + hb[:, 0], sb * n + hb[:, 1]]), return_inverse=True)
-        q = hb.shape[0]
-        G = sp.coo_matrix((np.ones(q), (inv[:q], inv[q:])), shape=(nodes.size, nodes.size))
-        _, lab = csgraph.connected_components(G, directed=False)
-        el = lab[inv[:q]]
-        w = np.linalg.norm(V[hb[:, 0]] - V[hb[:, 1]], axis=1) + 1e-30
-        mid = 0.5 * (V[hb[:, 0]] + V[hb[:, 1]])
-        nl = int(lab.max()) + 1
-        cnt = np.bincount(el, weights=w, minlength=nl)
-        cen = np.stack([np.bincount(el, weights=w * mid[:, d], minlength=nl) for d in range(3)], 1)
-        cen = cen / np.maximum(cnt, 1e-300)[:, None]
-        fan = np.einsum("ij,ij->i", V[hb[:, 1]], np.cross(V[hb[:, 0]], cen[el]))
-        vol += np.bincount(sb, weights=fan, minlength=nseg)
-    return np.abs(vol) / 6.0
+    return _cut(CutMesh(V, F), np.asarray(centre, np.float64), float(radius), anchors, min_loop_length)
 
 
 # --------------------------------------------------------------------------- #
@@ -942,7 +517,7 @@ def segment(V, F, tailor_result, params=None):
     p = params or PlumberParams()
     V, F = _validate(V, F, tailor_result)
     n = V.shape[0]
-    M = _Mesh(V, F)
+    M = CutMesh(V, F)
     radii = np.asarray(tailor_result.radii, np.float64)
     labels = np.asarray(tailor_result.labels)
     lens = np.asarray(tailor_result.loop_lengths, np.float64)
@@ -954,7 +529,7 @@ def segment(V, F, tailor_result, params=None):
         limb = (labels[:, k] == _LIMB) & (owner < 0)
         if limb.sum() < p.min_seed_vertices:
             continue
-        comp = _label_components(M.adj_ptr, M.adj_nbr, limb)
+        comp = label_components(M.adj_ptr, M.adj_nbr, limb)
         sizes = np.bincount(comp[limb])
         for cid in np.argsort(-sizes, kind="stable"):
             if sizes[cid] < p.min_seed_vertices:
@@ -977,11 +552,11 @@ def segment(V, F, tailor_result, params=None):
 
 def _assemble(M, owner, tubes, p):
     """Blobs from the leftover vertices, small-blob merging, volumes and the graph."""
-    V, F, E = M.V, M.F, M.E
+    F, E = M.F, M.E
     seg = owner.copy()
     nt = len(tubes)
     free = seg < 0
-    seg[free] = nt + _label_components(M.adj_ptr, M.adj_nbr, free)[free]
+    seg[free] = nt + label_components(M.adj_ptr, M.adj_nbr, free)[free]
     # merge tiny blobs into the neighbour sharing most edges with them
     warnings = []
     for _ in range(3):
@@ -1003,7 +578,7 @@ def _assemble(M, owner, tubes, p):
     # face -> segment by majority of corners (ties: first corner)
     fs = seg[F]
     fseg = np.where(fs[:, 1] == fs[:, 2], fs[:, 1], fs[:, 0])
-    vols = _segment_volumes(M, fseg, used.size)
+    vols = segment_volumes(M, fseg, used.size)
     order = np.argsort(seg, kind="stable")
     bounds = np.searchsorted(seg[order], np.arange(used.size + 1))
     segments = []
