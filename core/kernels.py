@@ -41,7 +41,7 @@ from .errors import SkelexError
 __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
 
 #: The core modules with numba kernels.
-STAGE_MODULES = ("mesh", "tailor", "plumber", "sphere_cut", "volumes", "annotate", "joints", "weights")
+STAGE_MODULES = ("mesh", "tailor_kernel", "plumber", "sphere_cut", "volumes", "annotate", "joints", "weights")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -51,8 +51,8 @@ STAGE_MODULES = ("mesh", "tailor", "plumber", "sphere_cut", "volumes", "annotate
 #: solvers compile nothing beyond this table.
 KERNELS = {
     "mesh.iso_line_sums": ["float64[2] int64[2] float64[1] float64 int64"],
-    "tailor._spread_subset": ["float64[2] int64[1] int32[1] float64"],
-    "tailor._tailor_kernel": [
+    "tailor_kernel.spread_subset": ["float64[2] int64[1] int32[1] float64"],
+    "tailor_kernel.region_loops": [
         "float64[2] int32[1] int64[1] int32[1] int64[1] int32[2] int32[2] bool[1] float64[2] "
         "float64[1] float64[2] float64[1] float64 int64 int64 int64 int16[2] float32[3] "
         "float32[4] float32[2] bool[2] int32[2]"],
@@ -372,7 +372,7 @@ def is_ready(dispatcher, sig):
 
 
 def pending():
-    """Names of the kernels (``"tailor._tailor_kernel"``...) that the next analysis or
+    """Names of the kernels (``"tailor_kernel.region_loops"``...) that the next analysis or
     weight solve would still compile; imports the stage modules.
 
     Returns
@@ -430,7 +430,8 @@ def warm_up(progress=None, names=None, processes=0):
 
 #: Rough CPU seconds of each module's kernels compiled cold (numba 0.61, this project's
 #: 2-core host): how :func:`warm_up` shares them among child processes.
-COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "joints": 3.0, "weights": 1.5, "mesh": 1.0, "annotate": 0.5}
+COMPILE_SECONDS = {"tailor_kernel": 25.0, "sphere_cut": 5.5, "plumber": 3.5, "volumes": 0.5, "joints": 3.0,
+                   "weights": 1.5, "mesh": 1.0, "annotate": 0.5}
 
 #: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
 #: its own top-level name), configure the same cache folder, compile the kernels named.

@@ -97,7 +97,7 @@ class ExtractionResult:
 
 #: The stages that run numba kernels, and the modules holding them (each module's own
 #: kernels and the ones it imports count).
-_KERNEL_STAGES = {"tailor": ("tailor",), "plumber": ("plumber", "sphere_cut", "volumes"),
+_KERNEL_STAGES = {"tailor": ("tailor", "tailor_kernel"), "plumber": ("plumber", "sphere_cut", "volumes"),
                   "annotate": ("annotate",), "joints": ("joints",)}
 
 

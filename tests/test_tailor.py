@@ -5,6 +5,8 @@ import pytest
 
 from core import tailor as T
 from core.errors import SkelexError
+from core.mesh import vertex_adjacency
+from core.tailor_kernel import spread_subset
 
 import shapes
 
@@ -277,11 +279,11 @@ def test_sample_spacing_subset_covers_and_copies_nearest():
     radii = np.array([1.0, 2.2])
     full = T.tailor(V, F, radii=radii)
     R = T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=0.5))
-    A = T.vertex_adjacency(F, len(V))
+    A = vertex_adjacency(F, len(V))
     A.setdiag(0)
     A.eliminate_zeros()
     A.sort_indices()
-    taken, owner = T._spread_subset(V, A.indptr.astype(np.int64), A.indices.astype(np.int32), 0.5)
+    taken, owner = spread_subset(V, A.indptr.astype(np.int64), A.indices.astype(np.int32), 0.5)
     assert 0.05 * len(V) < len(taken) < 0.5 * len(V)
     assert np.all(np.linalg.norm(V - V[owner], axis=1) < 0.5)
     d = np.linalg.norm(V[taken][:, None] - V[taken][None], axis=2)
@@ -302,12 +304,12 @@ def test_sample_tiers_each_tier_is_its_own_subset_and_exact():
     radii = np.array([0.5, 1.0, 1.6, 2.2])
     full = T.tailor(V, F, radii=radii)
     R = T.tailor(V, F, radii=radii, params=T.TailorParams(sample_spacing=0.5, sample_tiers=2))
-    A = T.vertex_adjacency(F, len(V))
+    A = vertex_adjacency(F, len(V))
     A.setdiag(0)
     A.eliminate_zeros()
     A.sort_indices()
     ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
     for cols in ([0, 1], [2, 3]):
-        _, owner = T._spread_subset(V, ptr, idx, 0.5 * np.sqrt(radii[0] * radii[cols[0]]))
+        _, owner = spread_subset(V, ptr, idx, 0.5 * np.sqrt(radii[0] * radii[cols[0]]))
         np.testing.assert_array_equal(R.loop_lengths[:, cols], full.loop_lengths[owner][:, cols])
         np.testing.assert_array_equal(R.n_loops[:, cols], full.n_loops[owner][:, cols])
