@@ -95,10 +95,8 @@ class ExtractionResult:
         return out
 
 
-#: The stages that run numba kernels, and the modules holding them (each module's own
-#: kernels and the ones it imports count).
-_KERNEL_STAGES = {"tailor": ("tailor", "tailor_kernel"), "plumber": ("plumber", "sphere_cut", "volumes"),
-                  "annotate": ("annotate",), "joints": ("joints",)}
+#: The stages that run numba kernels (those of their module, and the ones it imports).
+_KERNEL_STAGES = ("tailor", "plumber", "annotate", "joints")
 
 
 def uncompiled_kernels(module):
@@ -128,10 +126,9 @@ def _stage_note(name):
     import importlib
 
     try:
-        modules = [importlib.import_module(f"{__package__}.{m}") for m in _KERNEL_STAGES[name]]
+        return first_use_note(importlib.import_module(f"{__package__}.{name}"))
     except ImportError:
         return ""
-    return FIRST_USE_NOTE if any(uncompiled_kernels(m) for m in modules) else ""
 
 
 def _stage(result, name, fn, progress, frac):

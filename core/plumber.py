@@ -35,8 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SkelexError
-from .mesh import topology
-from .sphere_cut import Cut, label_components
+from .sphere_cut import Cut, CutMesh, label_components, sphere_cut
 from .sphere_cut import cut as _cut
 from .volumes import closed_volume, segment_volumes
 
@@ -203,60 +202,6 @@ class Segmentation:
 
 
 # --------------------------------------------------------------------------- #
-# sphere / mesh intersection at an arbitrary centre
-# --------------------------------------------------------------------------- #
-
-class CutMesh:
-    """Topology shared by all sphere cuts (built once per mesh).
-
-    Vertex -> (neighbour, edge) and vertex -> face incidences are CSR arrays, so
-    that a cut is a bounded search from its anchor vertices over the piece of
-    surface inside the sphere (:func:`core.sphere_cut.cut`).
-    """
-
-    def __init__(self, V, F):
-        self.V = np.ascontiguousarray(V, dtype=np.float64)
-        self.F = np.ascontiguousarray(F, dtype=np.int64)
-        V, F = self.V, self.F
-        n = V.shape[0]
-        self.n = n
-        (self.E, self.FE, self.efc, self.adj_ptr, self.adj_nbr, self.adj_eid, self.vf_ptr, self.vf_idx,
-         self.ef_ptr, self.ef_idx) = topology(F, n)
-        m = F.shape[0]
-        # scratch buffers of the kernel (left reset after every use)
-        self._comp = np.full(n, -1, np.int64)
-        self._queue = np.zeros(n, np.int64)
-        self._fmark = np.zeros(m, np.bool_)
-        self._pmask = np.zeros(n, np.bool_)
-        self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
-
-
-def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
-    """Intersect the mesh with a sphere at an arbitrary centre (Plumber's primitive).
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-    centre : (3,) float
-    radius : float
-    anchors : (a,) int
-        Vertices that identify the piece wanted: the connected piece of the
-        surface inside the sphere holding most of them is kept.
-    min_loop_length : float
-        Loops shorter than this are dropped.
-
-    Returns
-    -------
-    Cut or None
-        None when no anchor lies inside the sphere.
-    """
-    V = np.asarray(V, np.float64)
-    F = np.asarray(F, np.int64)
-    return _cut(CutMesh(V, F), np.asarray(centre, np.float64), float(radius), anchors, min_loop_length)
-
-
-# --------------------------------------------------------------------------- #
 # the sweep
 # --------------------------------------------------------------------------- #
 
@@ -290,7 +235,7 @@ def _sweep(M, owner, tid, prev_c, loop_c, loop_len, loop_verts, prev_piece, r, p
             why = "lost"
         else:
             o = owner[cut.piece]
-            pm = M._pmask
+            pm = M.vertex_mark
             pm[prev_piece] = True
             taken = (o >= 0) & ~pm[cut.piece]
             pm[prev_piece] = False

@@ -4,7 +4,7 @@ Plumber's primitive (Mortara et al. 2004; paper section 3): a sphere at an arbit
 centre cuts the mesh; the connected piece of the surface inside it that holds most of
 given anchor vertices is kept, and the curves where that piece leaves the sphere are
 its boundary loops, with their lengths and barycentres.  The search is a numba kernel
-over CSR incidences built once per mesh (:class:`core.plumber.CutMesh`).
+over CSR incidences built once per mesh (:class:`CutMesh`).
 """
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Cut", "cut", "label_components"]
+from .mesh import topology
+
+__all__ = ["Cut", "CutMesh", "cut", "sphere_cut", "label_components"]
 
 @njit(cache=True, nogil=True)
 def _sorted_marked(items, mark):
@@ -297,6 +299,33 @@ def label_components(adj_ptr, adj_nbr, mask):
     return lab
 
 
+class CutMesh:
+    """Topology shared by all sphere cuts (built once per mesh).
+
+    Vertex -> (neighbour, edge) and vertex -> face incidences are CSR arrays
+    (:func:`core.mesh.topology`), so that a cut is a bounded search from its anchor
+    vertices over the piece of surface inside the sphere (:func:`cut`).
+    ``vertex_mark`` is an all-False ``(n,)`` scratch mask for callers, who leave it
+    all False.
+    """
+
+    def __init__(self, V, F):
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        V, F = self.V, self.F
+        n = V.shape[0]
+        self.n = n
+        (self.E, self.FE, self.efc, self.adj_ptr, self.adj_nbr, self.adj_eid, self.vf_ptr, self.vf_idx,
+         self.ef_ptr, self.ef_idx) = topology(F, n)
+        m = F.shape[0]
+        # scratch buffers of the kernel (left reset after every use)
+        self._comp = np.full(n, -1, np.int64)
+        self._queue = np.zeros(n, np.int64)
+        self._fmark = np.zeros(m, np.bool_)
+        self.vertex_mark = np.zeros(n, np.bool_)
+        self._cbuf = np.zeros(self.adj_nbr.size, np.int64)
+
+
 @dataclass(frozen=True)
 class Cut:
     """The piece of surface inside a sphere that contains given anchor vertices.
@@ -324,7 +353,7 @@ def cut(M, c, r, anchors, min_len):
 
     Parameters
     ----------
-    M : core.plumber.CutMesh
+    M : CutMesh
         The mesh and its incidences (its scratch buffers are used and left reset).
     c : (3,) float
         Centre.
@@ -347,3 +376,28 @@ def cut(M, c, r, anchors, min_len):
     if status == 0:
         return None
     return Cut(piece, lengths, cen, tuple(lv[ptr[i]:ptr[i + 1]] for i in range(lengths.size)))
+
+
+def sphere_cut(V, F, centre, radius, anchors, min_loop_length=0.0):
+    """Intersect the mesh with a sphere at an arbitrary centre (Plumber's primitive).
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+    centre : (3,) float
+    radius : float
+    anchors : (a,) int
+        Vertices that identify the piece wanted: the connected piece of the
+        surface inside the sphere holding most of them is kept.
+    min_loop_length : float
+        Loops shorter than this are dropped.
+
+    Returns
+    -------
+    Cut or None
+        None when no anchor lies inside the sphere.
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    return cut(CutMesh(V, F), np.asarray(centre, np.float64), float(radius), anchors, min_loop_length)

@@ -79,7 +79,7 @@ def segment_volumes(M, fseg, nseg):
 
     Parameters
     ----------
-    M : core.plumber.CutMesh
+    M : core.sphere_cut.CutMesh
     fseg : (m,) int
         Segment of every face.
     nseg : int
