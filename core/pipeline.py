@@ -69,7 +69,6 @@ class ExtractionResult:
     part_names: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     timings_s: dict = field(default_factory=dict)
-    missing: list = field(default_factory=list)
     plausible: bool = True
 
     def to_json(self):
@@ -77,7 +76,7 @@ class ExtractionResult:
         fr = self.prepared.frame
         out = {
             "schema": SCHEMA,
-            "plausible": bool(self.plausible and not self.missing),
+            "plausible": bool(self.plausible),
             "frame": {"up": [float(x) for x in fr.up], "front": [float(x) for x in fr.front],
                       "left": [float(x) for x in fr.left], "metres_per_unit": float(fr.metres_per_unit),
                       "units": fr.units, "stature_m": float(fr.stature_m)},
@@ -249,19 +248,9 @@ def extract(V, F, params=None, progress=None, allow_implausible=False):
         first_error, problems = exc, [str(exc)]
     if not problems:
         return _noted(result, far)
-    pp = params.prepare
-    for alt_pp, how in _retry_proxies(prep, pp):
-        alt = replace(params, prepare=alt_pp)
-        try:
-            # the frame and the body shell stay; only the proxy is built again
-            second = _extract_once(V, F, alt, progress, base=prep)
-        except SkelexError:
-            continue
-        if not _problems(second):
-            second.warnings.insert(0, f"the first analysis was not a standing body ({problems[0]}); the scan "
-                                      f"was analysed again on a proxy {how}")
-            second.timings_s["total"] = time.perf_counter() - t0
-            return _noted(second, far)
+    second = _second_try(V, F, params, progress, prep, problems[0], t0)
+    if second is not None:
+        return _noted(second, far)
     if first_error is not None:
         raise first_error
     why = "; ".join(problems)
@@ -274,6 +263,25 @@ def extract(V, F, params=None, progress=None, allow_implausible=False):
     result.plausible = False
     result.warnings.append("the joints fail the final plausibility check: " + why)
     return _noted(result, far)
+
+
+def _second_try(V, F, params, progress, prep, problem, t0):
+    """The first analysis on another proxy of the body ``prep`` (:func:`_retry_proxies`)
+    that is a standing body, with a warning saying why (``problem``: the first one's
+    first problem); None when there is none.  ``t0``: when :func:`extract` started."""
+    for alt_pp, how in _retry_proxies(prep, params.prepare):
+        alt = replace(params, prepare=alt_pp)
+        try:
+            # the frame and the body shell stay; only the proxy is built again
+            second = _extract_once(V, F, alt, progress, base=prep)
+        except SkelexError:
+            continue
+        if not _problems(second):
+            second.warnings.insert(0, f"the first analysis was not a standing body ({problem}); the scan "
+                                      f"was analysed again on a proxy {how}")
+            second.timings_s["total"] = time.perf_counter() - t0
+            return second
+    return None
 
 
 def _noted(result, warning):
@@ -306,9 +314,7 @@ def _retry_proxies(prep, pp):
 
 
 def _problems(result):
-    """Reasons why a complete result is no standing body (empty if it is, or if incomplete)."""
-    if result.missing or result.joints is None:
-        return []
+    """Reasons why a result is no standing body (empty if it is)."""
     from .joints import implausible
 
     return implausible(result.joints.joints, result.prepared.frame.stature_m)
@@ -339,31 +345,15 @@ def _analyse(result, prep, params, progress, t0):
     # the denoised proxy (scanner noise lengthens the curves and wrinkles the
     # sections); the part annotation keeps the proxy's own positions (same vertices)
     pS = prep.proxy_V_smooth
-
-    try:
-        from . import tailor as _tailor
-    except ImportError:
-        _tailor = None
-    if _tailor is None or not hasattr(_tailor, "tailor"):
-        result.missing.append("tailor")
-    else:
-        tp = params.tailor if params.tailor is not None else _tailor.TailorParams(
-            sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS)
-        result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pS, pF, params=tp), progress, 0.1)
-
-    for name in ("plumber", "annotate", "joints", "skeleton"):
-        try:
-            __import__(__package__ + "." + name)
-        except ImportError:
-            result.missing.append(name)
-    if result.missing:
-        result.timings_s["total"] = time.perf_counter() - t0
-        return result
     from . import annotate as _annotate
     from . import joints as _joints
     from . import plumber as _plumber
     from . import skeleton as _skeleton
+    from . import tailor as _tailor
 
+    tp = params.tailor if params.tailor is not None else _tailor.TailorParams(
+        sample_spacing=TAILOR_SAMPLE_SPACING, sample_tiers=TAILOR_SAMPLE_TIERS)
+    result.tailor = _stage(result, "tailor", lambda: _tailor.tailor(pS, pF, params=tp), progress, 0.1)
     seg = _stage(result, "plumber", lambda: _plumber.segment(pS, pF, result.tailor, params.plumber), progress, 0.4)
     result.segmentation = seg
     ann = _stage(result, "annotate", lambda: _annotate.annotate(pV, pF, seg, params.annotate), progress, 0.6)
@@ -441,9 +431,7 @@ def mapped_result(result, matrix):
 
 
 def require_complete(result):
-    """Raise a clear "not yet" error when stages of the method are missing."""
-    if result.missing:
-        raise SkelexError(
-            "not yet: the stage(s) " + ", ".join(result.missing) + " of the pipeline are not implemented in "
-            "this version, so no skeleton can be extracted (no joints are invented)."
-        )
+    """Nothing to check any more: every stage of the method exists, so every result
+    :func:`extract` returns is complete.  Kept for the callers written when stages could
+    be missing (the add-on, the scripts, :mod:`core.child`); it never raises."""
+    return None
