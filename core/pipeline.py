@@ -17,13 +17,9 @@ from .prepare import PrepareParams, PreparedMesh, fine_surface, prepare, rebuild
 
 SCHEMA = "skelex.skeleton/1"
 
-#: Tailor's ``sample_spacing`` in the pipeline when ``Params.tailor`` is None:
-#: the proxy is analysed on a Poisson-disc subset (every vertex within half the
-#: finest radius of an analysed one; the others copy its labels), about a third
-#: of the vertices (paper section 3 analyses all: ``TailorParams()`` does).
+#: (finest radii) Tailor's sample_spacing when Params.tailor is None: a third of the proxy (section 3: all).
 TAILOR_SAMPLE_SPACING = 0.5
-#: Tailor's ``sample_tiers`` in the pipeline: 1 (2 tiers cut Tailor's CPU by half but moved
-#: the dev evaluation: limb mean +0.09 cm, or one body's parts to 80%).
+#: (tiers) Tailor's sample_tiers when Params.tailor is None: one subset for all radii (more moved the joints).
 TAILOR_SAMPLE_TIERS = 1
 
 
@@ -32,11 +28,15 @@ class Params:
     """All parameters of the method, one object per stage (defaults documented there)."""
 
     prepare: PrepareParams = field(default_factory=PrepareParams)
+    """core.prepare.PrepareParams: validation, frame and proxy."""
     tailor: object = None
-    """core.tailor.TailorParams; None = ``TailorParams(sample_spacing=TAILOR_SAMPLE_SPACING)``."""
+    """core.tailor.TailorParams; None = TailorParams with TAILOR_SAMPLE_SPACING and TAILOR_SAMPLE_TIERS."""
     plumber: object = None
+    """core.plumber.PlumberParams; None = its defaults."""
     annotate: object = None
+    """core.annotate.AnnotateParams; None = its defaults."""
     joints: object = None
+    """core.joints.JointParams; None = its defaults."""
 
 
 @dataclass
@@ -139,33 +139,26 @@ def _stage(result, name, fn, progress, frac):
     return value
 
 
-#: Second tries on a decimated proxy whose analysis failed or gave joints no standing
-#: body has (:func:`core.joints.implausible`): the body clustered to at most this
-#: fraction of its vertices before the quadric decimation.  A scan little larger than
-#: the uniform clustering target was clustered by a factor barely above one (a ragged
-#: mesh), then decimated four times: on one 58K-vertex scan the head was found on an arm.
+#: (fractions of the body's vertices) Clustering caps of the second tries of a failed decimated body.
 RETRY_UNIFORM_FRACTIONS = (1.0 / 3.0, 0.5)
 
-#: A decimated body of at most this many times ``proxy_vertices`` whose analysis failed
-#: is last tried on itself, undecimated (its quadric proxy has no other: it is not
-#: clustered).  The thin 100K scan remade at 15K vertices lost its neck on the 12K proxy
-#: of one vertex order ("the back of the trunk could not be traced").
+#: (times proxy_vertices) A failed decimated body up to this size is last tried undecimated.
 RETRY_UNDECIMATED_FACTOR = 2.5
 
 
-#: The analysis reads the vertices as a 3D tool stores them, rounded to float32 (Blender
-#: does: its importers keep the file's coordinates in float32 and put any axis change in
-#: the object's transform), so that the same mesh gives the same rig, to the bit, in
-#: Blender and on the command line (an OBJ's decimal coordinates read in float64 and
-#: their float32 rounding were two inputs; 1 um apart, they can give two rigs).  Unless
-#: the rounding would move a vertex by more than this fraction of the mesh's extent
-#: (coordinates far from the origin, e.g. a geo-referenced scan): the coordinates are
-#: then analysed as given, with a warning.
+#: (fraction of the mesh's extent) Largest float32 rounding of a vertex: beyond, analysed as given.
 FLOAT32_MAX_ERROR = 1e-6
 
 
 def as_stored(V):
-    """The vertices rounded to float32 as a 3D tool stores them (see :data:`FLOAT32_MAX_ERROR`).
+    """The vertices rounded to float32 as a 3D tool stores them.
+
+    Blender's importers keep the file's coordinates in float32 (any axis change goes
+    into the object's transform), so the analysis reads them so too: the same mesh
+    then gives the same rig, to the bit, in Blender and on the command line.  Unless
+    the rounding would move a vertex by more than :data:`FLOAT32_MAX_ERROR` of the
+    mesh's extent (coordinates far from the origin, e.g. a geo-referenced scan): the
+    coordinates are then analysed as given, with a warning.
 
     Parameters
     ----------
@@ -379,7 +372,11 @@ def _analyse(result, prep, params, progress, t0):
     return result
 
 
-def similarity_scale(matrix, tol=1e-5):
+#: (relative to s^2) How far A.T @ A may be from s^2 I for a similarity: a stored transform's float32 round-off.
+SIMILARITY_TOLERANCE = 1e-5
+
+
+def similarity_scale(matrix, tol=SIMILARITY_TOLERANCE):
     """The scale ``s`` of an affine ``(4, 4)`` (or ``(3, 4)``) matrix ``[[A, t], [0, 1]]``
     whose ``A`` is ``s`` times a rotation or mirror (``A.T @ A == s**2 I`` to ``tol``
     relative, float32 round-off of a stored transform included), else ``None``."""
@@ -393,6 +390,9 @@ def similarity_scale(matrix, tol=1e-5):
 
 #: Names of units of :attr:`core.prepare.BodyFrame.units` by metres per unit.
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+#: (natural log of metres per unit) A mapped frame takes the unit name this close to its scale, else keeps its own.
+UNIT_NAME_TOLERANCE = 0.01
 
 
 def mapped_result(result, matrix):
@@ -420,7 +420,7 @@ def mapped_result(result, matrix):
     mpu = fr.metres_per_unit / s
     units = min(_UNITS, key=lambda u: abs(np.log(_UNITS[u] / mpu)))
     frame = replace(fr, left=R[0], up=R[1], front=R[2], metres_per_unit=mpu, origin=A @ fr.origin + t,
-                    units=units if abs(np.log(_UNITS[units] / mpu)) < 0.01 else fr.units)
+                    units=units if abs(np.log(_UNITS[units] / mpu)) < UNIT_NAME_TOLERANCE else fr.units)
     prep = result.prepared
     V_input = None if prep.V_input is None else np.asarray(prep.V_input, np.float64) @ A.T + t
     out = replace(result, prepared=replace(prep, frame=frame, V_input=V_input),

@@ -48,67 +48,64 @@ _LIMB = 5  # core.tailor.LIMB (literal: no import of the Tailor module needed)
 class PlumberParams:
     """Thresholds of the Plumber segmentation (paper section 3; NOTES.md section 2).
 
-    The NOTES mark the stopping thresholds and the merging of scales as
-    reconstructed; the defaults below were checked on the analytic shapes of
-    ``tests/test_plumber.py`` and on the dev bodies.
+    The NOTES mark the stopping thresholds and the merging of scales as reconstructed;
+    the reasons and the tuning history of each value are in
+    ``docs/tuning/plumber_tailor_pipeline.md``.
     """
 
     min_loop_ratio: float = 0.04
-    """Loops shorter than this times ``2 pi r`` are ignored when counting (scan
-    noise grazing the sphere; the same rule as Tailor's)."""
+    """(fraction of 2 pi r) Shorter loops are not counted: scan noise grazing the sphere (as in Tailor)."""
 
     widen_ratio: float = 1.45
-    """Stop when the forward loop is longer than this times the section just left:
-    "the section widens into a body" (NOTES 2, reconstructed)."""
+    """(loop length ratio) Stop where the forward loop exceeds the last section by this: a body (NOTES 2)."""
 
     body_ratio: float = 0.92
-    """Stop when the forward loop is longer than this times ``2 pi r``: a sphere
-    of radius ``r`` centred on a tube axis cuts a loop of ``2 pi rho < 2 pi r``,
-    so a loop nearly as long as the great circle means the sphere lies on a body,
-    not inside a tube (reconstructed)."""
+    """(fraction of 2 pi r) Stop at a forward loop this long: the sphere lies on a body, not in a tube."""
 
     max_taper: float = 1.0
-    """Stop when the section grows faster than this per unit of axis length
-    (dL/ds; a cone of half-angle alpha has dL/ds = 2 pi sin(alpha), so 1.0 is
-    about 9 deg; limbs taper at 0.2-0.5; reconstructed)."""
+    """(dL/ds, section length per axis length) Stop where the section grows faster (~9 deg cone)."""
 
     max_turn_deg: float = 75.0
-    """Stop when the axis turns more than this between two steps (the forward
-    loop is then not the next section of the same tube; reconstructed)."""
+    """(degrees) Stop where the axis turns more between two steps: no longer the same tube."""
 
     sweep_radius_factor: float = 1.6
-    """(reconstructed) Radius of the sweeping spheres in tube radii (``rho =
-    L / 2 pi`` of the section just left).  The seed sphere has the scale radius
-    (where Tailor saw the tube); the sweep then follows the tube as it tapers or
-    widens (a thigh is wider than any Limb scale's sphere), each step advancing
-    ``sqrt(f^2 - 1) rho`` (1.25 rho for 1.6)."""
+    """(tube radii L / 2 pi) Radius of the sweeping spheres: they follow a tapering or widening tube."""
 
     end_refine_factor: float = 1.3
-    """(reconstructed) When a sweep stops, it retries with spheres of this many
-    tube radii (nearly planar cuts, shorter steps) so that the tube reaches the
-    body; 0 disables."""
+    """(tube radii) Radius of the retried spheres where a sweep stops, to reach the body; 0 = off."""
 
     min_seed_vertices: int = 3
-    """Seed regions (connected Limb vertices of one scale) smaller than this are
-    ignored (isolated Limb labels are noise)."""
+    """(vertices) Smaller seed regions (connected Limb vertices of one scale) are noise."""
 
     min_tube_aspect: float = 0.6
-    """A tube must be at least this many mean diameters long (axis length over
-    ``mean section / pi``); shorter sweeps are rejected (reconstructed)."""
+    """(mean diameters, mean section / pi) Shorter sweeps are no tube."""
 
     max_steps: int = 400
-    """Safety bound on the sweep steps in one direction."""
+    """(steps) Safety bound on the sweep steps in one direction."""
 
     min_blob_vertices: int = 4
-    """Blobs with fewer vertices are merged into the neighbour they share most
-    edges with (slivers between two tubes are not body parts)."""
+    """(vertices) Smaller blobs merge into their neighbour: slivers between tubes are no body part."""
+
+    blob_merge_passes: int = 3
+    """(passes) Rounds of the small-blob merging (a merge may leave another blob small)."""
 
     seed_loop_ratio: float = 0.6
-    """The seed sphere's two loops must have min/max length above this (Tailor's
-    Limb test, ``TailorParams.limb_length_ratio``, redone at the tube centre)."""
+    """(min/max loop length) Tailor's Limb test (limb_length_ratio) redone at the seed's tube centre."""
 
     seed_tries: int = 3
-    """Seed vertices tried per seed region before giving up on it."""
+    """(vertices) Seed vertices tried per seed region before giving up on it."""
+
+    seed_free_fraction: float = 0.5
+    """(fraction of the region) A seed region with fewer free vertices was swallowed by another tube."""
+
+    seed_owned_fraction: float = 0.5
+    """(fraction of the piece) A seed piece more inside finer tubes is no new tube (fine to coarse, section 3)."""
+
+    tube_overlap_vertices: int = 2
+    """(vertices) A step stops ("tube") past this many and tube_overlap_fraction of another tube's vertices."""
+
+    tube_overlap_fraction: float = 0.02
+    """(fraction of the piece) See tube_overlap_vertices: a graze of another tube is tolerated."""
 
 
 @dataclass(frozen=True)
@@ -205,6 +202,7 @@ class Segmentation:
 # the sweep
 # --------------------------------------------------------------------------- #
 
+
 def _turn_ok(prev_c, cur_c, next_c, cos_max):
     u = cur_c - prev_c
     w = next_c - cur_c
@@ -239,7 +237,7 @@ def _sweep(M, owner, tid, prev_c, loop_c, loop_len, loop_verts, prev_piece, r, p
             pm[prev_piece] = True
             taken = (o >= 0) & ~pm[cut.piece]
             pm[prev_piece] = False
-            if taken.sum() > max(2, 0.02 * cut.piece.size):
+            if taken.sum() > max(p.tube_overlap_vertices, p.tube_overlap_fraction * cut.piece.size):
                 why = "tube"
             elif len(cut.lengths) == 1 or len(cut.lengths) == 0:
                 why = "cap"
@@ -286,7 +284,7 @@ def _try_seed(M, owner, tid, v, c0, r, p):
         return None
     if cut.lengths[1] < p.seed_loop_ratio * cut.lengths[0]:
         return None  # a cone (a junction), not a cylinder: not a reliable first section
-    if np.mean(owner[cut.piece] >= 0) > 0.5:
+    if np.mean(owner[cut.piece] >= 0) > p.seed_owned_fraction:
         return None  # mostly inside a tube built at a finer scale
     if cut.lengths.max() > p.body_ratio * 2.0 * np.pi * r:
         return None
@@ -374,7 +372,7 @@ def segment(V, F, tailor_result, params=None):
             if sizes[cid] < p.min_seed_vertices:
                 break
             members = np.flatnonzero((comp == cid) & (owner < 0))
-            if members.size < max(p.min_seed_vertices, sizes[cid] // 2):
+            if members.size < max(p.min_seed_vertices, int(sizes[cid] * p.seed_free_fraction)):
                 continue  # mostly swallowed by a tube built from another seed
             # most cylindrical seeds first: two loops of most similar length
             q = lens[members, k, 1] / np.maximum(lens[members, k, 0], 1e-12)
@@ -398,7 +396,7 @@ def _assemble(M, owner, tubes, p):
     seg[free] = nt + label_components(M.adj_ptr, M.adj_nbr, free)[free]
     # merge tiny blobs into the neighbour sharing most edges with them
     warnings = []
-    for _ in range(3):
+    for _ in range(p.blob_merge_passes):
         ids, counts = np.unique(seg, return_counts=True)
         small = ids[(counts < p.min_blob_vertices) & (ids >= nt)]
         if small.size == 0:

@@ -17,6 +17,10 @@ from .mesh import topology
 
 __all__ = ["Cut", "CutMesh", "cut", "sphere_cut", "label_components"]
 
+#: (times the item count) _sorted_marked scans the flags instead of sorting items spanning at most this.
+SCAN_RANGE_FACTOR = 16
+
+
 @njit(cache=True, nogil=True)
 def _sorted_marked(items, mark):
     """``np.sort(items)`` for distinct items flagged in ``mark`` (flags cleared).
@@ -28,7 +32,7 @@ def _sorted_marked(items, mark):
     if k == 0:
         return items.copy()
     lo, hi = items.min(), items.max()
-    if hi - lo + 1 <= 16 * k:
+    if hi - lo + 1 <= SCAN_RANGE_FACTOR * k:
         out = np.empty(k, np.int64)
         q = 0
         for x in range(lo, hi + 1):

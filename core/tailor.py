@@ -53,81 +53,54 @@ LABEL_COLOURS = (
 class TailorParams:
     """Thresholds of the Tailor classification (paper section 3, Table 1; NOTES.md 1).
 
-    The NOTES give placeholder values (sharp if L/(2 pi r) < 0.5, Limb if the two
-    loop lengths are within 0.6 of each other); the defaults below were checked on
-    the analytic shapes of ``tests/test_tailor.py`` and by eye on the dev bodies.
+    The NOTES give placeholder values; the reasons and the tuning history of each value
+    are in ``docs/tuning/plumber_tailor_pipeline.md``.
     """
 
     sharp_ratio: float = 0.5
-    """L/(2 pi r) below this = sharp (Tip/Pit): a cone of half-angle < 30 deg
-    (L = 2 pi r sin(alpha), NOTES 1; Table 1 "sharp convex/concave")."""
+    """(L / 2 pi r) Below = sharp, Tip/Pit: a cone of half-angle < 30 deg (Table 1; NOTES 1)."""
 
     flat_ratio: float = 1.25
-    """L/(2 pi r) above this = much longer than a flat disc's boundary: strongly
-    saddle-like, labelled Blend whatever the convexity (Table 1 "Blend: mixed").
-    Kept well above 1 because ridges and grooves (cylinder-like) also have
-    L > 2 pi r (NOTES 1 small-r expansion): the spine groove must stay a Dip."""
+    """(L / 2 pi r) Above = saddle-like, Blend (Table 1 "mixed"); well above 1 so ridges and grooves stay."""
 
     convexity_threshold: float = 0.12
-    """|convexity| below this = Blend, above it Mount (convex) or Dip (concave).
-    Convexity is (x_v - centroid(gamma)).n / r: r/(2 rho) on a sphere of radius
-    rho, about r/(4 rho) on a cylinder, 0 on a plane or symmetric saddle
-    (Table 1 "rounded convex/concave"; NOTES 1 convexity test)."""
+    """(|convexity|, (x_v - centroid) . n / r) Below = Blend, above = Mount/Dip (Table 1 "rounded")."""
 
     limb_length_ratio: float = 0.6
-    """Two loops with min/max length above this = Limb (cylindrical), else Joint
-    (conic) (Table 1 "2 curves: cylindrical / conic"; NOTES 1 placeholder 0.6)."""
+    """(min/max loop length) Above = Limb (cylindrical), else Joint (conic) (Table 1; NOTES 1)."""
 
     joint_divergence: float = 0.35
-    """Two loops whose length difference grows faster than this times 2 pi dr
-    between consecutive scales = Joint even when the ratio test passes: on a
-    cylinder the difference stays constant, on a cone of slope beta it grows by
-    about 2 sin(beta) (paper section 3: "evolution of the length ratio ... with
-    respect to the radius")."""
+    """(loop length difference per 2 pi dr) Faster growth between scales = Joint, a cone (section 3)."""
 
     min_loop_ratio: float = 0.04
-    """Loops shorter than this times 2 pi r are ignored when counting (they are
-    bumps of scan noise grazing the sphere, not body parts; reconstructed)."""
+    """(fraction of 2 pi r) Shorter loops are not counted: scan noise grazing the sphere (reconstructed)."""
 
     n_scales: int = 8
-    """Number of radii of the automatic scale set (paper section 3, section 6:
-    "the interesting scales seem to be always located around a fixed scale")."""
+    """(radii) Size of the automatic scale set (paper sections 3 and 6)."""
 
     r_min_fraction: float = 0.008
-    """Smallest automatic radius as a fraction of stature (bounding-box largest
-    extent): 1.5 cm on a 1.89 m body, about a finger diameter (NOTES 1)."""
+    """(fraction of the largest extent) Smallest automatic radius: about a finger diameter (NOTES 1)."""
 
     r_max_fraction: float = 0.08
-    """Largest automatic radius as a fraction of stature: 15 cm on a 1.89 m body,
-    about a thigh diameter (NOTES 1: radii between finger and leg diameters)."""
+    """(fraction of the largest extent) Largest automatic radius: about a thigh diameter (NOTES 1)."""
 
     min_edge_multiple: float = 2.0
-    """The smallest radius is at least this many median edge lengths, so that the
-    sphere always cuts a ring of faces (reconstructed)."""
+    """(median edge lengths) Least smallest radius, so the sphere always cuts a ring of faces."""
+
+    coarse_range_factor: float = 2.0
+    """(times r_min) Largest radius of a mesh too coarse for r_max: a usable range (reconstructed)."""
 
     r_min: float | None = None
-    """Explicit smallest radius (mesh units); overrides ``r_min_fraction``."""
+    """(mesh units) Explicit smallest radius; overrides r_min_fraction."""
 
     r_max: float | None = None
-    """Explicit largest radius (mesh units); overrides ``r_max_fraction``."""
+    """(mesh units) Explicit largest radius; overrides r_max_fraction."""
 
     sample_spacing: float | None = None
-    """Analyse a well-spread subset of the vertices: a greedy Poisson-disc set
-    in which every vertex lies within ``sample_spacing * radii[0]`` (Euclidean,
-    through the mesh) of an analysed one; every other vertex gets the
-    descriptors and labels of its nearest analysed vertex.  ``None`` (default)
-    analyses every vertex, as the paper does (section 3).  Below the smallest
-    radius the spheres of neighbouring vertices overlap almost wholly, so
-    their per-scale labels agree (the pipeline uses 0.5: about a third of the
-    vertices, the labels of the others shift by at most half the finest scale;
-    reconstructed)."""
+    """(times radii[0]) Analyse a Poisson-disc subset this sparse, others copy; None = all (section 3)."""
 
     sample_tiers: int = 1
-    """With ``sample_spacing``: the radii are split into this many tiers of
-    consecutive radii, each analysed on its own subset, with the spacing
-    ``sample_spacing * sqrt(radii[0] * r_t)`` (``r_t`` the tier's smallest
-    radius): coarse scales need sparser samples, and their searches are the
-    costly ones.  1 = one subset for all radii."""
+    """(tiers) With sample_spacing: radii tiers on own subsets, spacing x sqrt(radii[0] r_t); 1 = one."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +143,7 @@ class TailorResult:
 # --------------------------------------------------------------------------- #
 # Python API
 # --------------------------------------------------------------------------- #
+
 
 def _validate(V, F):
     try:
@@ -234,7 +208,7 @@ def default_radii(V, F, n=None, params=TailorParams()):
     if r_hi <= r_lo:
         if params.r_max is not None:
             raise SkelexError(f"tailor: r_max ({r_hi:g}) must exceed r_min ({r_lo:g})")
-        r_hi = 2.0 * r_lo  # a very coarse mesh: keep a usable range
+        r_hi = params.coarse_range_factor * r_lo  # a very coarse mesh: keep a usable range
     if n == 1:
         return np.array([r_hi], dtype=np.float64)
     return np.linspace(r_lo, r_hi, n)
@@ -305,13 +279,18 @@ def classify(n_loops, loop_lengths, convexity, radii, params=TailorParams()):
     return labels
 
 
-#: Rows per block: a chunk analyses blocks of consecutive vertices (neighbours on
-#: the mesh, so their regions overlap in cache); blocks go round-robin to chunks.
-_BLOCK = 32
+#: Most radii one analysis takes (the kernel keeps a vertex's scale level in an int8).
+MAX_RADII = 100
+
+#: (rows) Consecutive vertices a parallel chunk analyses together: mesh neighbours, whose regions share cache.
+BLOCK_ROWS = 32
+
+#: (chunks per numba thread) The blocks go round-robin to this many chunks per thread, for balance.
+CHUNKS_PER_THREAD = 4
 
 
 def _n_chunks():
-    return max(1, 4 * nb.get_num_threads())
+    return max(1, CHUNKS_PER_THREAD * nb.get_num_threads())
 
 
 def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
@@ -346,8 +325,8 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
         raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
     if np.any(np.diff(radii) <= 0):
         raise SkelexError("tailor: radii must be strictly increasing")
-    if radii.size > 100:
-        raise SkelexError(f"tailor: at most 100 radii are supported, got {radii.size}")
+    if radii.size > MAX_RADII:
+        raise SkelexError(f"tailor: at most {MAX_RADII} radii are supported, got {radii.size}")
     n, m, K = V.shape[0], F.shape[0], radii.size
     if vertices is None:
         verts = np.arange(n, dtype=np.int32)
@@ -408,7 +387,7 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
         if q:
             region_loops(V, rows, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn,
                          np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
-                         min(_n_chunks(), q), _BLOCK, o_nl, o_len, o_cen, o_conv, o_open, o_size)
+                         min(_n_chunks(), q), BLOCK_ROWS, o_nl, o_len, o_cen, o_conv, o_open, o_size)
         sel = slice(None) if rows_of is None else rows_of
         out_nloops[:, g] = o_nl[sel]
         out_len[:, g] = o_len[sel]

@@ -20,14 +20,12 @@ import numpy as np
 
 __all__ = ["MAX_LOOPS", "NORMAL_CANCEL_RATIO", "region_loops", "spread_subset"]
 
-#: Loops stored per (vertex, scale): the longest ones (one tube's two ends and a third
-#: branch tell every label of paper Table 1 apart).
+#: (loops) Loops kept per (vertex, scale), the longest: enough to tell Table 1's 1, 2 and 3+ loops apart.
 MAX_LOOPS = 3
 
-#: (dimensionless) When the region's summed area-weighted normal is shorter than this
-#: fraction of its area, the normals cancel (a nearly closed region) and the convexity
-#: is measured along the vertex normal instead (reconstructed).
+#: (fraction of the region's area) A shorter summed normal cancels out: convexity along the vertex normal.
 NORMAL_CANCEL_RATIO = 0.05
+
 
 @nb.njit(cache=True, inline="always")
 def _find(parent, i):

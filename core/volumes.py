@@ -9,6 +9,7 @@ from scipy.sparse import csgraph
 
 __all__ = ["closed_volume", "segment_volumes"]
 
+
 @njit(cache=True, nogil=True)
 def _boundary_sides(F, FE, fseg, ef_ptr, ef_idx):
     """Face sides ``a -> b`` (index ``j * m + f``) whose twin ``b -> a`` is not a side of
