@@ -288,9 +288,93 @@ BLOCK_ROWS = 32
 #: (chunks per numba thread) The blocks go round-robin to this many chunks per thread, for balance.
 CHUNKS_PER_THREAD = 4
 
+#: Trailing shape and dtype of the kernel's outputs: loop count, loop lengths, loop centroids,
+#: convexity, open loops, region size (the fields of :class:`TailorResult`).
+_OUTPUTS = (((), np.int16), ((MAX_LOOPS,), np.float32), ((MAX_LOOPS, 3), np.float32), ((), np.float32),
+            ((), np.bool_), ((), np.int32))
+
 
 def _n_chunks():
     return max(1, CHUNKS_PER_THREAD * nb.get_num_threads())
+
+
+def _checked_radii(V, F, radii, params):
+    """``radii`` (default :func:`default_radii`) as a checked increasing ``(k,)`` float64."""
+    if radii is None:
+        radii = default_radii(V, F, params=params)
+    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if radii.size == 0 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
+        raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
+    if np.any(np.diff(radii) <= 0):
+        raise SkelexError("tailor: radii must be strictly increasing")
+    if radii.size > MAX_RADII:
+        raise SkelexError(f"tailor: at most {MAX_RADII} radii are supported, got {radii.size}")
+    return radii
+
+
+def _checked_vertices(vertices, n):
+    """The analysed vertices as ``(p,)`` int32 (all ``n`` when ``vertices`` is None)."""
+    if vertices is None:
+        return np.arange(n, dtype=np.int32)
+    verts = np.asarray(vertices).reshape(-1)
+    if not np.issubdtype(verts.dtype, np.integer) or (
+            verts.size and (verts.min() < 0 or verts.max() >= n)):
+        raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
+    return verts.astype(np.int32)
+
+
+def _tiers(params, K):
+    """The radii's indices, one array per tier (``sample_tiers`` with ``sample_spacing``)."""
+    if params.sample_spacing is None:
+        return [np.arange(K)]
+    if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
+        raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
+    if int(params.sample_tiers) < 1:
+        raise SkelexError(f"tailor: sample_tiers must be >= 1, got {params.sample_tiers}")
+    return np.array_split(np.arange(K), min(int(params.sample_tiers), K))
+
+
+def _kernel_mesh(V, F):
+    """The mesh as :func:`core.tailor_kernel.region_loops` reads it: ``(adj_ptr, adj_idx,
+    vf_ptr, inc_F, inc_E, border, vnraw, varea, vnorm)`` (see there)."""
+    n, m = V.shape[0], F.shape[0]
+    edges, FE, efc = edge_topology(F, n)
+    A = vertex_adjacency(F, n)
+    A.setdiag(0)  # degenerate faces (repeated corners) would add self-loops
+    A.eliminate_zeros()
+    A.sort_indices()
+    adj_ptr = A.indptr.astype(np.int64)
+    adj_idx = A.indices.astype(np.int32)
+    vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
+    # area-weighted normal and area carried by each vertex (a third of each face)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
+    farea = np.linalg.norm(fn, axis=1)
+    vnraw, varea = corner_sums(F, fn, n), corner_sums(F, farea, n)
+    vn = vertex_normals(V, F)
+    F32 = F.astype(np.int32)
+    inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1
+    return adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn
+
+
+def _tier(V, m, mesh, verts, radii, g, params):
+    """The kernel's outputs (:data:`_OUTPUTS`) for the rows ``verts`` at the radii ``radii[g]``
+    of one tier: on the tier's Poisson-disc subset with ``sample_spacing`` (the other rows
+    copied from their nearest analysed vertex)."""
+    # the radii of one tier; their results per vertex do not depend on the
+    # other radii (each region is its own connected component)
+    rows, rows_of = verts, None
+    if params.sample_spacing is not None:
+        spacing = params.sample_spacing * np.sqrt(radii[0] * radii[g[0]])
+        _, owner = spread_subset(V, mesh[0], mesh[1], float(spacing))
+        uniq, rows_of = np.unique(owner[verts], return_inverse=True)
+        rows = uniq.astype(np.int32)
+    q, kg = rows.size, g.size
+    out = [np.zeros((q, kg) + shape, dtype) for shape, dtype in _OUTPUTS]
+    if q:
+        region_loops(V, rows, *mesh, np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
+                     min(_n_chunks(), q), BLOCK_ROWS, *out)
+    sel = slice(None) if rows_of is None else rows_of
+    return [o[sel] for o in out]
 
 
 def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
@@ -318,84 +402,16 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
         Arrays with one row per requested vertex (``n``, or ``p`` with ``vertices``).
     """
     V, F = _validate(V, F)
-    if radii is None:
-        radii = default_radii(V, F, params=params)
-    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
-    if radii.size == 0 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
-        raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
-    if np.any(np.diff(radii) <= 0):
-        raise SkelexError("tailor: radii must be strictly increasing")
-    if radii.size > MAX_RADII:
-        raise SkelexError(f"tailor: at most {MAX_RADII} radii are supported, got {radii.size}")
-    n, m, K = V.shape[0], F.shape[0], radii.size
-    if vertices is None:
-        verts = np.arange(n, dtype=np.int32)
-    else:
-        verts = np.asarray(vertices).reshape(-1)
-        if not np.issubdtype(verts.dtype, np.integer) or (
-                verts.size and (verts.min() < 0 or verts.max() >= n)):
-            raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
-        verts = verts.astype(np.int32)
-
-    edges, FE, efc = edge_topology(F, n)
-    A = vertex_adjacency(F, n)
-    A.setdiag(0)  # degenerate faces (repeated corners) would add self-loops
-    A.eliminate_zeros()
-    A.sort_indices()
-    adj_ptr = A.indptr.astype(np.int64)
-    adj_idx = A.indices.astype(np.int32)
-    if params.sample_spacing is not None:
-        if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
-            raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
-        if int(params.sample_tiers) < 1:
-            raise SkelexError(f"tailor: sample_tiers must be >= 1, got {params.sample_tiers}")
-        groups = np.array_split(np.arange(K), min(int(params.sample_tiers), K))
-    else:
-        groups = [np.arange(K)]
-    vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
-    # area-weighted normal and area carried by each vertex (a third of each face)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
-    farea = np.linalg.norm(fn, axis=1)
-    vnraw, varea = corner_sums(F, fn, n), corner_sums(F, farea, n)
-    vn = vertex_normals(V, F)
-    F32 = F.astype(np.int32)
-    inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1
-
-    p = verts.size
-    out_nloops = np.zeros((p, K), np.int16)
-    out_len = np.zeros((p, K, MAX_LOOPS), np.float32)
-    out_cen = np.zeros((p, K, MAX_LOOPS, 3), np.float32)
-    out_conv = np.zeros((p, K), np.float32)
-    out_open = np.zeros((p, K), np.bool_)
-    out_size = np.zeros((p, K), np.int32)
+    radii = _checked_radii(V, F, radii, params)
+    verts = _checked_vertices(vertices, V.shape[0])
+    mesh = _kernel_mesh(V, F)
+    groups = _tiers(params, radii.size)
+    out = [np.zeros((verts.size, radii.size) + shape, dtype) for shape, dtype in _OUTPUTS]
     for g in groups:
-        # the radii of one tier; their results per vertex do not depend on the
-        # other radii (each region is its own connected component)
-        rows, rows_of = verts, None
-        if params.sample_spacing is not None:
-            spacing = params.sample_spacing * np.sqrt(radii[0] * radii[g[0]])
-            _, owner = spread_subset(V, adj_ptr, adj_idx, float(spacing))
-            uniq, rows_of = np.unique(owner[verts], return_inverse=True)
-            rows = uniq.astype(np.int32)
-        q, kg = rows.size, g.size
-        o_nl = np.zeros((q, kg), np.int16)
-        o_len = np.zeros((q, kg, MAX_LOOPS), np.float32)
-        o_cen = np.zeros((q, kg, MAX_LOOPS, 3), np.float32)
-        o_conv = np.zeros((q, kg), np.float32)
-        o_open = np.zeros((q, kg), np.bool_)
-        o_size = np.zeros((q, kg), np.int32)
-        if q:
-            region_loops(V, rows, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn,
-                         np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
-                         min(_n_chunks(), q), BLOCK_ROWS, o_nl, o_len, o_cen, o_conv, o_open, o_size)
-        sel = slice(None) if rows_of is None else rows_of
-        out_nloops[:, g] = o_nl[sel]
-        out_len[:, g] = o_len[sel]
-        out_cen[:, g] = o_cen[sel]
-        out_conv[:, g] = o_conv[sel]
-        out_open[:, g] = o_open[sel]
-        out_size[:, g] = o_size[sel]
-    labels = classify(out_nloops, out_len, out_conv, radii, params)
-    return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
-                        loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,
-                        region_size=out_size)
+        for o, t in zip(out, _tier(V, F.shape[0], mesh, verts, radii, g, params)):
+            o[:, g] = t
+    nloops, lengths, centroids, conv, open_loops, size = out
+    labels = classify(nloops, lengths, conv, radii, params)
+    return TailorResult(radii=radii, labels=labels, n_loops=nloops, loop_lengths=lengths,
+                        loop_centroids=centroids, convexity=conv, open_loops=open_loops,
+                        region_size=size)
