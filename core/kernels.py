@@ -1,7 +1,7 @@
 """The core's compiled numba kernels: where their caches live, prebuilt caches, warm-up.
 
 The flat modules of :data:`STAGE_MODULES` (mesh and geometry operations, the Tailor
-kernel, the Plumber's sphere cut, the weight transfer) hold the numba kernels
+kernel, the Plumber's sphere cut and volumes, the weight transfer) hold the numba kernels
 (``@njit(cache=True)``) the stages call.  numba compiles each on its first call and
 keeps the machine code in an on-disk cache: by default in ``__pycache__`` next to the
 sources (the repository, the command line and the tests keep that default), and its
@@ -43,7 +43,7 @@ __all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platfor
 
 #: The core modules with numba kernels: flat modules in core/ (the cache locator only
 #: serves kernels whose source sits beside this file).
-STAGE_MODULES = ("mesh", "geometry", "tailor", "plumber", "weight_transfer")
+STAGE_MODULES = ("mesh", "geometry", "tailor_kernel", "sphere_cut", "volumes", "weight_transfer")
 
 #: Every kernel an analysis and the core weight solver call, with the argument types it
 #: is called with (one entry per compiled signature).  ``float64[2]`` is a C-contiguous
@@ -53,18 +53,18 @@ STAGE_MODULES = ("mesh", "geometry", "tailor", "plumber", "weight_transfer")
 #: solvers compile nothing beyond this table.
 KERNELS = {
     "mesh.iso_line_sums": ["float64[2] int64[2] float64[1] float64 int64"],
-    "tailor._spread_subset": ["float64[2] int64[1] int32[1] float64"],
-    "tailor._tailor_kernel": [
+    "tailor_kernel.spread_subset": ["float64[2] int64[1] int32[1] float64"],
+    "tailor_kernel.region_loops": [
         "float64[2] int32[1] int64[1] int32[1] int64[1] int32[2] int32[2] bool[1] float64[2] "
         "float64[1] float64[2] float64[1] float64 int64 int64 int64 int16[2] float32[3] "
         "float32[4] float32[2] bool[2] int32[2]"],
     "mesh.topology": ["int64[2] int64"],
-    "plumber._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
-    "plumber._sorted_marked": ["int64[1] bool[1]"],
-    "plumber._cut_kernel": [
+    "volumes._boundary_sides": ["int64[2] int64[2] int64[1] int64[1] int64[1]"],
+    "sphere_cut._sorted_marked": ["int64[1] bool[1]"],
+    "sphere_cut._cut_kernel": [
         "float64[2] int64[2] int64[2] int64[1] int64[1] int64[1] int64[1] int64[1] float64[1] "
         "float64 int64[1] float64 int64[1] int64[1] int64[1] bool[1]"],
-    "plumber._label_components": ["int64[1] int64[1] bool[1]"],
+    "sphere_cut.label_components": ["int64[1] int64[1] bool[1]"],
     "geometry.dijkstra": ["int64[1] int64[1] float64[1] int64[1]"],
     "geometry._project_on_segments": ["float64[2] int64[2] float64[2] float64[2] float64[1] float64[1] bool"],
     "mesh.face_regions": ["int64[2] bool[2] int64"],
@@ -374,7 +374,7 @@ def is_ready(dispatcher, sig):
 
 
 def pending():
-    """Names of the kernels (``"tailor._tailor_kernel"``...) that the next analysis or
+    """Names of the kernels (``"tailor_kernel.region_loops"``...) that the next analysis or
     weight solve would still compile; imports the stage modules.
 
     Returns
@@ -432,7 +432,8 @@ def warm_up(progress=None, names=None, processes=0):
 
 #: Rough CPU seconds of each module's kernels compiled cold (numba 0.61, this project's
 #: 2-core host): how :func:`warm_up` shares them among child processes.
-COMPILE_SECONDS = {"tailor": 25.0, "plumber": 10.0, "geometry": 3.5, "weight_transfer": 1.5, "mesh": 1.0}
+COMPILE_SECONDS = {"tailor_kernel": 25.0, "sphere_cut": 5.5, "mesh": 4.5, "geometry": 3.5,
+                   "weight_transfer": 1.5, "volumes": 0.5}
 
 #: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
 #: its own top-level name), configure the same cache folder, compile the kernels named.

@@ -10,17 +10,10 @@ neighbourhood is disc-like (1), tube-like (2) or branching (3+); the length of
 Tip, Pit, Mount, Dip, Blend, Limb, Joint and Split (NOTES.md section 1; Mortara
 et al., "Blowing bubbles", 2003).
 
-Implementation.  A numba kernel runs one best-first search per vertex over the
-vertex graph with the *bottleneck* priority ``max(parent priority, |u - v|)``:
-the vertices popped with priority ``< r`` are exactly the connected component of
-``{u : |u - v| < r}`` that contains ``v``, for every ``r`` at once, so a single
-search up to ``r_max`` serves all radii.  For each radius, faces with one or two
-inside corners give one curve segment between the exact sphere/edge
-intersection points of their two crossing edges; union-find over the crossing
-edges gives the loops, their lengths and length-weighted centroids.  The
-geometry (counts, lengths, centroids, convexity) is computed in the kernel; the
-labels are a cheap vectorised rule on top, so thresholds can be changed without
-recompiling (``classify``).
+Implementation.  The numba kernels of :mod:`core.tailor_kernel` compute the loops of
+every vertex's regions at all radii in one bounded search per vertex (counts, lengths,
+centroids, convexity); the labels are a cheap vectorised rule on top, so thresholds can
+be changed without recompiling (``classify``).
 """
 from __future__ import annotations
 
@@ -32,6 +25,7 @@ import scipy.sparse as sp
 
 from .errors import SkelexError
 from .mesh import corner_sums, edge_topology, vertex_adjacency, vertex_normals
+from .tailor_kernel import MAX_LOOPS, region_loops, spread_subset
 
 __all__ = [
     "TIP", "PIT", "MOUNT", "DIP", "BLEND", "LIMB", "JOINT", "SPLIT",
@@ -53,88 +47,60 @@ LABEL_COLOURS = (
     (0.55, 0.30, 0.10),  # Joint: brown
     (0.00, 0.70, 0.00),  # Split: green
 )
-MAX_LOOPS = 3  # loops stored per (vertex, scale): the longest ones
 
 
 @dataclass(frozen=True)
 class TailorParams:
     """Thresholds of the Tailor classification (paper section 3, Table 1; NOTES.md 1).
 
-    The NOTES give placeholder values (sharp if L/(2 pi r) < 0.5, Limb if the two
-    loop lengths are within 0.6 of each other); the defaults below were checked on
-    the analytic shapes of ``tests/test_tailor.py`` and by eye on the dev bodies.
+    The NOTES give placeholder values; the reasons and the tuning history of each value
+    are in ``docs/tuning/plumber_tailor_pipeline.md``.
     """
 
     sharp_ratio: float = 0.5
-    """L/(2 pi r) below this = sharp (Tip/Pit): a cone of half-angle < 30 deg
-    (L = 2 pi r sin(alpha), NOTES 1; Table 1 "sharp convex/concave")."""
+    """(L / 2 pi r) Below = sharp, Tip/Pit: a cone of half-angle < 30 deg (Table 1; NOTES 1)."""
 
     flat_ratio: float = 1.25
-    """L/(2 pi r) above this = much longer than a flat disc's boundary: strongly
-    saddle-like, labelled Blend whatever the convexity (Table 1 "Blend: mixed").
-    Kept well above 1 because ridges and grooves (cylinder-like) also have
-    L > 2 pi r (NOTES 1 small-r expansion): the spine groove must stay a Dip."""
+    """(L / 2 pi r) Above = saddle-like, Blend (Table 1 "mixed"); well above 1 so ridges and grooves stay."""
 
     convexity_threshold: float = 0.12
-    """|convexity| below this = Blend, above it Mount (convex) or Dip (concave).
-    Convexity is (x_v - centroid(gamma)).n / r: r/(2 rho) on a sphere of radius
-    rho, about r/(4 rho) on a cylinder, 0 on a plane or symmetric saddle
-    (Table 1 "rounded convex/concave"; NOTES 1 convexity test)."""
+    """(|convexity|, (x_v - centroid) . n / r) Below = Blend, above = Mount/Dip (Table 1 "rounded")."""
 
     limb_length_ratio: float = 0.6
-    """Two loops with min/max length above this = Limb (cylindrical), else Joint
-    (conic) (Table 1 "2 curves: cylindrical / conic"; NOTES 1 placeholder 0.6)."""
+    """(min/max loop length) Above = Limb (cylindrical), else Joint (conic) (Table 1; NOTES 1)."""
 
     joint_divergence: float = 0.35
-    """Two loops whose length difference grows faster than this times 2 pi dr
-    between consecutive scales = Joint even when the ratio test passes: on a
-    cylinder the difference stays constant, on a cone of slope beta it grows by
-    about 2 sin(beta) (paper section 3: "evolution of the length ratio ... with
-    respect to the radius")."""
+    """(loop length difference per 2 pi dr) Faster growth between scales = Joint, a cone (section 3)."""
 
     min_loop_ratio: float = 0.04
-    """Loops shorter than this times 2 pi r are ignored when counting (they are
-    bumps of scan noise grazing the sphere, not body parts; reconstructed)."""
+    """(fraction of 2 pi r) Shorter loops are not counted: scan noise grazing the sphere (reconstructed)."""
 
     n_scales: int = 8
-    """Number of radii of the automatic scale set (paper section 3, section 6:
-    "the interesting scales seem to be always located around a fixed scale")."""
+    """(radii) Size of the automatic scale set (paper sections 3 and 6)."""
 
     r_min_fraction: float = 0.008
-    """Smallest automatic radius as a fraction of stature (bounding-box largest
-    extent): 1.5 cm on a 1.89 m body, about a finger diameter (NOTES 1)."""
+    """(fraction of the largest extent) Smallest automatic radius: about a finger diameter (NOTES 1)."""
 
     r_max_fraction: float = 0.08
-    """Largest automatic radius as a fraction of stature: 15 cm on a 1.89 m body,
-    about a thigh diameter (NOTES 1: radii between finger and leg diameters)."""
+    """(fraction of the largest extent) Largest automatic radius: about a thigh diameter (NOTES 1)."""
 
     min_edge_multiple: float = 2.0
-    """The smallest radius is at least this many median edge lengths, so that the
-    sphere always cuts a ring of faces (reconstructed)."""
+    """(median edge lengths) Least smallest radius, so the sphere always cuts a ring of faces."""
+
+    coarse_range_factor: float = 2.0
+    """(times r_min) Largest radius of a mesh too coarse for r_max: a usable range (reconstructed)."""
 
     r_min: float | None = None
-    """Explicit smallest radius (mesh units); overrides ``r_min_fraction``."""
+    """(mesh units) Explicit smallest radius; overrides r_min_fraction."""
 
     r_max: float | None = None
-    """Explicit largest radius (mesh units); overrides ``r_max_fraction``."""
+    """(mesh units) Explicit largest radius; overrides r_max_fraction."""
 
     sample_spacing: float | None = None
-    """Analyse a well-spread subset of the vertices: a greedy Poisson-disc set
-    in which every vertex lies within ``sample_spacing * radii[0]`` (Euclidean,
-    through the mesh) of an analysed one; every other vertex gets the
-    descriptors and labels of its nearest analysed vertex.  ``None`` (default)
-    analyses every vertex, as the paper does (section 3).  Below the smallest
-    radius the spheres of neighbouring vertices overlap almost wholly, so
-    their per-scale labels agree (the pipeline uses 0.5: about a third of the
-    vertices, the labels of the others shift by at most half the finest scale;
-    reconstructed)."""
+    """(times radii[0]) Analyse a Poisson-disc subset this sparse, others copy; None = all (section 3)."""
 
     sample_tiers: int = 1
-    """With ``sample_spacing``: the radii are split into this many tiers of
-    consecutive radii, each analysed on its own subset, with the spacing
-    ``sample_spacing * sqrt(radii[0] * r_t)`` (``r_t`` the tier's smallest
-    radius): coarse scales need sparser samples, and their searches are the
-    costly ones.  1 = one subset for all radii."""
+    """(tiers) With sample_spacing: radii tiers on own subsets, spacing x sqrt(radii[0] r_t); 1 = one."""
 
 
 @dataclass(frozen=True)
@@ -175,395 +141,9 @@ class TailorResult:
 
 
 # --------------------------------------------------------------------------- #
-# numba kernel
-# --------------------------------------------------------------------------- #
-
-@nb.njit(cache=True, inline="always")
-def _find(parent, i):
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
-
-
-@nb.njit(cache=True, inline="always")
-def _crossing_slot(V, vx, vy, vz, r, a, b, ina, e, edge_slot, slot_edge, parent, spt, clen,
-                   ccen, nslot):
-    """Slot of crossing edge ``e`` = (a, b) at this radius, created on first use.
-
-    Returns ``(slot, nslot)``; a new slot gets the exact sphere/edge intersection
-    point ``|a + t (b - a) - v| = r`` with ``|a - v| < r <= |b - v|``.
-    """
-    s = edge_slot[e]
-    if s >= 0:
-        return s, nslot
-    s = nslot
-    edge_slot[e] = s
-    slot_edge[s] = e
-    parent[s] = s
-    clen[s] = 0.0
-    ccen[s, 0] = 0.0
-    ccen[s, 1] = 0.0
-    ccen[s, 2] = 0.0
-    if not ina:
-        a, b = b, a
-    wx = V[a, 0] - vx
-    wy = V[a, 1] - vy
-    wz = V[a, 2] - vz
-    ddx = V[b, 0] - V[a, 0]
-    ddy = V[b, 1] - V[a, 1]
-    ddz = V[b, 2] - V[a, 2]
-    dd = ddx * ddx + ddy * ddy + ddz * ddz
-    t = 0.0
-    if dd > 0.0:
-        wd = wx * ddx + wy * ddy + wz * ddz
-        ww = wx * wx + wy * wy + wz * wz
-        disc = wd * wd - dd * (ww - r * r)
-        if disc < 0.0:
-            disc = 0.0
-        t = (-wd + np.sqrt(disc)) / dd
-        if t < 0.0:
-            t = 0.0
-        elif t > 1.0:
-            t = 1.0
-    spt[s, 0] = V[a, 0] + t * ddx
-    spt[s, 1] = V[a, 1] + t * ddy
-    spt[s, 2] = V[a, 2] + t * ddz
-    return s, nslot + 1
-
-
-@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy", boundscheck=False)
-def _tailor_kernel(V, verts, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea,
-                   vnorm, radii, min_loop_ratio, m, n_chunks, block,
-                   out_nloops, out_len, out_cen, out_conv, out_open, out_size):
-    # inc_F[j] / inc_E[j]: corners / side edges of the face of incidence j (the
-    # faces of vertex u are incidences vf_ptr[u] .. vf_ptr[u + 1]), stored
-    # contiguously so that the face scan of a vertex reads memory in order.
-    n = V.shape[0]
-    ne = border.shape[0]
-    K = radii.shape[0]
-    p = verts.shape[0]
-    r2 = radii * radii
-    n_blocks = (p + block - 1) // block
-    for c in nb.prange(n_chunks):
-        # per-thread scratch, allocated once per chunk and reset after each
-        # vertex (only what was touched): no allocation in the vertex loop
-        lev = np.full(n, K, np.int8)      # scale level: first k with u in region(k); K = outside
-        head = np.empty(K, np.int32)      # per-level stacks (Dial's bucket queue)
-        nxt = np.empty(n, np.int32)
-        order = np.empty(n, np.int32)
-        lcount = np.zeros(K + 1, np.int64)
-        nacc = np.zeros((K, 3))
-        aacc = np.zeros(K)
-        # boundary faces of the region (corners on different levels)
-        bf_c = np.empty((m, 3), np.int32)
-        bf_e = np.empty((m, 3), np.int32)
-        bf_l = np.empty((m, 3), np.int8)
-        bcount = np.zeros(K + 1, np.int64)
-        dcount = np.zeros(K + 1, np.int64)
-        bfill = np.zeros(K + 1, np.int64)
-        bface = np.empty(m * K, np.int32)
-        # crossing edges of one radius (slots) and their union-find
-        edge_slot = np.full(ne, -1, np.int32)
-        slot_edge = np.empty(ne, np.int32)
-        parent = np.empty(ne, np.int32)
-        spt = np.empty((ne, 3))
-        clen = np.empty(ne)
-        ccen = np.empty((ne, 3))
-        seg_slot = np.empty(m, np.int32)
-        seg_len = np.empty(m)
-        seg_mid = np.empty((m, 3))
-        # blocks of consecutive rows (mesh-local vertices share cache lines),
-        # dealt round-robin to the chunks for balance
-        for blk in range(c, n_blocks, n_chunks):
-            for row in range(blk * block, min(p, (blk + 1) * block)):
-                v = verts[row]
-                vx = V[v, 0]
-                vy = V[v, 1]
-                vz = V[v, 2]
-                # ---- bottleneck search, pruned at r_max ----
-                # The bottleneck priority max(parent, |u - v|) is only ever compared
-                # with the radii, so it is quantised to the scale level and a bucket
-                # queue replaces the heap: a vertex's first discovery is final because
-                # levels are processed in increasing order and the priority is a max.
-                # Hence once u is popped and its neighbours scanned, the levels of
-                # all corners of u's faces are final and its faces can be listed.
-                for k in range(K + 1):
-                    lcount[k] = 0
-                    dcount[k] = 0
-                for k in range(K):
-                    head[k] = -1
-                    nacc[k, 0] = 0.0
-                    nacc[k, 1] = 0.0
-                    nacc[k, 2] = 0.0
-                    aacc[k] = 0.0
-                lev[v] = 0
-                head[0] = v
-                nxt[v] = -1
-                nord = 0
-                nbf = 0
-                for L in range(K):
-                    while head[L] >= 0:
-                        u = head[L]
-                        head[L] = nxt[u]
-                        order[nord] = u
-                        nord += 1
-                        lcount[L] += 1
-                        nacc[L, 0] += vnraw[u, 0]
-                        nacc[L, 1] += vnraw[u, 1]
-                        nacc[L, 2] += vnraw[u, 2]
-                        aacc[L] += varea[u]
-                        mixed = False  # u has a neighbour on a higher level (or outside)
-                        for jj in range(adj_ptr[u], adj_ptr[u + 1]):
-                            w = adj_idx[jj]
-                            if lev[w] < K:
-                                if lev[w] > L:
-                                    mixed = True
-                                continue
-                            dx = V[w, 0] - vx
-                            dy = V[w, 1] - vy
-                            dz = V[w, 2] - vz
-                            d2 = dx * dx + dy * dy + dz * dz
-                            if d2 >= r2[K - 1]:
-                                mixed = True
-                                continue
-                            lw = L
-                            while r2[lw] <= d2:
-                                lw += 1
-                            if lw > L:
-                                mixed = True
-                            lev[w] = lw
-                            nxt[w] = head[lw]
-                            head[lw] = w
-                        if not mixed:
-                            continue
-                        # faces crossed by some sphere (lo <= k < hi), listed once:
-                        # from their first corner of the lowest level (branch-free:
-                        # every face is written, only the accepted ones are kept)
-                        for jj in range(vf_ptr[u], vf_ptr[u + 1]):
-                            a0 = inc_F[jj, 0]
-                            a1 = inc_F[jj, 1]
-                            a2 = inc_F[jj, 2]
-                            l0 = lev[a0]
-                            l1 = lev[a1]
-                            l2 = lev[a2]
-                            lo = min(l0, min(l1, l2))
-                            hi = max(l0, max(l1, l2))
-                            first = a0 if l0 == lo else (a1 if l1 == lo else a2)
-                            bf_c[nbf, 0] = a0
-                            bf_c[nbf, 1] = a1
-                            bf_c[nbf, 2] = a2
-                            bf_l[nbf, 0] = l0
-                            bf_l[nbf, 1] = l1
-                            bf_l[nbf, 2] = l2
-                            bf_e[nbf, 0] = inc_E[jj, 0]
-                            bf_e[nbf, 1] = inc_E[jj, 1]
-                            bf_e[nbf, 2] = inc_E[jj, 2]
-                            ok = (lo == L) & (hi > L) & (first == u)
-                            dcount[L] += ok   # difference array of the crossing counts
-                            dcount[hi] -= ok
-                            nbf += ok
-                acc = 0
-                for k in range(K):
-                    acc += lcount[k]
-                    out_size[row, k] = acc
-                for k in range(1, K):
-                    nacc[k, 0] += nacc[k - 1, 0]
-                    nacc[k, 1] += nacc[k - 1, 1]
-                    nacc[k, 2] += nacc[k - 1, 2]
-                    aacc[k] += aacc[k - 1]
-                # bucket the boundary faces by the radii that cross them
-                # (bcount[k + 1] - bcount[k] = faces crossed at radius k)
-                run = 0
-                bcount[0] = 0
-                for k in range(K):
-                    run += dcount[k]
-                    bcount[k + 1] = bcount[k] + run
-                for k in range(K + 1):
-                    bfill[k] = bcount[k]
-                for i in range(nbf):
-                    lo = min(bf_l[i, 0], min(bf_l[i, 1], bf_l[i, 2]))
-                    hi = max(bf_l[i, 0], max(bf_l[i, 1], bf_l[i, 2]))
-                    for k in range(lo, hi):
-                        bface[bfill[k]] = i
-                        bfill[k] += 1
-                # ---- per radius: crossing edges, segments, loops ----
-                for k in range(K):
-                    r = radii[k]
-                    nslot = 0
-                    nseg = 0
-                    any_open = False
-                    for b in range(bcount[k], bcount[k + 1]):
-                        i = bface[b]
-                        a0 = bf_c[i, 0]
-                        a1 = bf_c[i, 1]
-                        a2 = bf_c[i, 2]
-                        in0 = bf_l[i, 0] <= k
-                        in1 = bf_l[i, 1] <= k
-                        in2 = bf_l[i, 2] <= k
-                        # exactly two sides cross: the ones whose ends differ
-                        if in0 != in1:
-                            e = bf_e[i, 0]
-                            any_open |= border[e]
-                            s0, nslot = _crossing_slot(V, vx, vy, vz, r, a0, a1, in0, e, edge_slot,
-                                                       slot_edge, parent, spt, clen, ccen, nslot)
-                            if in1 != in2:
-                                e = bf_e[i, 1]
-                                any_open |= border[e]
-                                s1, nslot = _crossing_slot(V, vx, vy, vz, r, a1, a2, in1, e,
-                                                           edge_slot, slot_edge, parent, spt,
-                                                           clen, ccen, nslot)
-                            else:
-                                e = bf_e[i, 2]
-                                any_open |= border[e]
-                                s1, nslot = _crossing_slot(V, vx, vy, vz, r, a2, a0, in2, e,
-                                                           edge_slot, slot_edge, parent, spt,
-                                                           clen, ccen, nslot)
-                        else:
-                            e = bf_e[i, 1]
-                            any_open |= border[e]
-                            s0, nslot = _crossing_slot(V, vx, vy, vz, r, a1, a2, in1, e, edge_slot,
-                                                       slot_edge, parent, spt, clen, ccen, nslot)
-                            e = bf_e[i, 2]
-                            any_open |= border[e]
-                            s1, nslot = _crossing_slot(V, vx, vy, vz, r, a2, a0, in2, e, edge_slot,
-                                                       slot_edge, parent, spt, clen, ccen, nslot)
-                        ex = spt[s0, 0] - spt[s1, 0]
-                        ey = spt[s0, 1] - spt[s1, 1]
-                        ez = spt[s0, 2] - spt[s1, 2]
-                        seg_slot[nseg] = s0
-                        seg_len[nseg] = np.sqrt(ex * ex + ey * ey + ez * ez)
-                        seg_mid[nseg, 0] = 0.5 * (spt[s0, 0] + spt[s1, 0])
-                        seg_mid[nseg, 1] = 0.5 * (spt[s0, 1] + spt[s1, 1])
-                        seg_mid[nseg, 2] = 0.5 * (spt[s0, 2] + spt[s1, 2])
-                        nseg += 1
-                        ra = _find(parent, s0)
-                        rb = _find(parent, s1)
-                        if ra != rb:
-                            parent[rb] = ra
-                    for g in range(nseg):
-                        rt = _find(parent, seg_slot[g])
-                        Lg = seg_len[g]
-                        clen[rt] += Lg
-                        ccen[rt, 0] += Lg * seg_mid[g, 0]
-                        ccen[rt, 1] += Lg * seg_mid[g, 1]
-                        ccen[rt, 2] += Lg * seg_mid[g, 2]
-                    # the three longest loops; count the significant ones
-                    lmin = min_loop_ratio * 2.0 * np.pi * r
-                    t0 = -1
-                    t1 = -1
-                    t2 = -1
-                    nl = 0
-                    for s in range(nslot):
-                        edge_slot[slot_edge[s]] = -1
-                        if parent[s] != s:
-                            continue
-                        Ls = clen[s]
-                        if Ls >= lmin and Ls > 0.0:
-                            nl += 1
-                        if t0 < 0 or Ls > clen[t0]:
-                            t2 = t1
-                            t1 = t0
-                            t0 = s
-                        elif t1 < 0 or Ls > clen[t1]:
-                            t2 = t1
-                            t1 = s
-                        elif t2 < 0 or Ls > clen[t2]:
-                            t2 = s
-                    out_nloops[row, k] = nl
-                    out_open[row, k] = any_open
-                    for q in range(MAX_LOOPS):
-                        s = t0 if q == 0 else (t1 if q == 1 else t2)
-                        if s >= 0 and clen[s] >= lmin and clen[s] > 0.0:
-                            Ls = clen[s]
-                            out_len[row, k, q] = Ls
-                            out_cen[row, k, q, 0] = ccen[s, 0] / Ls
-                            out_cen[row, k, q, 1] = ccen[s, 1] / Ls
-                            out_cen[row, k, q, 2] = ccen[s, 2] / Ls
-                        else:
-                            out_len[row, k, q] = 0.0
-                            out_cen[row, k, q, 0] = 0.0
-                            out_cen[row, k, q, 1] = 0.0
-                            out_cen[row, k, q, 2] = 0.0
-                    # convexity against the main (longest) loop
-                    if t0 >= 0 and clen[t0] > 0.0:
-                        cx = ccen[t0, 0] / clen[t0]
-                        cy = ccen[t0, 1] / clen[t0]
-                        cz = ccen[t0, 2] / clen[t0]
-                        nx = nacc[k, 0]
-                        ny = nacc[k, 1]
-                        nz = nacc[k, 2]
-                        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
-                        if nn <= 0.05 * aacc[k] or nn == 0.0:
-                            # region normals cancel (nearly closed region): vertex normal
-                            nx = vnorm[v, 0]
-                            ny = vnorm[v, 1]
-                            nz = vnorm[v, 2]
-                            nn = 1.0
-                        out_conv[row, k] = ((vx - cx) * nx + (vy - cy) * ny + (vz - cz) * nz) / (nn * r)
-                    elif nslot == 0:
-                        out_conv[row, k] = 1.0  # whole closed shell inside the sphere
-                    else:
-                        out_conv[row, k] = 0.0
-                # ---- reset per-vertex state ----
-                for i in range(nord):
-                    lev[order[i]] = K
-
-
-@nb.njit(cache=True, nogil=True)
-def _spread_subset(V, adj_ptr, adj_idx, spacing):
-    """Greedy Poisson-disc subset over the mesh graph, in vertex order.
-
-    A vertex is taken when no taken vertex reaches it; a taken vertex ``v``
-    reaches the vertices of its graph component of ``{u : |u - v| < spacing}``
-    (searched through the mesh, so that thin parts lying side by side, like
-    fingers, do not share samples).  Returns the taken vertices (increasing)
-    and, per vertex, the nearest taken vertex that reaches it (itself if taken;
-    ties go to the earlier one).
-    """
-    n = V.shape[0]
-    s2 = spacing * spacing
-    owner = np.full(n, -1, np.int32)
-    best = np.full(n, np.inf)
-    mark = np.full(n, -1, np.int32)
-    stack = np.empty(n, np.int32)
-    taken = np.empty(n, np.int32)
-    nt = 0
-    for v in range(n):
-        if owner[v] >= 0:
-            continue
-        taken[nt] = v
-        nt += 1
-        owner[v] = v
-        best[v] = 0.0
-        mark[v] = v
-        stack[0] = v
-        top = 1
-        while top > 0:
-            top -= 1
-            u = stack[top]
-            for jj in range(adj_ptr[u], adj_ptr[u + 1]):
-                w = adj_idx[jj]
-                if mark[w] == v:
-                    continue
-                dx = V[w, 0] - V[v, 0]
-                dy = V[w, 1] - V[v, 1]
-                dz = V[w, 2] - V[v, 2]
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 >= s2:
-                    continue
-                mark[w] = v
-                if d2 < best[w]:
-                    best[w] = d2
-                    owner[w] = v
-                stack[top] = w
-                top += 1
-    return taken[:nt].copy(), owner
-
-
-# --------------------------------------------------------------------------- #
 # Python API
 # --------------------------------------------------------------------------- #
+
 
 def _validate(V, F):
     try:
@@ -628,7 +208,7 @@ def default_radii(V, F, n=None, params=TailorParams()):
     if r_hi <= r_lo:
         if params.r_max is not None:
             raise SkelexError(f"tailor: r_max ({r_hi:g}) must exceed r_min ({r_lo:g})")
-        r_hi = 2.0 * r_lo  # a very coarse mesh: keep a usable range
+        r_hi = params.coarse_range_factor * r_lo  # a very coarse mesh: keep a usable range
     if n == 1:
         return np.array([r_hi], dtype=np.float64)
     return np.linspace(r_lo, r_hi, n)
@@ -699,13 +279,102 @@ def classify(n_loops, loop_lengths, convexity, radii, params=TailorParams()):
     return labels
 
 
-#: Rows per block: a chunk analyses blocks of consecutive vertices (neighbours on
-#: the mesh, so their regions overlap in cache); blocks go round-robin to chunks.
-_BLOCK = 32
+#: Most radii one analysis takes (the kernel keeps a vertex's scale level in an int8).
+MAX_RADII = 100
+
+#: (rows) Consecutive vertices a parallel chunk analyses together: mesh neighbours, whose regions share cache.
+BLOCK_ROWS = 32
+
+#: (chunks per numba thread) The blocks go round-robin to this many chunks per thread, for balance.
+CHUNKS_PER_THREAD = 4
+
+#: Trailing shape and dtype of the kernel's outputs: loop count, loop lengths, loop centroids,
+#: convexity, open loops, region size (the fields of :class:`TailorResult`).
+_OUTPUTS = (((), np.int16), ((MAX_LOOPS,), np.float32), ((MAX_LOOPS, 3), np.float32), ((), np.float32),
+            ((), np.bool_), ((), np.int32))
 
 
 def _n_chunks():
-    return max(1, 4 * nb.get_num_threads())
+    return max(1, CHUNKS_PER_THREAD * nb.get_num_threads())
+
+
+def _checked_radii(V, F, radii, params):
+    """``radii`` (default :func:`default_radii`) as a checked increasing ``(k,)`` float64."""
+    if radii is None:
+        radii = default_radii(V, F, params=params)
+    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if radii.size == 0 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
+        raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
+    if np.any(np.diff(radii) <= 0):
+        raise SkelexError("tailor: radii must be strictly increasing")
+    if radii.size > MAX_RADII:
+        raise SkelexError(f"tailor: at most {MAX_RADII} radii are supported, got {radii.size}")
+    return radii
+
+
+def _checked_vertices(vertices, n):
+    """The analysed vertices as ``(p,)`` int32 (all ``n`` when ``vertices`` is None)."""
+    if vertices is None:
+        return np.arange(n, dtype=np.int32)
+    verts = np.asarray(vertices).reshape(-1)
+    if not np.issubdtype(verts.dtype, np.integer) or (
+            verts.size and (verts.min() < 0 or verts.max() >= n)):
+        raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
+    return verts.astype(np.int32)
+
+
+def _tiers(params, K):
+    """The radii's indices, one array per tier (``sample_tiers`` with ``sample_spacing``)."""
+    if params.sample_spacing is None:
+        return [np.arange(K)]
+    if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
+        raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
+    if int(params.sample_tiers) < 1:
+        raise SkelexError(f"tailor: sample_tiers must be >= 1, got {params.sample_tiers}")
+    return np.array_split(np.arange(K), min(int(params.sample_tiers), K))
+
+
+def _kernel_mesh(V, F):
+    """The mesh as :func:`core.tailor_kernel.region_loops` reads it: ``(adj_ptr, adj_idx,
+    vf_ptr, inc_F, inc_E, border, vnraw, varea, vnorm)`` (see there)."""
+    n, m = V.shape[0], F.shape[0]
+    edges, FE, efc = edge_topology(F, n)
+    A = vertex_adjacency(F, n)
+    A.setdiag(0)  # degenerate faces (repeated corners) would add self-loops
+    A.eliminate_zeros()
+    A.sort_indices()
+    adj_ptr = A.indptr.astype(np.int64)
+    adj_idx = A.indices.astype(np.int32)
+    vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
+    # area-weighted normal and area carried by each vertex (a third of each face)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
+    farea = np.linalg.norm(fn, axis=1)
+    vnraw, varea = corner_sums(F, fn, n), corner_sums(F, farea, n)
+    vn = vertex_normals(V, F)
+    F32 = F.astype(np.int32)
+    inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1
+    return adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn
+
+
+def _tier(V, m, mesh, verts, radii, g, params):
+    """The kernel's outputs (:data:`_OUTPUTS`) for the rows ``verts`` at the radii ``radii[g]``
+    of one tier: on the tier's Poisson-disc subset with ``sample_spacing`` (the other rows
+    copied from their nearest analysed vertex)."""
+    # the radii of one tier; their results per vertex do not depend on the
+    # other radii (each region is its own connected component)
+    rows, rows_of = verts, None
+    if params.sample_spacing is not None:
+        spacing = params.sample_spacing * np.sqrt(radii[0] * radii[g[0]])
+        _, owner = spread_subset(V, mesh[0], mesh[1], float(spacing))
+        uniq, rows_of = np.unique(owner[verts], return_inverse=True)
+        rows = uniq.astype(np.int32)
+    q, kg = rows.size, g.size
+    out = [np.zeros((q, kg) + shape, dtype) for shape, dtype in _OUTPUTS]
+    if q:
+        region_loops(V, rows, *mesh, np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
+                     min(_n_chunks(), q), BLOCK_ROWS, *out)
+    sel = slice(None) if rows_of is None else rows_of
+    return [o[sel] for o in out]
 
 
 def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
@@ -733,84 +402,16 @@ def tailor(V, F, radii=None, params=TailorParams(), vertices=None):
         Arrays with one row per requested vertex (``n``, or ``p`` with ``vertices``).
     """
     V, F = _validate(V, F)
-    if radii is None:
-        radii = default_radii(V, F, params=params)
-    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
-    if radii.size == 0 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
-        raise SkelexError("tailor: radii must be a non-empty list of positive finite numbers")
-    if np.any(np.diff(radii) <= 0):
-        raise SkelexError("tailor: radii must be strictly increasing")
-    if radii.size > 100:
-        raise SkelexError(f"tailor: at most 100 radii are supported, got {radii.size}")
-    n, m, K = V.shape[0], F.shape[0], radii.size
-    if vertices is None:
-        verts = np.arange(n, dtype=np.int32)
-    else:
-        verts = np.asarray(vertices).reshape(-1)
-        if not np.issubdtype(verts.dtype, np.integer) or (
-                verts.size and (verts.min() < 0 or verts.max() >= n)):
-            raise SkelexError(f"tailor: vertices must be integer indices in [0, {n - 1}]")
-        verts = verts.astype(np.int32)
-
-    edges, FE, efc = edge_topology(F, n)
-    A = vertex_adjacency(F, n)
-    A.setdiag(0)  # degenerate faces (repeated corners) would add self-loops
-    A.eliminate_zeros()
-    A.sort_indices()
-    adj_ptr = A.indptr.astype(np.int64)
-    adj_idx = A.indices.astype(np.int32)
-    if params.sample_spacing is not None:
-        if not (np.isfinite(params.sample_spacing) and params.sample_spacing > 0):
-            raise SkelexError(f"tailor: sample_spacing must be a positive number, got {params.sample_spacing}")
-        if int(params.sample_tiers) < 1:
-            raise SkelexError(f"tailor: sample_tiers must be >= 1, got {params.sample_tiers}")
-        groups = np.array_split(np.arange(K), min(int(params.sample_tiers), K))
-    else:
-        groups = [np.arange(K)]
-    vf_ptr, vf_idx = _csr(F.reshape(-1), np.repeat(np.arange(m), 3), n, m)
-    # area-weighted normal and area carried by each vertex (a third of each face)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]) / 6.0
-    farea = np.linalg.norm(fn, axis=1)
-    vnraw, varea = corner_sums(F, fn, n), corner_sums(F, farea, n)
-    vn = vertex_normals(V, F)
-    F32 = F.astype(np.int32)
-    inc_F, inc_E, border = F32[vf_idx], FE.astype(np.int32)[vf_idx], efc == 1
-
-    p = verts.size
-    out_nloops = np.zeros((p, K), np.int16)
-    out_len = np.zeros((p, K, MAX_LOOPS), np.float32)
-    out_cen = np.zeros((p, K, MAX_LOOPS, 3), np.float32)
-    out_conv = np.zeros((p, K), np.float32)
-    out_open = np.zeros((p, K), np.bool_)
-    out_size = np.zeros((p, K), np.int32)
+    radii = _checked_radii(V, F, radii, params)
+    verts = _checked_vertices(vertices, V.shape[0])
+    mesh = _kernel_mesh(V, F)
+    groups = _tiers(params, radii.size)
+    out = [np.zeros((verts.size, radii.size) + shape, dtype) for shape, dtype in _OUTPUTS]
     for g in groups:
-        # the radii of one tier; their results per vertex do not depend on the
-        # other radii (each region is its own connected component)
-        rows, rows_of = verts, None
-        if params.sample_spacing is not None:
-            spacing = params.sample_spacing * np.sqrt(radii[0] * radii[g[0]])
-            _, owner = _spread_subset(V, adj_ptr, adj_idx, float(spacing))
-            uniq, rows_of = np.unique(owner[verts], return_inverse=True)
-            rows = uniq.astype(np.int32)
-        q, kg = rows.size, g.size
-        o_nl = np.zeros((q, kg), np.int16)
-        o_len = np.zeros((q, kg, MAX_LOOPS), np.float32)
-        o_cen = np.zeros((q, kg, MAX_LOOPS, 3), np.float32)
-        o_conv = np.zeros((q, kg), np.float32)
-        o_open = np.zeros((q, kg), np.bool_)
-        o_size = np.zeros((q, kg), np.int32)
-        if q:
-            _tailor_kernel(V, rows, adj_ptr, adj_idx, vf_ptr, inc_F, inc_E, border, vnraw, varea, vn,
-                           np.ascontiguousarray(radii[g]), float(params.min_loop_ratio), m,
-                           min(_n_chunks(), q), _BLOCK, o_nl, o_len, o_cen, o_conv, o_open, o_size)
-        sel = slice(None) if rows_of is None else rows_of
-        out_nloops[:, g] = o_nl[sel]
-        out_len[:, g] = o_len[sel]
-        out_cen[:, g] = o_cen[sel]
-        out_conv[:, g] = o_conv[sel]
-        out_open[:, g] = o_open[sel]
-        out_size[:, g] = o_size[sel]
-    labels = classify(out_nloops, out_len, out_conv, radii, params)
-    return TailorResult(radii=radii, labels=labels, n_loops=out_nloops, loop_lengths=out_len,
-                        loop_centroids=out_cen, convexity=out_conv, open_loops=out_open,
-                        region_size=out_size)
+        for o, t in zip(out, _tier(V, F.shape[0], mesh, verts, radii, g, params)):
+            o[:, g] = t
+    nloops, lengths, centroids, conv, open_loops, size = out
+    labels = classify(nloops, lengths, conv, radii, params)
+    return TailorResult(radii=radii, labels=labels, n_loops=nloops, loop_lengths=lengths,
+                        loop_centroids=centroids, convexity=conv, open_loops=open_loops,
+                        region_size=size)
