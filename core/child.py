@@ -12,10 +12,8 @@ Protocol (the child's stdout, a private copy of it: anything printed goes to std
 pickled tuples ``("progress", fraction, text)``, then ``("result", result)`` or
 ``("error", message)`` (a SkelexError) or ``("crash", text)``.
 """
-import os
 import pickle
 import subprocess
-import sys
 import textwrap
 import threading
 
@@ -69,7 +67,6 @@ def _extract(job, progress):
 
         params = pipeline.Params(tailor=tailor.TailorParams(n_scales=int(job["n_scales"])))
     result = pipeline.extract(job["V"], job["F"], params=params, progress=progress)
-    pipeline.require_complete(result)
     if result.skeleton is None:
         raise SkelexError("the core returned no skeleton.")
     return result
@@ -93,32 +90,16 @@ def command():
     """``(argv, env, package name)`` to start a child, or ``None`` when no child can
     share this process's kernels (no Python interpreter, or numba's default cache of a
     sub-package)."""
-    exe = sys.executable or ""
-    if "python" not in os.path.basename(exe).lower():
+    child = kernels.child_interpreter()
+    if child is None:
         return None
-    cache_dir = kernels._state["cache_dir"]
-    if cache_dir is not None:
-        name = kernels.ALIAS
-    elif "." not in _PACKAGE:
-        name, cache_dir = _PACKAGE, "-"
-    else:
-        return None
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
-    if "numba" in sys.modules:
-        from numba.core import config
-
-        for var, value in (("NUMBA_CPU_NAME", config.CPU_NAME), ("NUMBA_CPU_FEATURES", config.CPU_FEATURES)):
-            if value is None:
-                env.pop(var, None)
-            else:
-                env[var] = value
-    argv = [exe, "-c", _CODE.format(alias=kernels.ALIAS, nice=NICE), name, kernels._HERE, cache_dir]
+    exe, name, cache_arg, env = child
+    argv = [exe, "-c", _CODE.format(alias=kernels.ALIAS, nice=NICE), name, kernels.CORE_DIR, cache_arg]
     return argv, env, name
 
 
 class ChildExtraction:
-    """:func:`core.pipeline.extract` (+ ``require_complete``) of ``V, F`` in a child.
+    """:func:`core.pipeline.extract` of ``V, F`` in a child.
 
     Parameters
     ----------

@@ -59,7 +59,6 @@ def _extract(args):
 
     result = pipeline.extract(V, F, progress=progress, allow_implausible=args.force)
     result.timings_s["load"] = t_load
-    pipeline.require_complete(result)
     doc = result.to_json()
     if args.names == "hanim1":
         from . import skeleton as sk

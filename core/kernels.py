@@ -39,7 +39,8 @@ import threading
 
 from .errors import SkelexError
 
-__all__ = ["configure", "pending", "warm_up", "KERNELS", "shipped_tag", "platform_tag"]
+__all__ = ["configure", "pending", "warm_up", "KERNELS", "STAGE_MODULES", "shipped_tag", "platform_tag",
+           "stage_modules", "kernel_table", "parse_signature", "is_ready", "status", "uncompiled"]
 
 #: The core modules with numba kernels: flat modules in core/ (the cache locator only
 #: serves kernels whose source sits beside this file).
@@ -84,7 +85,8 @@ ALIAS = "_skelex_core"
 #: The name of the CPU model the shipped caches are compiled for.
 PORTABLE_CPU = "generic"
 
-_HERE = os.path.dirname(os.path.abspath(__file__))
+#: The folder of the core package (its kernels' sources).
+CORE_DIR = os.path.dirname(os.path.abspath(__file__))
 _lock = threading.RLock()
 _state = {"cache_dir": None, "shipped": None, "installed": False}
 _source_hashes = {}
@@ -114,7 +116,7 @@ def shipped_tag(numba_version=None):
     return f"{impl}{sys.version_info[0]}{sys.version_info[1]}{abiflags}-numba{numba_version}"
 
 
-def _source_hash(path):
+def source_hash(path):
     """SHA-256 of the file's bytes (computed once per process)."""
     path = os.path.abspath(path)
     h = _source_hashes.get(path)
@@ -145,7 +147,7 @@ def _locator_class():
             return self._cache_path
 
         def get_source_stamp(self):
-            return ("sha256", _source_hash(self._py_file))
+            return ("sha256", source_hash(self._py_file))
 
         def get_disambiguator(self):
             return str(self._lineno)
@@ -153,7 +155,7 @@ def _locator_class():
         @classmethod
         def from_function(cls, py_func, py_file):
             here = os.path.normcase(os.path.dirname(os.path.abspath(py_file)))
-            if _state["cache_dir"] is None or here != os.path.normcase(_HERE):
+            if _state["cache_dir"] is None or here != os.path.normcase(CORE_DIR):
                 return None
             _register_alias(py_func.__module__)
             self = cls(py_func, py_file)
@@ -213,6 +215,47 @@ def _use_portable_cpu():
 
 # ---------------------------------------------------------------------------
 # public interface
+
+
+def cache_dir():
+    """The kernel cache folder :func:`configure` set, or ``None`` (numba's default, beside
+    the sources)."""
+    return _state["cache_dir"]
+
+
+def child_interpreter():
+    """How a child interpreter can run this core with this process's kernel caches.
+
+    Returns
+    -------
+    (exe, name, cache_arg, env) or None
+        The interpreter, the package name the child imports the core under
+        (:data:`CHILD_IMPORT`; :data:`ALIAS` when a cache folder is configured), the cache
+        folder to configure there (``"-"``: numba's default), and the environment (this
+        ``sys.path``, this CPU model).  ``None`` when ``sys.executable`` is not a Python
+        interpreter (an embedding application's binary) or the core is a sub-package
+        with numba's default cache (a child could not share it).
+    """
+    exe = sys.executable or ""
+    if "python" not in os.path.basename(exe).lower():
+        return None
+    if _state["cache_dir"] is not None:
+        name, cache_arg = ALIAS, _state["cache_dir"]
+    elif "." not in __package__:
+        name, cache_arg = __package__, "-"
+    else:
+        return None
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
+    if "numba" in sys.modules:
+        from numba.core import config
+
+        for var, value in (("NUMBA_CPU_NAME", config.CPU_NAME), ("NUMBA_CPU_FEATURES", config.CPU_FEATURES)):
+            if value is None:
+                env.pop(var, None)
+            else:
+                env[var] = value
+    return exe, name, cache_arg, env
 
 
 def configure(cache_dir=None, shipped_dir=None):
@@ -300,7 +343,7 @@ def _copy_shipped(source, cache_dir):
             continue  # (that kernel compiles on first use instead)
 
 
-def _stage_modules():
+def stage_modules():
     """The imported core stage modules, importing them."""
     return [importlib.import_module(f"{__package__}.{name}") for name in STAGE_MODULES]
 
@@ -322,7 +365,7 @@ def _is_cached_kernel(obj):
         and type(obj._cache).__name__ != "NullCache"
 
 
-def _parse_signature(text):
+def parse_signature(text):
     """Argument types of a :data:`KERNELS` entry, as numba's dispatcher keys them."""
     from numba.core import types
 
@@ -339,20 +382,20 @@ def _parse_signature(text):
     return tuple(out)
 
 
-def _kernels(names=None):
+def kernel_table(names=None):
     """``[(name, dispatcher, [argument types, ...]), ...]`` of the kernels ``names`` (all of
     :data:`KERNELS` when ``None``)."""
     if names is not None:
         unknown = sorted(set(names) - set(KERNELS))
         if unknown:
             raise SkelexError(f"unknown kernels {unknown}; the kernels are {sorted(KERNELS)}.")
-    mods = {m.__name__.rsplit(".", 1)[-1]: m for m in _stage_modules()}
+    mods = {m.__name__.rsplit(".", 1)[-1]: m for m in stage_modules()}
     out = []
     for name, sigs in KERNELS.items():
         if names is not None and name not in names:
             continue
         mod, func = name.split(".")
-        out.append((name, getattr(mods[mod], func), [_parse_signature(s) for s in sigs]))
+        out.append((name, getattr(mods[mod], func), [parse_signature(s) for s in sigs]))
     return out
 
 
@@ -382,7 +425,7 @@ def pending():
     list of str
     """
     with _lock:
-        return [name for name, disp, sigs in _kernels() if not all(is_ready(disp, s) for s in sigs)]
+        return [name for name, disp, sigs in kernel_table() if not all(is_ready(disp, s) for s in sigs)]
 
 
 def warm_up(progress=None, names=None, processes=0):
@@ -408,7 +451,7 @@ def warm_up(progress=None, names=None, processes=0):
         alone is more than half of the work).  What a child could not compile is
         compiled here.
     """
-    kernels = _kernels(None if names is None else set(names))
+    kernels = kernel_table(None if names is None else set(names))
     todo = [(name, disp, sig) for name, disp, sigs in kernels for sig in sigs]
     lock = threading.Lock()
 
@@ -422,7 +465,9 @@ def warm_up(progress=None, names=None, processes=0):
         missing = sorted({name for name, disp, sig in todo if not is_ready(disp, sig)})
         if missing:
             base = 0.9
-            _compile_in_children(missing, int(processes), lambda f, text: report(base * f, text))
+            from .kernel_children import compile_in_children
+
+            compile_in_children(missing, int(processes), lambda f, text: report(base * f, text))
     for i, (name, disp, sig) in enumerate(todo):
         verb = "loading" if is_ready(disp, sig) else "compiling"
         report(base + (1.0 - base) * i / len(todo), f"{verb} kernel {name}")
@@ -430,16 +475,10 @@ def warm_up(progress=None, names=None, processes=0):
     report(1.0, "kernels ready")
 
 
-#: Rough CPU seconds of each module's kernels compiled cold (numba 0.61, this project's
-#: 2-core host): how :func:`warm_up` shares them among child processes.
-COMPILE_SECONDS = {"tailor_kernel": 25.0, "sphere_cut": 5.5, "mesh": 4.5, "geometry": 3.5,
-                   "weight_transfer": 1.5, "volumes": 0.5}
-
-#: Run by a warm-up child: import the core (under ``ALIAS`` from its folder, or under
-#: its own top-level name), configure the same cache folder, compile the kernels named.
 #: How a child interpreter imports the core (``name``, ``core_dir``): under ``ALIAS`` from
-#: its folder, or under its own top-level name (shared by the warm-up children and
-#: :mod:`core.child`; a ``str.format`` template taking ``alias``).
+#: its folder, or under its own top-level name (shared by the warm-up children of
+#: :mod:`core.kernel_children` and :mod:`core.child`; a ``str.format`` template taking
+#: ``alias``).
 CHILD_IMPORT = """\
 if name == {alias!r}:
     spec = importlib.util.spec_from_file_location(name, core_dir + "/__init__.py",
@@ -450,80 +489,6 @@ if name == {alias!r}:
 else:
     sys.path.insert(0, os.path.dirname(core_dir))
 """
-
-_CHILD = """
-import importlib, importlib.util, os, sys
-name, core_dir, cache_dir = sys.argv[1:4]
-""" + CHILD_IMPORT + """\
-k = importlib.import_module(name + ".kernels")
-k.configure(cache_dir=None if cache_dir == "-" else cache_dir)
-k.warm_up(progress=lambda f, t: print(t, flush=True), names=sys.argv[4:])
-"""
-
-
-def _share(names, processes):
-    """The kernels ``names`` grouped by module and dealt to at most ``processes`` lists of
-    about equal compile time (longest first)."""
-    mods = {}
-    for n in names:
-        mods.setdefault(n.split(".")[0], []).append(n)
-    bins = [[] for _ in range(max(1, processes))]
-    load = [0.0] * len(bins)
-    for mod in sorted(mods, key=lambda m: -COMPILE_SECONDS.get(m, 1.0)):
-        i = load.index(min(load))
-        bins[i] += mods[mod]
-        load[i] += COMPILE_SECONDS.get(mod, 1.0)
-    return [b for b in bins if b]
-
-
-def _compile_in_children(names, processes, report):
-    """Compile ``names`` in child interpreters sharing this process's cache folder and
-    CPU model; returns quietly if children cannot be started (then the caller compiles)."""
-    import subprocess
-
-    exe = sys.executable or ""
-    if "python" not in os.path.basename(exe).lower():
-        return  # (an embedding application's binary, not an interpreter)
-    if _state["cache_dir"] is not None:
-        name, cache_dir = ALIAS, _state["cache_dir"]
-    elif "." not in __package__:
-        name, cache_dir = __package__, "-"
-    else:
-        return  # (numba's default cache of a sub-package: the children could not share it)
-    from numba.core import config
-
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
-    for var, value in (("NUMBA_CPU_NAME", config.CPU_NAME), ("NUMBA_CPU_FEATURES", config.CPU_FEATURES)):
-        if value is None:
-            env.pop(var, None)
-        else:
-            env[var] = value
-    flags = getattr(subprocess, "CREATE_NO_WINDOW", 0)
-    code = _CHILD.format(alias=ALIAS)
-    total, done, lock = len(names), [0], threading.Lock()
-
-    def follow(proc):
-        for line in proc.stdout:
-            text = line.strip()
-            if text.startswith("compiling kernel ") or text.startswith("loading kernel "):
-                with lock:
-                    done[0] += 1
-                    report(min(done[0] - 1, total) / total, text)
-        proc.wait()
-
-    try:
-        procs = [subprocess.Popen([exe, "-c", code, name, _HERE, cache_dir, *group], env=env,
-                                  stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                                  text=True, creationflags=flags)
-                 for group in _share(names, processes)]
-    except OSError:
-        return
-    readers = [threading.Thread(target=follow, args=(p,), daemon=True) for p in procs]
-    for t in readers:
-        t.start()
-    for t in readers:
-        t.join()
 
 
 def status():
@@ -599,7 +564,7 @@ def uncompiled(module):
                 continue
             key = obj.py_func.__module__.rsplit(".", 1)[-1] + "." + obj.py_func.__qualname__
             if key in KERNELS:
-                ready = all(is_ready(obj, _parse_signature(s)) for s in KERNELS[key])
+                ready = all(is_ready(obj, parse_signature(s)) for s in KERNELS[key])
             else:
                 ready = _has_cached_code(obj)
         except Exception:  # (numba internals differ between versions: no notice then)

@@ -428,10 +428,3 @@ def mapped_result(result, matrix):
     if result.skeleton is not None:
         out.skeleton = result.skeleton.transformed(lambda P: P @ A.T + t)
     return out
-
-
-def require_complete(result):
-    """Nothing to check any more: every stage of the method exists, so every result
-    :func:`extract` returns is complete.  Kept for the callers written when stages could
-    be missing (the add-on, the scripts, :mod:`core.child`); it never raises."""
-    return None

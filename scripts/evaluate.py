@@ -45,7 +45,6 @@ def evaluate_body(args):
         V, F = mesh_io.load_mesh(gt.mesh_path)
         params = pipeline.Params(prepare=PrepareParams(proxy_vertices=proxy)) if proxy else None
         res = pipeline.extract(V, F, params)
-        pipeline.require_complete(res)
     except SkelexError as exc:
         out["error"] = str(exc)
         out["time_s"] = time.perf_counter() - t

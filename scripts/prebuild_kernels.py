@@ -141,7 +141,7 @@ def main(argv=None):
         os.makedirs(dest)
         for f in files:
             shutil.copy2(os.path.join(tmp, f), os.path.join(dest, f))
-    sources = {f: kernels._source_hash(os.path.join(core_dir, f))
+    sources = {f: kernels.source_hash(os.path.join(core_dir, f))
                for f in sorted(os.listdir(core_dir)) if f.endswith(".py")}
     manifest = {
         "schema": "skelex.kernels/1", "platform": plat, "tag": tag,

@@ -39,7 +39,6 @@ def joints_of(V, F):
     from core import pipeline
 
     r = pipeline.extract(V, F)
-    pipeline.require_complete(r)
     return {k: np.array(v["position"]) for k, v in r.to_json()["joints"].items()}
 
 

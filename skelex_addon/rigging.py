@@ -147,7 +147,6 @@ def run_core(V, F, settings, progress, stored=None):
         params = pipeline.Params(tailor=tailor.TailorParams(n_scales=int(settings.n_scales)))
     local = stored is not None and pipeline.similarity_scale(stored[1]) is not None
     result = pipeline.extract(stored[0] if local else V, F, params=params, progress=progress)
-    pipeline.require_complete(result)
     if result.skeleton is None:
         raise SkelexError("the core returned no skeleton.")
     return rig.RigInput.from_extraction(pipeline.mapped_result(result, stored[1]) if local else result)

@@ -224,7 +224,6 @@ def test_scan_with_crown_hole_and_noisy_face_finds_the_head():
     V, F = load_mesh(os.path.join(BODIES, bid + ".ply"))
     V, F = degrade.scan_like(V @ Mi[:3, :3].T + Mi[:3, 3], F, seed=7)
     r = pipeline.extract(V, F)
-    pipeline.require_complete(r)
     gt = np.load(os.path.join(BODIES, bid + ".parts.npy")).astype(int)
     lab = np.asarray(r.parts[:len(gt)])
     m = gt >= 0

@@ -48,7 +48,7 @@ t = time.perf_counter()
 kernels.warm_up(names=CHEAP, processes=PROCESSES)
 dt = time.perf_counter() - t
 stats = {}
-for name, disp, sigs in kernels._kernels(set(CHEAP)):
+for name, disp, sigs in kernels.kernel_table(set(CHEAP)):
     stats[name] = [sum(disp.stats.cache_hits.values()), sum(disp.stats.cache_misses.values())]
 from numba.core import config
 print(json.dumps({"before": before, "after": kernels.pending(), "seconds": dt, "stats": stats,
@@ -240,7 +240,7 @@ def test_the_table_lists_every_kernel_and_signature_an_analysis_and_the_weights_
     weights.transfer_weights(W, prep.V, prep.F, X, np.arange(500))
 
     compiled = {}
-    for mod in kernels._stage_modules():
+    for mod in kernels.stage_modules():
         for name, obj in vars(mod).items():
             if hasattr(obj, "py_func") and obj.__module__ == mod.__name__ \
                     and obj.targetoptions.get("inline") != "always":
@@ -248,7 +248,7 @@ def test_the_table_lists_every_kernel_and_signature_an_analysis_and_the_weights_
     assert sorted(compiled) == sorted(kernels.KERNELS)
     sources = {name: inspect.getsource(d.py_func) for name, d in compiled.items()}
     for name, disp in compiled.items():
-        listed = [kernels._parse_signature(s) for s in kernels.KERNELS[name]]
+        listed = [kernels.parse_signature(s) for s in kernels.KERNELS[name]]
         # (a kernel called only by another one runs inside that one's cached code)
         inner = [o for o, src in sources.items() if o != name and name.split(".")[1] + "(" in src]
         assert disp.signatures or inner, f"{name} did not run"

@@ -18,7 +18,6 @@ def _joints(V, F):
     from core import pipeline
 
     r = pipeline.extract(V, F)
-    pipeline.require_complete(r)
     return dict(zip(r.skeleton.names, r.skeleton.positions))
 
 

@@ -24,48 +24,15 @@ TESTS = os.path.join(ROOT, "tests")
 SCRIPTS = os.path.join(ROOT, "scripts")
 
 # (a) Modules above MAX_MODULE_LINES lines.  Allowance: empty it as they are split.
-KNOWN_LONG_MODULES = {
-    "core/annotate.py", "core/joints.py", "core/plumber.py", "core/prepare.py", "core/safe_io.py",
-    "core/tailor.py", "core/weights.py", "skelex_addon/rigging.py",
-}
+KNOWN_LONG_MODULES = set()
 
 # (b) Functions above MAX_FUNCTION_LINES lines (numba kernels excepted), as "path:qualname".
 # Allowance: empty it as they are split.
-KNOWN_LONG_FUNCTIONS = {
-    "core/annotate.py:_limb_parts", "core/annotate.py:annotate", "core/joints.py:_tips_and_neck",
-    "core/joints.py:find_joints", "core/prepare.py:detect_frame", "core/safe_io.py:check_fbx",
-    "core/safe_io.py:gltf_document", "core/skeleton.py:_presets", "core/tailor.py:tailor",
-    "core/weights.py:solve_weights",
-}
+KNOWN_LONG_FUNCTIONS = set()
 
 # (d) Private names of core / add-on modules that tests use, as "path:module._name".
 # Allowance: empty it as the tests move to public names.
-KNOWN_PRIVATE_ACCESS = {
-    "tests/blender/test_rig_modal.py:rigging._ABANDONED",
-    "tests/test_annotate.py:core.annotate._Graph", "tests/test_annotate.py:core.annotate._extremity_level",
-    "tests/test_annotate.py:core.annotate._junction_level",
-    "tests/test_joints.py:J._KMEANS_MATRIX_MAX", "tests/test_joints.py:core.joints._Cand",
-    "tests/test_joints.py:core.joints._Limb", "tests/test_joints.py:core.joints._Polyline",
-    "tests/test_joints.py:core.joints._Profile", "tests/test_joints.py:core.joints._back_profile",
-    "tests/test_joints.py:core.joints._ball_of_foot", "tests/test_joints.py:core.joints._cap_tip",
-    "tests/test_joints.py:core.joints._catmull_rom", "tests/test_joints.py:core.joints._choose_mids",
-    "tests/test_joints.py:core.joints._crotch_height", "tests/test_joints.py:core.joints._cue_merged",
-    "tests/test_joints.py:core.joints._end_joint", "tests/test_joints.py:core.joints._extremum_centre",
-    "tests/test_joints.py:core.joints._front_offset", "tests/test_joints.py:core.joints._horizontal_centres",
-    "tests/test_joints.py:core.joints._iso_centres", "tests/test_joints.py:core.joints._mid_pairs",
-    "tests/test_joints.py:core.joints._mid_pool", "tests/test_joints.py:core.joints._narrowings",
-    "tests/test_joints.py:core.joints._open_top", "tests/test_joints.py:core.joints._pair_mean",
-    "tests/test_joints.py:core.joints._plane_sections", "tests/test_joints.py:core.joints._pool_proportions",
-    "tests/test_joints.py:core.joints._pool_shoulders", "tests/test_joints.py:core.joints._prominent_peaks",
-    "tests/test_joints.py:core.joints._root_s", "tests/test_joints.py:core.joints._skull_tip",
-    "tests/test_joints.py:core.joints._soft_extremum", "tests/test_joints.py:core.joints._spine_extrema",
-    "tests/test_joints.py:core.joints._uniform_regions", "tests/test_joints.py:core.joints._upper_arm_line",
-    "tests/test_kernels.py:annotate._dijkstra", "tests/test_kernels.py:kernels._parse_signature",
-    "tests/test_kernels.py:kernels._stage_modules",
-    "tests/test_mesh_io.py:mesh_io._read_simple",
-    "tests/test_plumber.py:core.plumber._topology",
-    "tests/test_tailor.py:T._spread_subset",
-}
+KNOWN_PRIVATE_ACCESS = set()
 
 
 def _py_files(folder):
