@@ -48,10 +48,16 @@ DEFAULT_PROXY = 12000
 
 
 def _src_key():
+    """A hash of the core's sources the cached analyses depend on (every core module: a
+    restructuring moves code between files)."""
     h = hashlib.sha1()
-    for f in ("prepare.py", "tailor.py", "mesh.py"):
-        with open(os.path.join(ROOT, "core", f), "rb") as fh:
-            h.update(fh.read())
+    core = os.path.join(ROOT, "core")
+    for dirpath, dirnames, files in sorted(os.walk(core)):
+        dirnames[:] = sorted(d for d in dirnames if d != "__pycache__")
+        for f in sorted(files):
+            if f.endswith(".py"):
+                with open(os.path.join(dirpath, f), "rb") as fh:
+                    h.update(os.path.relpath(os.path.join(dirpath, f), core).encode() + fh.read())
     return h.hexdigest()[:10]
 
 

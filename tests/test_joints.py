@@ -27,7 +27,6 @@ class StandinAnnotation:
     parts: np.ndarray
     part_names: tuple
     axes: dict
-    sections: dict
     warnings: tuple = field(default_factory=tuple)
 
 
@@ -62,7 +61,7 @@ def standin_annotation(pV, parts):
     parts = np.asarray(parts)
     trunk = pV[parts == 0]
     tc = trunk.mean(0)
-    axes, sections = {}, {}
+    axes = {}
     for i, name in enumerate(PART_NAMES):
         P = pV[parts == i]
         if name == "trunk" or len(P) < 10:
@@ -76,10 +75,8 @@ def standin_annotation(pV, parts):
         direction = None
         if name == "neck":  # short and wide: slice it from the trunk towards the head
             direction = pV[parts == 1].mean(0) - hint
-        A, S = _slice_axis(P, hint, 8 if name == "neck" else 24, direction)
-        axes[name] = A
-        sections[name] = S
-    return StandinAnnotation(parts=parts.astype(np.int8), part_names=PART_NAMES, axes=axes, sections=sections)
+        axes[name], _ = _slice_axis(P, hint, 8 if name == "neck" else 24, direction)
+    return StandinAnnotation(parts=parts.astype(np.int8), part_names=PART_NAMES, axes=axes)
 
 
 def prepared_body(body_id):
@@ -236,7 +233,7 @@ def test_missing_parts_raise_a_clear_error():
     V = np.random.RandomState(0).rand(10, 3)
     F = np.array([[0, 1, 2]])
     tr = type("T", (), {"labels": np.zeros((10, 2), np.int8)})()
-    ann = StandinAnnotation(parts=np.zeros(10, np.int8), part_names=PART_NAMES, axes={}, sections={})
+    ann = StandinAnnotation(parts=np.zeros(10, np.int8), part_names=PART_NAMES, axes={})
     with pytest.raises(SkelexError, match="not recognised"):
         find_joints(V, F, tr, ann)
     # a full-resolution surface that does not fit the analysis mesh is refused first
