@@ -8,6 +8,7 @@ offender not in its allowance, and also for an allowance that is no longer neede
 lists only shrink; empty them as the offenders are fixed.
 """
 import ast
+import glob
 import os
 import re
 import sys
@@ -302,3 +303,79 @@ def test_core_imports_itself_relatively():
         if found:
             bad[_rel(p)] = found
     assert not bad, f"absolute imports of core inside core/ (use relative ones): {bad}"
+
+
+# --------------------------------------------------------------------------- #
+# (g) every parameter has a one-line doc
+# --------------------------------------------------------------------------- #
+
+MAX_DOC_CHARS = 160  # (a doc wrapped over two source lines by the 115-column limit still reads as one line)
+
+
+def _attributes_section(doc):
+    """``{name: description}`` of a numpydoc ``Attributes`` section (``a, b : type`` lines
+    followed by indented description lines)."""
+    out, names = {}, []
+    lines = (doc or "").splitlines()
+    if "Attributes" not in [ln.strip() for ln in lines]:
+        return out
+    start = [ln.strip() for ln in lines].index("Attributes") + 2
+    for ln in lines[start:]:
+        m = re.match(r"^\s{0,4}([A-Za-z_][\w, ]*) : ", ln)
+        if m:
+            names = [n.strip() for n in m.group(1).split(",")]
+            for n in names:
+                out[n] = ""
+        elif ln.strip() and names:
+            for n in names:
+                out[n] = (out[n] + " " + ln.strip()).strip()
+        elif not ln.strip() and names and all(out[n] for n in names):
+            names = []
+    return out
+
+
+def param_docs(paths=None):
+    """``{"file:Class.field": doc or None}`` for every field of every ``*Params`` dataclass
+    in core/: the string literal right after the field, else its entry in the class
+    docstring's numpydoc ``Attributes`` section (``None`` when there is neither)."""
+    out = {}
+    for path in paths or sorted(glob.glob(os.path.join(ROOT, "core", "**", "*.py"), recursive=True)):
+        tree = ast.parse(open(path, encoding="utf-8").read())
+        rel = os.path.relpath(path, ROOT)
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.ClassDef) and node.name.endswith("Params")):
+                continue
+            body = node.body
+            section = _attributes_section(ast.get_docstring(node))
+            for i, stmt in enumerate(body):
+                if isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
+                    nxt = body[i + 1] if i + 1 < len(body) else None
+                    doc = nxt.value.value if (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                                              and isinstance(nxt.value.value, str)) else None
+                    out[f"{rel}:{node.name}.{stmt.target.id}"] = doc or section.get(stmt.target.id) or None
+    return out
+
+
+def test_every_parameter_has_a_one_line_doc():
+    docs = param_docs()
+    assert len(docs) > 300  # (the checker sees the parameters: joints alone have about 200)
+    missing = sorted(k for k, d in docs.items() if not d or not d.strip())
+    assert not missing, f"parameters without a doc: {missing}"
+    long = sorted(k for k, d in docs.items() if len(" ".join(d.split())) > MAX_DOC_CHARS or "\n\n" in d)
+    assert not long, f"parameter docs longer than one line (history goes to docs/tuning/): {long}"
+
+
+def test_the_parameter_doc_check_sees_a_missing_doc(tmp_path):
+    p = tmp_path / "m.py"
+    p.write_text('from dataclasses import dataclass\n\n@dataclass\nclass XParams:\n    a: float = 1.0\n'
+                 '    """(m) One line."""\n    b: int = 2\n')
+    docs = param_docs([str(p)])
+    q = tmp_path / "n.py"
+    q.write_text('class YParams:\n    """Y.\n\n    Attributes\n    ----------\n    a, b : float\n        Metres;'
+                 ' both ends.\n    c : int\n    """\n\n    a: float = 1.0\n    b: float = 2.0\n    c: int = 3\n')
+    docs_q = param_docs([str(q)])
+    rq = os.path.relpath(str(q), ROOT)
+    assert docs_q[f"{rq}:YParams.a"] == docs_q[f"{rq}:YParams.b"] == "Metres; both ends."
+    assert docs_q[f"{rq}:YParams.c"] is None
+    assert docs[f"{os.path.relpath(str(p), ROOT)}:XParams.a"] == "(m) One line."
+    assert docs[f"{os.path.relpath(str(p), ROOT)}:XParams.b"] is None

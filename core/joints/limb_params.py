@@ -46,8 +46,8 @@ class TailorCueParams:
     """limb radii: a cluster's pair displacement is capped at this in its stability; reconstructed."""
 
     tailor_full_scales: tuple = (2.0, 0.5)
-    """(count, fraction of the scales): a cluster seen at max(of these) scales has full stability; reconstructed.
-    (count, fraction of the scales): a cluster seen at max(of these) scales has full stability; reconstructed."""
+    """(count, fraction of the scales): a cluster seen at max(of these) scales has full stability;
+    reconstructed."""
 
     tailor_dedupe_radius: float = 0.5
     """limb radii: a cluster this near an earlier one (finer k) is the same candidate; reconstructed."""
@@ -167,12 +167,12 @@ class LimbParams:
     geodesics; reconstructed."""
 
     profile_min_reached: int = 20
-    """count: least chain vertices the geodesic distance must reach, else the limb is not connected; reconstructed.
-    count: least chain vertices the geodesic distance must reach, else the limb is not connected; reconstructed."""
+    """count: least chain vertices the geodesic distance must reach, else the limb is not connected;
+    reconstructed."""
 
     iso_step_fraction: float = 0.5
-    """fraction of profile_step: spacing of the geodesic iso-lines before smoothing and resampling; reconstructed.
-    fraction of profile_step: spacing of the geodesic iso-lines before smoothing and resampling; reconstructed."""
+    """fraction of profile_step: spacing of the geodesic iso-lines before smoothing and resampling;
+    reconstructed."""
 
     profile_min_iso: int = 10
     """count: least iso-line centres of a limb profile, else the limb is too short; reconstructed."""
@@ -184,8 +184,8 @@ class LimbParams:
     """count: running-mean window (stations) before the centre-line tangent; reconstructed."""
 
     section_reach: float = 1.6
-    """iso-line radii: a section loop is taken within this of its station (with the margin below); reconstructed.
-    iso-line radii: a section loop is taken within this of its station (with the margin below); reconstructed."""
+    """iso-line radii: a section loop is taken within this of its station (with the margin below);
+    reconstructed."""
 
     section_reach_margin: float = 0.01
     """m: added to that reach (thin limbs, coarse meshes); reconstructed."""

@@ -68,8 +68,8 @@ class HipParams:
     """count: least vertices of the hip-height slab measured for the depth; reconstructed."""
 
     hip_probe_match: float = 0.02
-    """m: the thigh section used lies within this of the probe height for the full hip confidence; reconstructed.
-    m: the thigh section used lies within this of the probe height for the full hip confidence; reconstructed."""
+    """m: the thigh section used lies within this of the probe height for the full hip confidence;
+    reconstructed."""
 
     hip_confidence: tuple = (0.7, 0.35)
     """confidence 0..1 of a hip whose section is / is not at the probe height; reconstructed."""
@@ -107,8 +107,8 @@ class ShoulderParams:
     """degrees: upper arms this alike (one mirrored) mirror-average the two shoulders; 0 = off; symmetry."""
 
     elbow_confidence_exponent: float = 0.5
-    """the shoulder's confidence is its own times the elbow's to this power (placed from the elbow); reconstructed.
-    the shoulder's confidence is its own times the elbow's to this power (placed from the elbow); reconstructed."""
+    """the shoulder's confidence is its own times the elbow's to this power (placed from the elbow);
+    reconstructed."""
 
     shoulder_confidence_fallback: float = 0.2
     """confidence 0..1 of a shoulder at the arm junction (degenerate upper arm); reconstructed."""
@@ -314,8 +314,8 @@ class HeadParams:
 
 @dataclass(frozen=True)
 class TipParams:
-    """The crown, the hand and foot tips, the ball of the foot (section 4.2 sites; :mod:`core.joints.head_tips`).
-    The crown, the hand and foot tips, the ball of the foot (section 4.2 sites; :mod:`core.joints.head_tips`)."""
+    """The crown, the hand and foot tips, the ball of the foot (section 4.2 sites;
+    :mod:`core.joints.head_tips`)."""
 
     crown_fit_radius: float = 0.03
     """m: crown = apex of a paraboloid fitted within this of the top vertex; 0 = top vertex; stability."""

@@ -18,8 +18,7 @@ class PrepareParams:
     proxy_margin : float
         Ratio; a body shell at most this many times ``proxy_vertices`` is analysed as it is.
     uniform_factor : float
-        Ratio to ``proxy_vertices``; larger bodies are first clustered to this many proxies
-        (:func:`cluster_decimate`), so the proxy's density does not follow the input's remeshing.
+        Ratio to ``proxy_vertices``; larger bodies are first clustered to this many proxies (density kept).
     uniform_max_fraction : float
         Fraction of the body's vertices the clustering keeps at most (the pipeline's second try uses 1/3).
     cluster_smoothing : int
