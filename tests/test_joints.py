@@ -874,3 +874,44 @@ def test_prominent_peaks_match_scipy_find_peaks():
         assert got == want, (t, x.tolist(), wlen, prom)
         n_peaks += len(got)
     assert n_peaks > 3000  # (the cases hold peaks)
+
+
+def test_region_functions_leave_their_callers_dicts_and_lists_unchanged(monkeypatch):
+    """Issue 25's invariant 3, checked on a real extraction: every function of the joint
+    regions is wrapped so that each dict or list it is given is pickled before and after
+    the call; none may differ (the regions return what they found instead)."""
+    import inspect
+    import pickle
+    import sys
+
+    from core import mesh_io, pipeline
+    import core.joints as J
+
+    regions = [m for name, m in sorted(sys.modules.items())
+               if name.startswith("core.joints.") and name.split(".")[-1] not in ("types", "params", "limb_params")]
+    assert len(regions) >= 7
+    calls, changed = {}, []
+
+    def wrap(fn, name):
+        def wrapper(*args, **kwargs):
+            given = [a for a in list(args) + list(kwargs.values()) if isinstance(a, (dict, list))]
+            before = [pickle.dumps(a, protocol=4) for a in given]
+            out = fn(*args, **kwargs)
+            calls[name] = calls.get(name, 0) + 1
+            if [pickle.dumps(a, protocol=4) for a in given] != before:
+                changed.append(name)
+            return out
+        return wrapper
+
+    for mod in regions:
+        for name, fn in list(vars(mod).items()):
+            if inspect.isfunction(fn) and fn.__module__ == mod.__name__:
+                w = wrap(fn, f"{mod.__name__}.{name}")
+                for holder in regions + [J]:
+                    if vars(holder).get(name) is fn:
+                        monkeypatch.setattr(holder, name, w)
+    V, F = mesh_io.load_mesh(os.path.join(os.path.dirname(os.path.dirname(__file__)), "samples", "sample_body.ply"))
+    r = pipeline.extract(V, F)
+    assert r.skeleton is not None
+    assert len(calls) >= 20, sorted(calls)      # (the wrappers are where the regions call them)
+    assert not changed, f"region functions that changed a dict or list they were given: {sorted(set(changed))}"
