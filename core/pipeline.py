@@ -233,7 +233,7 @@ def extract(V, F, params=None, progress=None, allow_implausible=False):
     first_error, result = None, None
     try:
         result = _extract_once(V, F, params, progress)
-        problems, prep = _problems(result), result.prepared
+        problems, prep = _problems(result, params), result.prepared
     except SkelexError as exc:
         prep = getattr(exc, "prepared", None)
         if prep is None or not prep.decimated:
@@ -269,7 +269,7 @@ def _second_try(V, F, params, progress, prep, problem, t0):
             second = _extract_once(V, F, alt, progress, base=prep)
         except SkelexError:
             continue
-        if not _problems(second):
+        if not _problems(second, alt):
             second.warnings.insert(0, f"the first analysis was not a standing body ({problem}); the scan "
                                       f"was analysed again on a proxy {how}")
             second.timings_s["total"] = time.perf_counter() - t0
@@ -306,11 +306,13 @@ def _retry_proxies(prep, pp):
     return out
 
 
-def _problems(result):
-    """Reasons why a result is no standing body (empty if it is)."""
-    from .joints import implausible
+def _problems(result, params):
+    """Reasons why a result is no standing body (empty if it is), by the limits of
+    ``params.joints.plausibility``."""
+    from .joints import JointParams, implausible
 
-    return implausible(result.joints.joints, result.prepared.frame.stature_m)
+    return implausible(result.joints.joints, result.prepared.frame.stature_m,
+                       (params.joints or JointParams()).plausibility)
 
 
 def _extract_once(V, F, params, progress, base=None):

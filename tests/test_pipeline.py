@@ -32,9 +32,9 @@ def test_an_implausible_first_analysis_is_tried_again_on_another_proxy(large_sam
     calls = []
     real = joints.implausible
 
-    def first_fails(J, stature):
+    def first_fails(J, stature, limits=None):
         calls.append(1)
-        return ["a test says the first one is wrong"] if len(calls) == 1 else real(J, stature)
+        return ["a test says the first one is wrong"] if len(calls) == 1 else real(J, stature, limits)
 
     monkeypatch.setattr(joints, "implausible", first_fails)
     r = pipeline.extract(V, F)
@@ -76,7 +76,7 @@ def test_an_implausible_undecimated_result_is_refused_or_returned_when_allowed(m
     V, F = load_mesh(os.path.join(ROOT, "samples", "sample_body.ply"))
     calls = []
 
-    def always(J, stature):
+    def always(J, stature, limits=None):
         calls.append(1)
         return ["a test says it is wrong"]
 
@@ -191,3 +191,25 @@ def test_the_same_mesh_in_another_order_gives_the_same_skeleton_and_parts(which,
     assert np.array_equal(np.asarray(a.skeleton.positions), np.asarray(b.skeleton.positions))
     assert np.array_equal(a.parts[pv], b.parts)
     assert a.warnings == b.warnings
+
+
+def test_the_plausibility_limits_come_from_the_joint_parameters():
+    """extract refuses by JointParams.plausibility: the default limits pass the sample;
+    an impossible minimum segment (half the stature) refuses it, and allow_implausible
+    returns the attempt marked implausible with the reason."""
+    from dataclasses import replace
+
+    from core import mesh_io, pipeline
+    from core.errors import SkelexError
+    from core.joints import JointParams
+
+    V, F = mesh_io.load_mesh(os.path.join(os.path.dirname(os.path.dirname(__file__)), "samples", "sample_body.ply"))
+    assert pipeline.extract(V, F).plausible
+    strict = JointParams()
+    strict = replace(strict, plausibility=replace(strict.plausibility, min_segment=0.5))
+    params = pipeline.Params(joints=strict)
+    with pytest.raises(SkelexError) as err:
+        pipeline.extract(V, F, params)
+    assert getattr(err.value, "implausible", False)
+    r = pipeline.extract(V, F, params, allow_implausible=True)
+    assert not r.plausible and any("plausibility" in w for w in r.warnings)

@@ -72,9 +72,9 @@ def test_a_scan_whose_first_proxy_fails_is_analysed_again(monkeypatch):
     real_check = joints.implausible
     calls = []
 
-    def refuse_first(found, stature_m):  # the first analysis of each extraction is refused
+    def refuse_first(found, stature_m, limits=None):  # the first analysis of each extraction is refused
         calls.append(1)
-        return ["refused for the test"] if len(calls) == 1 else real_check(found, stature_m)
+        return ["refused for the test"] if len(calls) == 1 else real_check(found, stature_m, limits)
 
     # (change, the retry's proxy, cells smoothed at first, and on the retry)
     cases = (({"cluster_smoothing": 0}, "clustered to at most 0.33", False, False),  # raw cells, then fewer

@@ -413,3 +413,6 @@ class JointParams:
 
     tips: TipParams = field(default_factory=TipParams)
     """The crown, the hand and foot tips, the ball of the foot."""
+
+    plausibility: PlausibilityParams = field(default_factory=PlausibilityParams)
+    """The hard limits of the final check of a standing body (:func:`core.joints.implausible`)."""
