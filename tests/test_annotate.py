@@ -193,8 +193,8 @@ def test_mirrored_body_swaps_sides():
 def test_degraded_striding_body():
     # noise, holes, flipped faces, unwelded seams, debris, a floor: the heel of the rear foot
     # is a limb end of its own, part of the foot's limb (not a fifth limb reaching the floor)
-    import degrade
-    _, agree = _gt_agreement("dev17_f_thin_walk", lambda V, F: degrade.scan_like(V, F, seed=1))
+    from core.evaluation import scan_like
+    _, agree = _gt_agreement("dev17_f_thin_walk", lambda V, F: scan_like(V, F, seed=1))
     assert agree >= 0.90
 
 
@@ -215,14 +215,14 @@ def test_scan_with_crown_hole_and_noisy_face_finds_the_head():
     # no neck or head tube, and the surface-distance iso-lines from the crown run obliquely
     # over the face (they widen under the chin, above the neck).  The head must still be
     # carved from the trunk with its neck, on the right sides, as in the ground truth.
-    import degrade
+    from core.evaluation import scan_like
     from core import pipeline
     from core.mesh_io import load_mesh
     bid = "dev16_m_muscular_armslow_cm_yaw"
     J = json.load(open(os.path.join(BODIES, bid + ".joints.json")))
     Mi = np.linalg.inv(np.asarray(J["recipe"]["canonical_to_file_matrix"], float))
     V, F = load_mesh(os.path.join(BODIES, bid + ".ply"))
-    V, F = degrade.scan_like(V @ Mi[:3, :3].T + Mi[:3, 3], F, seed=7)
+    V, F = scan_like(V @ Mi[:3, :3].T + Mi[:3, 3], F, seed=7)
     r = pipeline.extract(V, F)
     gt = np.load(os.path.join(BODIES, bid + ".parts.npy")).astype(int)
     lab = np.asarray(r.parts[:len(gt)])
